@@ -1,0 +1,16 @@
+//! Kinogram turns an exercise clip into a few static movement cards, after Lu
+//! & Jiang, "Human movement summarization and depiction from videos".
+//!
+//! - [`pipeline`]: the pure, integer-only image and trajectory code, one module
+//!   per stage of the paper. It never sees a device, a file or a clock.
+//! - [`recorder`]: the per-frame step that runs while recording and keeps a
+//!   small fixed record of every frame; [`summarize`] runs the whole-clip
+//!   stages over that record after stop.
+//! - [`config`]: the board configuration, validated once.
+//! - [`report`]: the `report.json` that outside tools read.
+
+pub mod config;
+pub mod pipeline;
+pub mod recorder;
+pub mod report;
+pub mod summarize;

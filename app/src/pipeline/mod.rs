@@ -1,0 +1,10 @@
+//! The pure pipeline: one module per stage of Lu & Jiang.
+//!
+//! Everything here is integer or fixed-point arithmetic on caller-owned
+//! buffers, so one clip gives bit-identical results on every machine. No
+//! floats, no files, no clocks, no threads, no hash-map iteration.
+#![deny(clippy::float_arithmetic)]
+#![warn(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+
+pub mod budget;
+pub mod image;
