@@ -6,6 +6,8 @@
 //! board; `run` is the reference that tests and outside tools score.
 
 pub mod error;
+pub mod heap;
+pub mod run;
 pub mod truth;
 pub mod y4m;
 

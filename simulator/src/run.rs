@@ -1,0 +1,149 @@
+//! `kinogram-sim run`: feeds a clip through the same [`Recorder`] and
+//! [`summarize`] code as the firmware and writes `report.json`.
+//!
+//! This is the reference path that tests and outside tools score. It fills
+//! `input`, `timing_ms` and `memory` always, and every other field only once
+//! its stage exists.
+
+use std::path::Path;
+use std::time::Instant;
+
+use kinogram::config::BoardConfig;
+use kinogram::recorder::Recorder;
+use kinogram::report::{InputInfo, MemoryJson, Report};
+use kinogram::summarize::summarize;
+use kinogram_hal::{Fps, FrameBuf, FrameSource};
+
+use crate::error::SimError;
+use crate::heap;
+
+/// The simulator board, built into the binary so `run` works from any folder.
+pub const SIM_BOARD: &str = include_str!("../../board-configs/sim.toml");
+
+/// Frames between two progress lines on stderr.
+const PROGRESS_EVERY: u64 = 250;
+
+/// The simulator board configuration.
+pub fn sim_board() -> BoardConfig {
+    BoardConfig::parse(SIM_BOARD, "board-configs/sim.toml")
+        .expect("the built-in sim board config is validated by a unit test")
+}
+
+/// Parses a frame rate: `25`, `29.97`, `23.976` or `24000/1001`.
+pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
+    let bad = || SimError::format("--fps", format!("'{text}' is not a frame rate"));
+    let fps = if let Some((n, d)) = text.split_once('/') {
+        let n: u32 = n.trim().parse().map_err(|_| bad())?;
+        let d: u32 = d.trim().parse().map_err(|_| bad())?;
+        Fps::new(n, d)
+    } else {
+        let (int, frac) = text.split_once('.').unwrap_or((text, ""));
+        if frac.len() > 3 || !frac.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad());
+        }
+        let int: u32 = int.parse().map_err(|_| bad())?;
+        let scale = 10u32.pow(u32::try_from(frac.len()).map_err(|_| bad())?);
+        let frac: u32 = if frac.is_empty() {
+            0
+        } else {
+            frac.parse().map_err(|_| bad())?
+        };
+        let num = int.checked_mul(scale).and_then(|v| v.checked_add(frac));
+        match num {
+            // 29.97 and 23.976 are the NTSC rates 30000/1001 and 24000/1001.
+            Some(2997) if scale == 100 => Fps::new(30000, 1001),
+            Some(23976) if scale == 1000 => Fps::new(24000, 1001),
+            Some(n) => Fps::new(n, scale),
+            None => None,
+        }
+    };
+    fps.filter(|f| f.num / f.den <= 240).ok_or_else(bad)
+}
+
+/// Feeds every frame of `src` (named `input` in messages) through the
+/// recorder, summarises, and writes `out_dir/report.json`. With `progress`,
+/// prints a line to stderr every few hundred frames. A clip longer than the
+/// board allows is cut cleanly at the limit, with a message.
+pub fn run_source<S: FrameSource<Error = SimError> + ?Sized>(
+    src: &mut S,
+    input: &str,
+    board: &BoardConfig,
+    out_dir: &Path,
+    progress: bool,
+) -> Result<Report, SimError> {
+    let t0 = Instant::now();
+    let fmt = src.format();
+    let mut rec = Recorder::new(board, fmt).map_err(|e| SimError::format(input, e.to_string()))?;
+    let mut frame = FrameBuf::new(fmt);
+    while let Some(info) = src.read_frame(&mut frame)? {
+        if let Err(full) = rec.push(&frame, info) {
+            eprintln!("{input}: {full}; the rest of the clip is ignored");
+            break;
+        }
+        if progress && (info.index + 1) % PROGRESS_EVERY == 0 {
+            eprintln!("{input}: {} frames", info.index + 1);
+        }
+    }
+    if rec.records().is_empty() {
+        return Err(SimError::format(input, "the clip has no frames"));
+    }
+    let t_record = t0.elapsed();
+    let summary = summarize(&rec);
+    let t_total = t0.elapsed();
+    let mut report = Report::new(
+        InputInfo {
+            width: fmt.width,
+            height: fmt.height,
+            fps: f64::from(fmt.fps.num) / f64::from(fmt.fps.den),
+            frames: rec.records().len(),
+        },
+        &summary,
+        MemoryJson {
+            peak_heap_bytes: heap::peak_bytes(),
+            budget_bytes: board.memory_budget_bytes,
+        },
+    );
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1000.0;
+    report.timing_ms.insert("record".into(), ms(t_record));
+    report
+        .timing_ms
+        .insert("summarize".into(), ms(t_total - t_record));
+    report.timing_ms.insert("total".into(), ms(t_total));
+    write_report(&report, out_dir)?;
+    Ok(report)
+}
+
+/// Writes `report` to `out_dir/report.json`, creating the folder.
+pub fn write_report(report: &Report, out_dir: &Path) -> Result<(), SimError> {
+    std::fs::create_dir_all(out_dir).map_err(|e| SimError::io(out_dir.display(), &e))?;
+    let path = out_dir.join("report.json");
+    let text = serde_json::to_string_pretty(report)
+        .map_err(|e| SimError::format(path.display(), e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| SimError::io(path.display(), &e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fps_forms() {
+        assert_eq!(parse_fps("25").unwrap(), Fps::new(25, 1).unwrap());
+        assert_eq!(parse_fps("29.97").unwrap(), Fps::new(30000, 1001).unwrap());
+        assert_eq!(parse_fps("23.976").unwrap(), Fps::new(24000, 1001).unwrap());
+        assert_eq!(parse_fps("12.5").unwrap(), Fps::new(125, 10).unwrap());
+        assert_eq!(
+            parse_fps("24000/1001").unwrap(),
+            Fps::new(24000, 1001).unwrap()
+        );
+        for bad in ["", "0", "x", "1/0", "-3", "2.5.1", "1000"] {
+            let e = parse_fps(bad).unwrap_err();
+            assert!(e.to_string().starts_with("--fps: "), "{e}");
+        }
+    }
+
+    #[test]
+    fn sim_board_is_valid() {
+        assert_eq!(sim_board().name, "sim");
+    }
+}
