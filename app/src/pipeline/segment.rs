@@ -1,0 +1,750 @@
+//! Sub-action segmentation by streamline matching (§2.1 of Lu & Jiang).
+//!
+//! Each frame seeds points on a jittered grid (a seeded deterministic
+//! generator per frame), follows each through the motion field for `L`
+//! frames (15, as in the paper), shifts the streamline to start at the origin,
+//! projects it to xy and flattens its `L` points into one unit vector of `2L`
+//! components. The distance between the sets `F` and `G` of two successive
+//! instants is the paper's equation
+//!
+//! ```text
+//! d(F, G) = 1/N Σ_n min_m acos(v_nᵀ u_m) + 1/M Σ_m min_n acos(u_mᵀ v_n)
+//! ```
+//!
+//! computed in integers: unit vectors in Q14, angles in Q12 radians from the
+//! chord identity `θ = 2·asin(|u − v| / 2)` with a table (exact to ±1 LSB,
+//! and well conditioned near 0 and π where a plain `acos` table is not).
+//! The distances over time form the segmentation curve; after a low-pass
+//! filter its local maxima above a threshold that adapts to the clip are the
+//! sub-action boundaries.
+//!
+//! Three choices the paper leaves open:
+//!
+//! - **Stillness.** A still streamline has no direction, so its unit vector
+//!   would be noise. Each streamline is *still* when its speed at its centre
+//!   (the displacement over the two steps around point `L/2`) is below
+//!   [`SegmentParams::still_speed_q8`], else *moving*. Two still streamlines
+//!   are at distance 0, a still and a moving one at the fixed
+//!   [`SegmentParams::still_distance`], two moving ones at their angle. So a
+//!   pause's start and end flip streamlines between the two states exactly
+//!   when the motion at their centre stops or starts, and the curve peaks
+//!   there.
+//! - **Camera motion.** A hand-held camera moves the whole background. The
+//!   streamline *shape* is built from the field minus its global motion (the
+//!   per-axis median over a fixed grid of samples), while the point itself
+//!   follows the raw field, so the person's motion is measured relative to
+//!   the scene.
+//! - **Alignment.** `F_s` is the set seeded at frame `s`; it is complete once
+//!   the field from frame `s + L − 1` to `s + L` is known. The raw value
+//!   `r[s] = d(F_{s−1}, F_s)` belongs to frame `s + L/2`, the centre of the
+//!   streamlines, where the stillness test and the turning point of a
+//!   reversal sit; [`SegmentParams::align`] adds a calibrated shift. Frames
+//!   whose value is not defined — the first `L/2 + 1` and the last
+//!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
+//!   than `L + 2` frames to be segmented at all.
+
+use crate::summarize::Segment;
+
+/// Q12 radians: 4096 = 1 rad.
+pub const ANGLE_ONE: u32 = 4096;
+/// π in Q12 radians (3.14159… × 4096 = 12867.96).
+pub const ANGLE_PI: u32 = 12868;
+/// Unit length of a feature component: Q14.
+const UNIT: i64 = 1 << 14;
+
+/// A motion field between two consecutive frames.
+pub trait MotionField {
+    /// Displacement `(dx, dy)` in 1/256 px of the point `(x, y)`, given in
+    /// 1/256 px of the working frame: the point moves to `(x + dx, y + dy)`.
+    fn displacement_q8(&self, x_q8: i32, y_q8: i32) -> (i32, i32);
+}
+
+/// Streamline parameters.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SegmentParams {
+    /// Seeds per frame (rounded to a grid of about this many cells).
+    pub seeds: usize,
+    /// Streamline length `L` in frames (15 in the paper).
+    pub length: usize,
+    /// Centre speed below which a streamline is still, in 1/256 px per frame.
+    pub still_speed_q8: i32,
+    /// Distance between a still and a moving streamline, Q12 radians.
+    pub still_distance: u32,
+    /// Shift added to the frame a curve value belongs to (see module doc).
+    pub align: i32,
+    /// Seed of the per-frame seed generator.
+    pub seed: u64,
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        Self {
+            seeds: 768,
+            length: 15,
+            // 0.3 px per frame.
+            still_speed_q8: 77,
+            // π/2: a still streamline is "orthogonal" to every moving one.
+            still_distance: ANGLE_PI / 2,
+            align: 0,
+            seed: 0x6b69_6e6f_6772_616d,
+        }
+    }
+}
+
+/// SplitMix64: a small, well-mixed deterministic generator for seed positions.
+#[derive(Debug, Clone)]
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `0..n` (n > 0), by the multiply-shift method.
+    fn below(&mut self, n: u32) -> u32 {
+        let r = (self.next() >> 32) * u64::from(n);
+        u32::try_from(r >> 32).unwrap_or(0)
+    }
+}
+
+/// Side of the grid used to estimate the global (camera) motion.
+const GLOBAL_GRID: (usize, usize) = (16, 12);
+
+/// One set of streamlines, all seeded at the same frame.
+#[derive(Debug, Clone)]
+struct SeedSet {
+    /// Frame the set was seeded at.
+    start: u64,
+    /// Steps taken so far, `0..=L`.
+    steps: usize,
+    /// Current raw position of each seed, Q8 px.
+    pos: Vec<(i32, i32)>,
+    /// Per seed, `L` points of the stabilised streamline relative to its
+    /// start (x, y interleaved), Q8 px.
+    shape: Vec<i32>,
+}
+
+/// Feature vectors of one completed set.
+#[derive(Debug, Clone, Default)]
+struct FeatureSet {
+    /// Unit vectors (Q14, `2L` components) of the moving streamlines, packed.
+    moving: Vec<i16>,
+    /// Number of moving streamlines.
+    n_moving: usize,
+    /// Number of still streamlines.
+    n_still: usize,
+}
+
+/// Follows streamlines through the per-frame motion fields and records the
+/// raw distance between successive sets: the per-frame part of §2.1.
+///
+/// Memory is fixed at construction: `L` active sets of `N` seeds, two
+/// feature sets and a distance per frame up to `max_frames`.
+#[derive(Debug, Clone)]
+pub struct StreamlineTracker {
+    params: SegmentParams,
+    width: usize,
+    height: usize,
+    grid: (usize, usize),
+    sets: Vec<SeedSet>,
+    fields_seen: u64,
+    previous: FeatureSet,
+    current: FeatureSet,
+    have_previous: bool,
+    global_x: Vec<i32>,
+    global_y: Vec<i32>,
+    /// `raw[s] = d(F_{s−1}, F_s)` in Q12 radians for `s >= 1`; `raw[0] = 0`.
+    raw: Vec<u32>,
+    max_frames: usize,
+    /// Column minima of the angle matrix, `N` entries.
+    scratch: Vec<u32>,
+}
+
+impl StreamlineTracker {
+    /// A tracker for `width × height` working frames that can record up to
+    /// `max_frames` frames. `params.length` must be at least 3.
+    pub fn new(width: usize, height: usize, params: &SegmentParams, max_frames: usize) -> Self {
+        let params = SegmentParams {
+            length: params.length.max(3),
+            seeds: params.seeds.max(1),
+            ..params.clone()
+        };
+        let l = params.length;
+        // A grid of about `seeds` cells with the frame's aspect ratio.
+        let cells = u64::try_from(params.seeds * width / height.max(1)).unwrap_or(1);
+        let gx = usize::try_from(isqrt_u64(cells)).unwrap_or(1).max(1);
+        let gy = (params.seeds / gx).max(1);
+        let n = gx * gy;
+        let set = SeedSet {
+            start: 0,
+            steps: 0,
+            pos: vec![(0, 0); n],
+            shape: vec![0; n * 2 * l],
+        };
+        let features = FeatureSet {
+            moving: Vec::with_capacity(n * 2 * l),
+            n_moving: 0,
+            n_still: 0,
+        };
+        Self {
+            width,
+            height,
+            grid: (gx, gy),
+            sets: vec![set; l],
+            fields_seen: 0,
+            previous: features.clone(),
+            current: features,
+            have_previous: false,
+            global_x: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
+            global_y: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
+            raw: Vec::with_capacity(max_frames),
+            max_frames,
+            scratch: Vec::with_capacity(n),
+            params,
+        }
+    }
+
+    /// Seeds per set.
+    pub fn seeds_per_frame(&self) -> usize {
+        self.grid.0 * self.grid.1
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &SegmentParams {
+        &self.params
+    }
+
+    /// The raw distances recorded so far: `raw[s] = d(F_{s−1}, F_s)`.
+    pub fn raw(&self) -> &[u32] {
+        &self.raw
+    }
+
+    /// Takes the motion field from frame `k` to `k + 1`, where `k` counts the
+    /// calls from 0. Seeds a new set at frame `k`, advances every active set
+    /// one step, and scores the set that this step completes.
+    pub fn push_field<F: MotionField>(&mut self, field: &F) {
+        let k = self.fields_seen;
+        let l = self.params.length;
+        let (gx, gy) = self.global_motion(field);
+        let slot = usize::try_from(k % l as u64).unwrap_or(0);
+        self.seed_set(slot, k);
+        let (w_q8, h_q8) = (to_q8(self.width), to_q8(self.height));
+        for set in &mut self.sets {
+            if set.start > k || set.steps >= l {
+                continue;
+            }
+            let step = set.steps;
+            for (i, p) in set.pos.iter_mut().enumerate() {
+                let (dx, dy) = field.displacement_q8(p.0, p.1);
+                p.0 = (p.0 + dx).clamp(0, w_q8 - 1);
+                p.1 = (p.1 + dy).clamp(0, h_q8 - 1);
+                let base = i * 2 * l;
+                let (px, py) = if step == 0 {
+                    (0, 0)
+                } else {
+                    (
+                        set.shape[base + 2 * step - 2],
+                        set.shape[base + 2 * step - 1],
+                    )
+                };
+                set.shape[base + 2 * step] = px + dx - gx;
+                set.shape[base + 2 * step + 1] = py + dy - gy;
+            }
+            set.steps += 1;
+        }
+        self.fields_seen += 1;
+        // The set seeded at frame k + 1 − L has just taken its L-th step.
+        if let Some(s) = (k + 1).checked_sub(l as u64) {
+            let slot = usize::try_from(s % l as u64).unwrap_or(0);
+            self.score_completed(slot);
+        }
+    }
+
+    fn seed_set(&mut self, slot: usize, frame: u64) {
+        let (gx, gy) = self.grid;
+        let mut rng = SplitMix(self.params.seed ^ frame.wrapping_mul(0xA24B_AED4_963E_E407));
+        let set = &mut self.sets[slot];
+        set.start = frame;
+        set.steps = 0;
+        let cell_w = to_q8(self.width) / i32::try_from(gx).unwrap_or(1);
+        let cell_h = to_q8(self.height) / i32::try_from(gy).unwrap_or(1);
+        let cw = u32::try_from(cell_w.max(1)).unwrap_or(1);
+        let ch = u32::try_from(cell_h.max(1)).unwrap_or(1);
+        for (i, p) in set.pos.iter_mut().enumerate() {
+            let cx = i32::try_from(i % gx).unwrap_or(0);
+            let cy = i32::try_from(i / gx).unwrap_or(0);
+            let jx = i32::try_from(rng.below(cw)).unwrap_or(0);
+            let jy = i32::try_from(rng.below(ch)).unwrap_or(0);
+            *p = (cx * cell_w + jx, cy * cell_h + jy);
+        }
+    }
+
+    /// Per-axis median of the field over a fixed grid: the camera's motion.
+    fn global_motion<F: MotionField>(&mut self, field: &F) -> (i32, i32) {
+        let (nx, ny) = GLOBAL_GRID;
+        for j in 0..ny {
+            for i in 0..nx {
+                let x = to_q8(self.width) * i32::try_from(2 * i + 1).unwrap_or(1)
+                    / i32::try_from(2 * nx).unwrap_or(1);
+                let y = to_q8(self.height) * i32::try_from(2 * j + 1).unwrap_or(1)
+                    / i32::try_from(2 * ny).unwrap_or(1);
+                let (dx, dy) = field.displacement_q8(x, y);
+                self.global_x[j * nx + i] = dx;
+                self.global_y[j * nx + i] = dy;
+            }
+        }
+        let mid = nx * ny / 2;
+        let (_, mx, _) = self.global_x.select_nth_unstable(mid);
+        let mx = *mx;
+        let (_, my, _) = self.global_y.select_nth_unstable(mid);
+        (mx, *my)
+    }
+
+    fn score_completed(&mut self, slot: usize) {
+        std::mem::swap(&mut self.previous, &mut self.current);
+        let l = self.params.length;
+        let c = l / 2;
+        let still2 = i64::from(self.params.still_speed_q8) * 2;
+        let f = &mut self.current;
+        f.moving.clear();
+        f.n_moving = 0;
+        f.n_still = 0;
+        let set = &self.sets[slot];
+        for i in 0..set.pos.len() {
+            let sh = &set.shape[i * 2 * l..(i + 1) * 2 * l];
+            // Points are 1..=L of the streamline; point 0 is the origin.
+            let point = |k: usize| -> (i64, i64) {
+                if k == 0 {
+                    (0, 0)
+                } else {
+                    (i64::from(sh[2 * k - 2]), i64::from(sh[2 * k - 1]))
+                }
+            };
+            let (a, b) = (point(c - 1), point(c + 1));
+            let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+            let norm2: i64 = sh.iter().map(|&v| i64::from(v) * i64::from(v)).sum();
+            if ex * ex + ey * ey < still2 * still2 || norm2 == 0 {
+                f.n_still += 1;
+                continue;
+            }
+            let norm = i64::try_from(isqrt_u64(u64::try_from(norm2).unwrap_or(u64::MAX)))
+                .unwrap_or(i64::MAX)
+                .max(1);
+            f.moving.extend(sh.iter().map(|&v| {
+                let q = i64::from(v) * UNIT / norm;
+                i16::try_from(q.clamp(-UNIT, UNIT - 1)).unwrap_or(0)
+            }));
+            f.n_moving += 1;
+        }
+        if self.have_previous {
+            if self.raw.is_empty() {
+                self.raw.push(0);
+            }
+            if self.raw.len() < self.max_frames {
+                let d = set_distance(
+                    &self.previous,
+                    &self.current,
+                    2 * l,
+                    self.params.still_distance,
+                    &mut self.scratch,
+                );
+                self.raw.push(d);
+            }
+        }
+        self.have_previous = true;
+    }
+
+    /// The segmentation curve before filtering: one value per frame of a clip
+    /// of `frames` frames, Q12 radians, 0 where undefined (see module doc).
+    pub fn curve(&self, frames: usize, out: &mut Vec<u32>) {
+        out.clear();
+        out.resize(frames, 0);
+        let shift =
+            i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(self.params.align);
+        for (s, &v) in self.raw.iter().enumerate().skip(1) {
+            let t = i64::try_from(s).unwrap_or(i64::MAX) + shift;
+            if let Ok(t) = usize::try_from(t) {
+                if t < frames {
+                    out[t] = v;
+                }
+            }
+        }
+    }
+}
+
+fn to_q8(v: usize) -> i32 {
+    i32::try_from(v)
+        .unwrap_or(i32::MAX / 256)
+        .saturating_mul(256)
+}
+
+/// Integer square root (floor).
+pub fn isqrt_u64(v: u64) -> u64 {
+    if v < 2 {
+        return v;
+    }
+    // Newton's method from an over-estimate; converges in a few steps.
+    let mut x = 1u64 << (64 - v.leading_zeros()).div_ceil(2);
+    loop {
+        let y = (x + v / x) / 2;
+        if y >= x {
+            return x;
+        }
+        x = y;
+    }
+}
+
+/// Angle between two unit vectors given their dot product in Q14, in Q12
+/// radians: `θ = 2·asin(√((1 − c)/2))`, or `π − 2·asin(√((1 + c)/2))` for
+/// `c < 0`, so the table argument stays below `1/√2`.
+pub fn angle_from_cos_q14(c: i32) -> u32 {
+    let c = i64::from(c.clamp(-(1 << 14), 1 << 14));
+    let half = |one_minus: i64| -> u32 {
+        let s = isqrt_u64(u64::try_from(one_minus * 8192).unwrap_or(0));
+        let idx = usize::try_from(s >> 5)
+            .unwrap_or(0)
+            .min(CHORD_ANGLE.len() - 2);
+        let frac = u32::try_from(s & 31).unwrap_or(0);
+        let (a, b) = (u32::from(CHORD_ANGLE[idx]), u32::from(CHORD_ANGLE[idx + 1]));
+        a + ((b - a) * frac + 16) / 32
+    };
+    if c >= 0 {
+        half((1 << 14) - c)
+    } else {
+        ANGLE_PI - half((1 << 14) + c)
+    }
+}
+
+fn angle(u: &[i16], v: &[i16]) -> u32 {
+    let dot: i64 = u
+        .iter()
+        .zip(v)
+        .map(|(&a, &b)| i64::from(a) * i64::from(b))
+        .sum();
+    angle_from_cos_q14(i32::try_from(dot >> 14).unwrap_or(0))
+}
+
+/// The paper's `d(F, G)` with still streamlines (see module doc), Q12 radians.
+fn set_distance(
+    f: &FeatureSet,
+    g: &FeatureSet,
+    dim: usize,
+    still: u32,
+    g_min: &mut Vec<u32>,
+) -> u32 {
+    let (nf, ng) = (f.n_moving + f.n_still, g.n_moving + g.n_still);
+    if nf == 0 || ng == 0 {
+        return 0;
+    }
+    // A still streamline's nearest neighbour is a still one (0) if there is
+    // one, else any moving one (`still`). A moving one's is its nearest
+    // moving one, or a still one at `still`.
+    let mut sum_f: u64 = if g.n_still > 0 {
+        0
+    } else {
+        u64::from(still) * f.n_still as u64
+    };
+    let mut sum_g: u64 = if f.n_still > 0 {
+        0
+    } else {
+        u64::from(still) * g.n_still as u64
+    };
+    let cap_f = if g.n_still > 0 { still } else { ANGLE_PI };
+    let cap_g = if f.n_still > 0 { still } else { ANGLE_PI };
+    g_min.clear();
+    g_min.resize(g.n_moving, cap_g);
+    for u in f.moving.chunks_exact(dim) {
+        let mut row_min = cap_f;
+        for (j, v) in g.moving.chunks_exact(dim).enumerate() {
+            let a = angle(u, v);
+            row_min = row_min.min(a);
+            g_min[j] = g_min[j].min(a);
+        }
+        sum_f += u64::from(row_min);
+    }
+    sum_g += g_min.iter().map(|&a| u64::from(a)).sum::<u64>();
+    let d = sum_f / nf as u64 + sum_g / ng as u64;
+    u32::try_from(d).unwrap_or(u32::MAX)
+}
+
+/// `2·asin(i·32/16384)` in Q12 radians for i = 0..=365 (generated once with
+/// f64 `asin`; `chord_angle_table_matches_f64` checks every entry).
+const CHORD_ANGLE: [u16; 366] = [
+    0, 16, 32, 48, 64, 80, 96, 112, 128, 144, 160, 176, 192, 208, 224, 240, 256, 272, 288, 304,
+    320, 336, 352, 368, 384, 400, 416, 432, 448, 464, 480, 496, 512, 528, 544, 560, 576, 593, 609,
+    625, 641, 657, 673, 689, 705, 721, 737, 753, 769, 785, 801, 817, 833, 850, 866, 882, 898, 914,
+    930, 946, 962, 978, 994, 1011, 1027, 1043, 1059, 1075, 1091, 1107, 1124, 1140, 1156, 1172,
+    1188, 1204, 1221, 1237, 1253, 1269, 1285, 1301, 1318, 1334, 1350, 1366, 1383, 1399, 1415, 1431,
+    1448, 1464, 1480, 1496, 1513, 1529, 1545, 1561, 1578, 1594, 1610, 1627, 1643, 1659, 1676, 1692,
+    1708, 1725, 1741, 1757, 1774, 1790, 1807, 1823, 1839, 1856, 1872, 1889, 1905, 1922, 1938, 1954,
+    1971, 1987, 2004, 2020, 2037, 2053, 2070, 2086, 2103, 2120, 2136, 2153, 2169, 2186, 2202, 2219,
+    2236, 2252, 2269, 2286, 2302, 2319, 2336, 2352, 2369, 2386, 2402, 2419, 2436, 2452, 2469, 2486,
+    2503, 2520, 2536, 2553, 2570, 2587, 2604, 2620, 2637, 2654, 2671, 2688, 2705, 2722, 2739, 2756,
+    2773, 2790, 2807, 2824, 2841, 2858, 2875, 2892, 2909, 2926, 2943, 2960, 2977, 2994, 3011, 3029,
+    3046, 3063, 3080, 3097, 3114, 3132, 3149, 3166, 3184, 3201, 3218, 3235, 3253, 3270, 3288, 3305,
+    3322, 3340, 3357, 3375, 3392, 3410, 3427, 3445, 3462, 3480, 3497, 3515, 3532, 3550, 3568, 3585,
+    3603, 3621, 3638, 3656, 3674, 3692, 3709, 3727, 3745, 3763, 3781, 3799, 3817, 3834, 3852, 3870,
+    3888, 3906, 3924, 3942, 3960, 3979, 3997, 4015, 4033, 4051, 4069, 4088, 4106, 4124, 4142, 4161,
+    4179, 4197, 4216, 4234, 4252, 4271, 4289, 4308, 4326, 4345, 4363, 4382, 4401, 4419, 4438, 4457,
+    4475, 4494, 4513, 4532, 4550, 4569, 4588, 4607, 4626, 4645, 4664, 4683, 4702, 4721, 4740, 4759,
+    4778, 4798, 4817, 4836, 4855, 4875, 4894, 4913, 4933, 4952, 4972, 4991, 5011, 5030, 5050, 5069,
+    5089, 5109, 5128, 5148, 5168, 5188, 5208, 5228, 5248, 5268, 5288, 5308, 5328, 5348, 5368, 5388,
+    5408, 5429, 5449, 5469, 5490, 5510, 5531, 5551, 5572, 5592, 5613, 5634, 5654, 5675, 5696, 5717,
+    5738, 5759, 5780, 5801, 5822, 5843, 5864, 5885, 5907, 5928, 5949, 5971, 5992, 6014, 6035, 6057,
+    6079, 6100, 6122, 6144, 6166, 6188, 6210, 6232, 6254, 6276, 6298, 6321, 6343, 6366, 6388, 6411,
+    6433, 6456, 6478, 6501,
+];
+
+/// Binomial low-pass `[1 4 6 4 1] / 16` with replicated edges.
+pub fn low_pass(curve: &[u32], out: &mut Vec<u32>) {
+    const TAPS: [u64; 5] = [1, 4, 6, 4, 1];
+    out.clear();
+    let n = curve.len();
+    for t in 0..n {
+        let mut acc = 0u64;
+        for (k, &w) in TAPS.iter().enumerate() {
+            let i = (t + k).saturating_sub(2).min(n - 1);
+            acc += w * u64::from(curve[i]);
+        }
+        out.push(u32::try_from((acc + 8) / 16).unwrap_or(u32::MAX));
+    }
+}
+
+/// How peaks of the filtered curve become boundaries.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PeakParams {
+    /// Two boundaries are at least this many frames apart.
+    pub min_gap: usize,
+    /// Peaks below this are noise whatever the clip (Q12 radians).
+    pub floor: u32,
+    /// The threshold is this percentage of the clip's high level, the 95th
+    /// percentile of the filtered curve, so it adapts to how much of the
+    /// frame moves and how noisy the field is.
+    pub relative_percent: u32,
+}
+
+impl PeakParams {
+    /// Defaults for a clip at `fps_milli` milli-frames per second: boundaries
+    /// at least 0.25 s apart.
+    pub fn for_fps(fps_milli: u64) -> Self {
+        Self {
+            min_gap: usize::try_from(fps_milli / 4000).unwrap_or(1).max(2),
+            // 0.005 rad.
+            floor: 20,
+            relative_percent: 30,
+        }
+    }
+}
+
+/// Local maxima of `smoothed` above the adaptive threshold, at least
+/// `min_gap` apart (the higher peak wins), ascending. `scratch` is reused.
+pub fn find_boundaries(
+    smoothed: &[u32],
+    p: &PeakParams,
+    scratch: &mut Vec<u32>,
+    out: &mut Vec<usize>,
+) {
+    out.clear();
+    scratch.clear();
+    scratch.extend(smoothed.iter().copied().filter(|&v| v > 0));
+    if scratch.is_empty() {
+        return;
+    }
+    let k = (scratch.len() * 95 / 100).min(scratch.len() - 1);
+    let (_, high, _) = scratch.select_nth_unstable(k);
+    let high = u64::from(*high);
+    let relative = u32::try_from(high * u64::from(p.relative_percent) / 100).unwrap_or(u32::MAX);
+    let threshold = p.floor.max(relative);
+    let n = smoothed.len();
+    for t in 1..n.saturating_sub(1) {
+        let v = smoothed[t];
+        if v >= threshold && v > smoothed[t - 1] && v >= smoothed[t + 1] {
+            out.push(t);
+        }
+    }
+    // Non-maximum suppression, strongest first; ties go to the earlier frame.
+    out.sort_by(|&a, &b| smoothed[b].cmp(&smoothed[a]).then(a.cmp(&b)));
+    let mut kept = 0;
+    for i in 0..out.len() {
+        let t = out[i];
+        if out[..kept].iter().all(|&s| s.abs_diff(t) >= p.min_gap) {
+            out[kept] = t;
+            kept += 1;
+        }
+    }
+    out.truncate(kept);
+    out.sort_unstable();
+}
+
+/// Half-open segments covering `0..frames` split at `boundaries` (ascending,
+/// inside `1..frames`).
+pub fn segments_from_boundaries(boundaries: &[usize], frames: usize) -> Vec<Segment> {
+    let mut segs = Vec::with_capacity(boundaries.len() + 1);
+    let mut start = 0;
+    for &b in boundaries.iter().filter(|&&b| b > 0 && b < frames) {
+        if b > start {
+            segs.push(Segment { start, end: b });
+            start = b;
+        }
+    }
+    segs.push(Segment { start, end: frames });
+    segs
+}
+
+#[cfg(test)]
+#[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chord_angle_table_matches_f64() {
+        for (i, &v) in CHORD_ANGLE.iter().enumerate() {
+            let s = (i as f64 * 32.0 / 16384.0).min(1.0);
+            let want = (2.0 * s.asin() * 4096.0).round();
+            assert_eq!(f64::from(v), want, "entry {i}");
+        }
+    }
+
+    #[test]
+    fn angle_is_acos_within_two_lsb() {
+        for c in (-16384..=16384).step_by(7) {
+            let want = (f64::from(c) / 16384.0).acos() * 4096.0;
+            let got = f64::from(angle_from_cos_q14(c));
+            assert!((got - want).abs() <= 2.0, "c={c}: {got} vs {want}");
+        }
+        assert_eq!(angle_from_cos_q14(16384), 0);
+        assert_eq!(angle_from_cos_q14(-16384), ANGLE_PI);
+    }
+
+    #[test]
+    fn isqrt_is_floor_sqrt() {
+        for v in [0u64, 1, 2, 3, 4, 15, 16, 17, 1 << 40, u64::MAX] {
+            let r = isqrt_u64(v);
+            assert!(
+                r * r <= v && (r + 1).checked_mul(r + 1).is_none_or(|s| s > v),
+                "{v}"
+            );
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn angle_matches_f64_reference(c in -16384i32..=16384) {
+            let want = (f64::from(c) / 16384.0).acos() * 4096.0;
+            proptest::prop_assert!((f64::from(angle_from_cos_q14(c)) - want).abs() <= 2.0);
+        }
+    }
+
+    /// A rectangle that moves by a scripted velocity over a still scene,
+    /// optionally with the whole image shaken.
+    struct Scene {
+        rect: (i32, i32, i32, i32),
+        vel: (i32, i32),
+        shake: (i32, i32),
+    }
+
+    impl MotionField for Scene {
+        fn displacement_q8(&self, x: i32, y: i32) -> (i32, i32) {
+            let (x0, y0, x1, y1) = self.rect;
+            let inside = x >= x0 * 256 && x < x1 * 256 && y >= y0 * 256 && y < y1 * 256;
+            if inside {
+                (self.vel.0 + self.shake.0, self.vel.1 + self.shake.1)
+            } else {
+                self.shake
+            }
+        }
+    }
+
+    /// Velocity (Q8 px/frame) of a script: right for 30 frames (eased), a
+    /// 20-frame pause, left for 30 frames, up for 30 frames. Boundaries at
+    /// 30, 50, 80 (the turn from left to up).
+    fn script(t: usize) -> (i32, i32) {
+        let ease = |k: usize, n: usize| -> i32 {
+            // sin(π k / n) scaled to 3 px/frame peak.
+            (768.0 * (std::f64::consts::PI * (k as f64 + 0.5) / n as f64).sin()) as i32
+        };
+        match t {
+            0..30 => (ease(t, 30), 0),
+            30..50 => (0, 0),
+            50..80 => (-ease(t - 50, 30), 0),
+            80..110 => (0, -ease(t - 80, 30)),
+            _ => (0, 0),
+        }
+    }
+
+    fn run(frames: usize, shake: bool, moving: bool) -> Vec<usize> {
+        let params = SegmentParams::default();
+        let mut tr = StreamlineTracker::new(160, 120, &params, frames);
+        let mut rect = (60, 40, 100, 80);
+        for t in 0..frames - 1 {
+            let vel = if moving { script(t) } else { (0, 0) };
+            let shake = if shake {
+                (
+                    (((t * 37) % 7) as i32 - 3) * 100,
+                    ((t * 53) % 5) as i32 * 100 - 200,
+                )
+            } else {
+                (0, 0)
+            };
+            tr.push_field(&Scene { rect, vel, shake });
+            rect.0 += vel.0 / 256;
+            rect.2 += vel.0 / 256;
+        }
+        let mut curve = Vec::new();
+        tr.curve(frames, &mut curve);
+        let mut smooth = Vec::new();
+        low_pass(&curve, &mut smooth);
+        let mut b = Vec::new();
+        find_boundaries(
+            &smooth,
+            &PeakParams::for_fps(25_000),
+            &mut Vec::new(),
+            &mut b,
+        );
+        b
+    }
+
+    fn assert_near(found: &[usize], truth: &[usize], tol: usize) {
+        assert_eq!(found.len(), truth.len(), "found {found:?}, truth {truth:?}");
+        for (f, t) in found.iter().zip(truth) {
+            assert!(f.abs_diff(*t) <= tol, "found {found:?}, truth {truth:?}");
+        }
+    }
+
+    #[test]
+    fn pauses_and_turns_are_boundaries() {
+        assert_near(&run(130, false, true), &[30, 50, 80, 110], 2);
+    }
+
+    #[test]
+    fn camera_shake_is_removed() {
+        assert_near(&run(130, true, true), &[30, 50, 80, 110], 2);
+    }
+
+    #[test]
+    fn no_motion_no_boundaries() {
+        assert!(run(130, false, false).is_empty());
+        assert!(run(10, false, false).is_empty());
+    }
+
+    #[test]
+    fn segments_cover_the_clip() {
+        let s = segments_from_boundaries(&[3, 7], 10);
+        assert_eq!(
+            s,
+            [
+                Segment { start: 0, end: 3 },
+                Segment { start: 3, end: 7 },
+                Segment { start: 7, end: 10 }
+            ]
+        );
+        assert_eq!(
+            segments_from_boundaries(&[], 4),
+            [Segment { start: 0, end: 4 }]
+        );
+    }
+}
