@@ -489,15 +489,15 @@ fn collect_frames(report: &Report, truth: &Truth) -> (Vec<FrameData>, usize) {
         let head = part("head", f);
         let torso = part("torso", f);
         let mut chains = [[[None; 3]; 2]; 2];
-        for (c, (upper, lower)) in CHAIN_PARTS.iter().enumerate() {
-            for k in 0..2 {
+        for (chain, (upper, lower)) in chains.iter_mut().zip(CHAIN_PARTS) {
+            for (k, slot) in chain.iter_mut().enumerate() {
                 let u = part(&format!("{upper}_{}", k + 1), f);
                 let l = part(&format!("{lower}_{}", k + 1), f);
                 let middle = match (u.map(end), l.map(start)) {
                     (Some(a), Some(b)) => Some(mean(a, b)),
                     (a, b) => a.or(b),
                 };
-                chains[c][k] = [u.map(start), middle, l.map(end)];
+                *slot = [u.map(start), middle, l.map(end)];
             }
         }
         frames.push(FrameData {
@@ -606,11 +606,6 @@ mod tests {
     use super::*;
     use kinogram::report::{InputInfo, MemoryJson, SegmentJson};
     use proptest::prelude::*;
-
-    /// Joint index of a name.
-    fn ji(name: &str) -> usize {
-        JOINT_NAMES.iter().position(|j| *j == name).unwrap()
-    }
 
     /// A standing person, left and right far apart (torso 100 px, radius 20),
     /// drifting right by one pixel a frame.
@@ -983,6 +978,23 @@ mod tests {
     }
 
     #[test]
+    fn a_missing_prediction_does_not_bias_the_mapping() {
+        let t = truth10();
+        // Whole clip swapped, and index 2's forearm never found: its wrist
+        // costs the same fixed error under either mapping.
+        let mut r = report_from_truth(&t, |_, _| true);
+        let la = r.parts.as_mut().unwrap().get_mut("lower_arm_2").unwrap();
+        la.iter_mut().for_each(|s| *s = None);
+        let e = evaluate(&r, &t).unwrap();
+        assert_eq!(e.pose.mapping.arms, Mapping::OneRight);
+        assert_eq!(e.pose.side_swap_rate.arms.swapped, 0);
+        // Index 2 is the left side: wrist_l missed, elbow_l from the upper arm.
+        assert_eq!(e.pose.per_joint["wrist_l"].correct, 0);
+        assert_eq!(e.pose.per_joint["elbow_l"].correct, 10);
+        assert_eq!(e.pose.n_correct, 140);
+    }
+
+    #[test]
     fn a_wrong_joint_is_a_miss_at_the_radius_edge() {
         let t = truth10();
         let mut r = report_from_truth(&t, |_, _| false);
@@ -1053,9 +1065,9 @@ mod tests {
                 "n_correct",
                 "n_correct_per_frame_mapping",
                 "n_joints_counted",
-                "per_joint",
                 "pck",
                 "pck_per_frame_mapping",
+                "per_joint",
                 "side_swap_rate",
                 "skipped_frames"
             ]
