@@ -8,6 +8,7 @@
 pub mod error;
 pub mod heap;
 pub mod run;
+pub mod eval;
 pub mod truth;
 pub mod y4m;
 
