@@ -5,7 +5,11 @@
 //! Every device here runs the same `Recorder` and `summarize` code as the
 //! board; `run` is the reference that tests and outside tools score.
 
+pub mod button;
+pub mod display;
 pub mod error;
+pub mod imagedir;
+pub mod printer;
 pub mod truth;
 pub mod y4m;
 
