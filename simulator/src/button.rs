@@ -69,6 +69,20 @@ pub struct Press {
 }
 
 /// A button that replays a scripted timeline of presses.
+///
+/// ```
+/// use kinogram_hal::{ButtonEventKind, RecordButton};
+/// use kinogram_sim::button::{ScriptedButton, SimClock};
+///
+/// let clock = SimClock::new();
+/// let mut button = ScriptedButton::parse("1.0,4.5:1.2", clock.clone())?;
+/// assert_eq!(button.poll_event(), Ok(None));
+/// clock.set_us(1_050_000); // the frame loop moves the clock
+/// let down = button.poll_event().ok().flatten().expect("pressed at 1.0 s");
+/// assert_eq!((down.kind, down.timestamp_us), (ButtonEventKind::Pressed, 1_000_000));
+/// assert_eq!(button.poll_event(), Ok(None)); // released only at 1.1 s
+/// # Ok::<(), kinogram_sim::SimError>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct ScriptedButton {
     presses: Vec<Press>,

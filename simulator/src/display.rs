@@ -50,6 +50,17 @@ fn point((x, y): (i32, i32)) -> Point {
 }
 
 /// Paints `list` onto `target`, first command to last, over what is there.
+///
+/// ```
+/// use kinogram_hal::{Cmd, EinkFrame, Gray, Size, VectorList};
+/// use kinogram_sim::display::{draw_vector, pattern::to_pattern};
+///
+/// let mut frame = EinkFrame::new(Size { width: 4, height: 2 });
+/// let mut list = VectorList::new();
+/// list.push(Cmd::Line { from: (0, 1), to: (3, 1), width: 1, color: Gray::BLACK });
+/// draw_vector(&list, &mut frame);
+/// assert_eq!(to_pattern(&frame), ["    ", "####"]);
+/// ```
 pub fn draw_vector(list: &VectorList, target: &mut EinkFrame) {
     for cmd in &list.cmds {
         // Drawing on an EinkFrame cannot fail (its error is Infallible).

@@ -28,6 +28,19 @@ use crate::SimError;
 const EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 
 /// A [`FrameSource`] over a folder of PNG / JPEG images.
+///
+/// ```no_run
+/// use kinogram_hal::{Fps, FrameBuf, FrameSource};
+/// use kinogram_sim::imagedir::ImageDirSource;
+///
+/// let fps = Fps::new(30, 1).expect("non-zero");
+/// let mut src = ImageDirSource::open(std::path::Path::new("clip/frames"), fps)?;
+/// let mut buf = FrameBuf::new(src.format());
+/// while let Some(info) = src.read_frame(&mut buf)? {
+///     println!("frame {} at {} us", info.index, info.timestamp_us);
+/// }
+/// # Ok::<(), kinogram_sim::SimError>(())
+/// ```
 #[derive(Debug)]
 pub struct ImageDirSource {
     files: Vec<PathBuf>,

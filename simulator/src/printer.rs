@@ -14,6 +14,16 @@ use crate::display::{ensure_dir, write_grey_png};
 use crate::SimError;
 
 /// A simulated printer writing PNG files.
+///
+/// ```no_run
+/// use kinogram_hal::{CardPrinter, PrintRaster};
+/// use kinogram_sim::printer::PngPrinter;
+///
+/// let mut printer = PngPrinter::new(384, std::path::Path::new("out"));
+/// printer.print(&PrintRaster::new(384, 100))?; // writes out/print-001.png
+/// assert_eq!(printer.prints(), 1);
+/// # Ok::<(), kinogram_sim::SimError>(())
+/// ```
 #[derive(Debug)]
 pub struct PngPrinter {
     width_dots: u32,

@@ -483,6 +483,21 @@ impl Converter {
 }
 
 /// A [`FrameSource`] over a Y4M stream: a file, stdin, or any reader.
+///
+/// ```
+/// use std::io::Cursor;
+/// use kinogram_hal::{FrameBuf, FrameSource, PixelFormat};
+/// use kinogram_sim::y4m::Y4mSource;
+///
+/// let clip = b"YUV4MPEG2 W2 H1 F25:1 Cmono XCOLORRANGE=FULL\nFRAME\n\x10\x20".to_vec();
+/// let mut src = Y4mSource::from_reader(Box::new(Cursor::new(clip)), "clip.y4m")?;
+/// assert_eq!(src.format().pixel, PixelFormat::Gray8);
+/// let mut buf = FrameBuf::new(src.format());
+/// let info = src.read_frame(&mut buf)?.expect("one frame");
+/// assert_eq!((info.index, info.timestamp_us, &buf.luma[..]), (0, 0, &[0x10, 0x20][..]));
+/// assert!(src.read_frame(&mut buf)?.is_none());
+/// # Ok::<(), kinogram_sim::SimError>(())
+/// ```
 pub struct Y4mSource {
     name: String,
     input: BufReader<Box<dyn Read + Send>>,
