@@ -509,6 +509,9 @@ pub struct Y4mSource {
     next: u64,
     /// The stream ended cleanly; later reads return `Ok(None)`.
     ended: bool,
+    /// The stream broke; later reads return this error again rather than
+    /// parsing from the middle of a frame.
+    failed: Option<SimError>,
     /// One frame's planes, Y then Cb then Cr.
     raw: Vec<u8>,
     /// One row of vertically filtered Cb and Cr, in quarter units.
@@ -598,6 +601,7 @@ impl Y4mSource {
             header,
             next: 0,
             ended: false,
+            failed: None,
             raw: vec![0; header.frame_bytes()],
             row_cb: vec![0; cw as usize],
             row_cr: vec![0; cw as usize],
@@ -824,11 +828,28 @@ impl FrameSource for Y4mSource {
                 ),
             ));
         }
-        if self.ended || !self.read_frame_header()? {
-            self.ended = true;
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        if self.ended {
             return Ok(None);
         }
-        self.read_planes()?;
+        match self.read_frame_header().and_then(|more| {
+            if more {
+                self.read_planes()?;
+            }
+            Ok(more)
+        }) {
+            Ok(true) => {}
+            Ok(false) => {
+                self.ended = true;
+                return Ok(None);
+            }
+            Err(e) => {
+                self.failed = Some(e.clone());
+                return Err(e);
+            }
+        }
         self.convert(buf);
         let index = self.next;
         self.next += 1;

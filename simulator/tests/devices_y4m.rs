@@ -357,6 +357,17 @@ fn truncated_last_frame_names_offset_and_counts() {
 }
 
 #[test]
+fn errors_are_sticky() {
+    let mut bytes = c444(2);
+    bytes.truncate(bytes.len() - 1);
+    let mut src = source(bytes).unwrap();
+    let mut buf = FrameBuf::new(src.format());
+    src.read_frame(&mut buf).unwrap().unwrap();
+    let first = src.read_frame(&mut buf).unwrap_err();
+    assert_eq!(src.read_frame(&mut buf).unwrap_err(), first);
+}
+
+#[test]
 fn truncated_frame_header() {
     let mut bytes = c444(1);
     bytes.extend_from_slice(b"FRA");
@@ -457,4 +468,38 @@ fn open_reads_a_file() {
         e.to_string().ends_with("is a folder, not a Y4M file"),
         "{e}"
     );
+}
+
+/// Set in the child process of `dash_reads_standard_input`.
+const STDIN_CHILD: &str = "KINOGRAM_TEST_Y4M_STDIN_CHILD";
+
+/// `open("-")` reads stdin: the test re-runs itself as a child process with
+/// a Y4M stream piped into its standard input.
+#[test]
+fn dash_reads_standard_input() {
+    if std::env::var_os(STDIN_CHILD).is_some() {
+        let mut src = Y4mSource::open(Path::new("-")).unwrap();
+        assert_eq!(src.name(), "stdin");
+        let mut buf = FrameBuf::new(src.format());
+        let mut n = 0;
+        while src.read_frame(&mut buf).unwrap().is_some() {
+            n += 1;
+        }
+        println!("child read {n} frames");
+        return;
+    }
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "dash_reads_standard_input", "--nocapture"])
+        .env(STDIN_CHILD, "1")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&c444(4)).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "child failed: {stdout}");
+    assert!(stdout.contains("child read 4 frames"), "{stdout}");
 }
