@@ -182,7 +182,11 @@ pub(crate) fn ensure_dir(dir: &Path) -> Result<(), SimError> {
 pub struct PngDisplay {
     size: Size,
     dir: PathBuf,
+    /// The last screen shown.
     frame: EinkFrame,
+    /// Where the next screen is rasterised; swapped with `frame` once its
+    /// PNG is written, so a failed show leaves `last()` as it was.
+    next: EinkFrame,
     shown: usize,
     scratch: Vec<u8>,
 }
@@ -194,6 +198,7 @@ impl PngDisplay {
             size,
             dir: dir.to_path_buf(),
             frame: EinkFrame::new(size),
+            next: EinkFrame::new(size),
             shown: 0,
             scratch: Vec::with_capacity(size.width as usize * size.height as usize),
         }
@@ -242,15 +247,16 @@ impl CardDisplay for PngDisplay {
                         ),
                     ));
                 }
-                self.frame.clone_from(r);
+                self.next.clone_from(r);
             }
             Screen::Vector(list) => {
-                self.frame.fill(Gray::WHITE);
-                draw_vector(list, &mut self.frame);
+                self.next.fill(Gray::WHITE);
+                draw_vector(list, &mut self.next);
             }
         }
         ensure_dir(&self.dir)?;
-        write_eink_png(&self.frame, &path, &mut self.scratch)?;
+        write_eink_png(&self.next, &path, &mut self.scratch)?;
+        std::mem::swap(&mut self.frame, &mut self.next);
         self.shown += 1;
         Ok(())
     }

@@ -1060,6 +1060,37 @@ mod tests {
     }
 
     #[test]
+    fn cosited_upsampling_interpolates_odd_columns() {
+        for cs in ["C420mpeg2", "C422"] {
+            let rows = if cs == "C422" { 2 } else { 1 };
+            let mut data =
+                format!("YUV4MPEG2 W4 H2 F1:1 {cs} XCOLORRANGE=FULL\nFRAME\n").into_bytes();
+            data.extend_from_slice(&[128; 8]);
+            for _ in 0..rows {
+                data.extend_from_slice(&[0, 255]);
+            }
+            data.extend(std::iter::repeat_n(128, 2 * rows));
+            let mut src = Y4mSource::from_reader(Box::new(Cursor::new(data)), "t").unwrap();
+            let mut buf = FrameBuf::new(src.format());
+            src.read_frame(&mut buf).unwrap().unwrap();
+            let blue: Vec<u8> = buf.rgb.chunks(3).map(|p| p[2]).collect();
+            let conv = Converter::new(ColorRange::Full);
+            // Cb per column: 0, (0 + 255) / 2 -> 128, 255, 255 (edge held).
+            let row: Vec<u8> = [0, 128, 255, 255]
+                .iter()
+                .map(|&cb| conv.rgb(128, cb, 128)[2])
+                .collect();
+            assert_eq!(blue, [row.clone(), row].concat(), "{cs}");
+        }
+    }
+
+    #[test]
+    fn source_can_move_to_another_thread() {
+        fn is_send<T: Send>() {}
+        is_send::<Y4mSource>();
+    }
+
+    #[test]
     fn centred_upsampling_blends_neighbours() {
         // 4x2 C420jpeg, full range: Y = 128, Cb = [0, 255] -> centred filter
         // gives 3/4 + 1/4 mixes at the inner columns.

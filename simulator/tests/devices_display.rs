@@ -153,6 +153,17 @@ fn write_failure_names_the_file() {
     assert!(!text.contains('\n'));
     assert_eq!(d.shown(), 0);
     assert!(d.last().is_none());
+    // Once the way is clear, numbering resumes at 1; a later failure keeps
+    // the last good frame.
+    std::fs::remove_dir(dir.join("screen-001.png")).unwrap();
+    let mut black = VectorList::new();
+    black.push(Cmd::Clear(Gray::BLACK));
+    d.show(&Screen::Vector(black)).unwrap();
+    assert!(dir.join("screen-001.png").is_file());
+    std::fs::create_dir_all(dir.join("screen-002.png")).unwrap();
+    d.show(&Screen::Vector(VectorList::new())).unwrap_err();
+    assert_eq!(d.shown(), 1);
+    assert_eq!(to_pattern(d.last().unwrap()), ["##"; 2]);
 
     // A file where the folder should be.
     let file = folder("not_a_dir");
