@@ -503,3 +503,88 @@ fn dash_reads_standard_input() {
     assert!(out.status.success(), "child failed: {stdout}");
     assert!(stdout.contains("child read 4 frames"), "{stdout}");
 }
+
+/// Encodes RGB as ffmpeg does for the shared clips: limited-range BT.601,
+/// `C420mpeg2` (chroma co-sited with even columns, centred vertically).
+fn encode_limited_420mpeg2(w: usize, h: usize, rgb: &[u8], out: &mut Vec<u8>) {
+    let px = |x: usize, y: usize| {
+        let i = 3 * (y.min(h - 1) * w + x.min(w - 1));
+        (
+            f64::from(rgb[i]),
+            f64::from(rgb[i + 1]),
+            f64::from(rgb[i + 2]),
+        )
+    };
+    out.extend_from_slice(b"FRAME\n");
+    for y in 0..h {
+        for x in 0..w {
+            let (r, g, b) = px(x, y);
+            out.push((16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0).round() as u8);
+        }
+    }
+    for plane in 0..2 {
+        for cy in 0..h.div_ceil(2) {
+            for cx in 0..w.div_ceil(2) {
+                let mut acc = 0.0;
+                for (dx, wx) in [(-1i64, 0.25), (0, 0.5), (1, 0.25)] {
+                    for dy in 0..2 {
+                        let x = (2 * cx as i64 + dx).max(0) as usize;
+                        let (r, g, b) = px(x, 2 * cy + dy);
+                        let c = if plane == 0 {
+                            (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0
+                        } else {
+                            (112.0 * r - 93.786 * g - 18.214 * b) / 255.0
+                        };
+                        acc += wx * 0.5 * c;
+                    }
+                }
+                out.push((128.0 + acc).round().clamp(0.0, 255.0) as u8);
+            }
+        }
+    }
+}
+
+/// Real footage through the ffmpeg-style limited-range path: the shared
+/// bicep-curl JPEGs, encoded as `kinogram-sim run -` would receive them from
+/// `ffmpeg -f yuv4mpegpipe`, read back close to the originals.
+#[test]
+fn real_frames_through_limited_range_420mpeg2() {
+    let dir = Path::new("/work/shared/data/real/bicep_curl/frames");
+    if !dir.is_dir() {
+        eprintln!("skipped: {} is not present", dir.display());
+        return;
+    }
+    let mut bytes =
+        b"YUV4MPEG2 W320 H180 F30:1 Ip A1:1 C420mpeg2 XYSCSS=420MPEG2 XCOLORRANGE=LIMITED\n"
+            .to_vec();
+    let mut originals = Vec::new();
+    for k in [0, 20, 40] {
+        let img = image::open(dir.join(format!("{k:06}.jpg")))
+            .unwrap()
+            .into_rgb8();
+        encode_limited_420mpeg2(320, 180, img.as_raw(), &mut bytes);
+        originals.push(img.into_raw());
+    }
+    let mut src = source(bytes).unwrap();
+    let mut buf = FrameBuf::new(src.format());
+    for orig in &originals {
+        src.read_frame(&mut buf).unwrap().unwrap();
+        let diffs: Vec<u32> = buf
+            .rgb
+            .iter()
+            .zip(orig)
+            .map(|(a, b)| u32::from(a.abs_diff(*b)))
+            .collect();
+        let mean = f64::from(diffs.iter().sum::<u32>()) / diffs.len() as f64;
+        assert!(mean < 1.0, "mean RGB error {mean}");
+        let luma_err = buf
+            .luma
+            .iter()
+            .zip(orig.chunks_exact(3))
+            .map(|(&l, p)| l.abs_diff(luma_of(p[0], p[1], p[2])))
+            .max()
+            .unwrap();
+        assert!(luma_err <= 2, "luma off by {luma_err}");
+    }
+    assert!(src.read_frame(&mut buf).unwrap().is_none());
+}
