@@ -5,10 +5,14 @@
 //! Every device here runs the same `Recorder` and `summarize` code as the
 //! board; `run` is the reference that tests and outside tools score.
 
+pub mod button;
+pub mod display;
 pub mod error;
-pub mod heap;
-pub mod run;
 pub mod eval;
+pub mod heap;
+pub mod imagedir;
+pub mod printer;
+pub mod run;
 pub mod truth;
 pub mod y4m;
 
