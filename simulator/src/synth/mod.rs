@@ -473,7 +473,8 @@ impl SyntheticScene {
             }
         }
         let (w, h) = (f64::from(self.opts.width), f64::from(self.opts.height));
-        let mut tracks: Vec<Vec<Option<[f64; 2]>>> = vec![Vec::with_capacity(frames); 15];
+        let mut tracks: Vec<Vec<Option<[f64; 2]>>> =
+            (0..15).map(|_| Vec::with_capacity(frames)).collect();
         for n in 0..frames {
             let t = self.time(n);
             let shake = self.shake.at(t);
@@ -546,7 +547,7 @@ impl SyntheticScene {
         }
         if self.opts.noise > 0.0 {
             let sigma = self.opts.noise as f32;
-            let mut g = SplitMix64::stream(self.opts.seed ^ 0x6E6F_6973_65, index as u64);
+            let mut g = SplitMix64::stream(self.opts.seed ^ 0x006E_6F69_7365, index as u64);
             for v in rgb.iter_mut() {
                 let n = f32::from(*v) + sigma * g.normal_fast();
                 *v = (n + 0.5).clamp(0.0, 255.0) as u8;

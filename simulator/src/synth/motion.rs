@@ -324,7 +324,7 @@ pub(crate) fn exercise_pose(ex: Exercise, rep: u32, amp: f64, e: f64) -> Pose {
             }
         }
         Exercise::SideBend => {
-            let side = if rep % 2 == 0 { 1.0 } else { -1.0 };
+            let side = if rep.is_multiple_of(2) { 1.0 } else { -1.0 };
             p.tilt = side * deg(30.0) * e;
         }
     }

@@ -166,12 +166,12 @@ pub(crate) fn figure_prims(
     let (up, fwd, yaw) = (sk.up, sk.fwd, sk.yaw);
     let down = [0.0, -1.0, 0.0];
     // Head: hair cap behind, face in front, eyes when they face the camera.
-    let hair_c = add(sk.head, scale(fwd, -0.07));
+    let hair_c = add(add(sk.head, scale(fwd, -0.1)), scale(up, 0.06));
     cap(
         hair_c,
-        add(hair_c, scale(up, 0.16)),
-        0.41,
-        0.41,
+        add(hair_c, scale(up, 0.14)),
+        0.42,
+        0.42,
         outfit.hair,
         0.03,
         true,
@@ -243,7 +243,7 @@ pub(crate) fn figure_prims(
             add(scale(down, 0.12), scale(sub(sk.toes[s], j[an]), -0.12)),
         );
         let toe = add(sk.toes[s], scale(down, 0.14));
-        cap(heel, toe, 0.19, 0.17, outfit.shoes, -0.09, true);
+        cap(heel, toe, 0.22, 0.19, outfit.shoes, -0.09, true);
         cap(j[sh], j[el], 0.26, 0.21, outfit.sleeve, 0.1, true);
         cap(j[el], j[wr], 0.2, 0.15, outfit.skin, 0.1, true);
         let tip = add(j[wr], scale(sub(sk.hands[s], j[wr]), 0.75));
@@ -258,7 +258,7 @@ fn bounds(p: &Prim, w: usize, h: usize) -> Option<(usize, usize, usize, usize)> 
     let y0 = (p.a[1].min(p.b[1]) - r).floor().max(0.0);
     let x1 = (p.a[0].max(p.b[0]) + r).ceil().min(w as f32 - 1.0);
     let y1 = (p.a[1].max(p.b[1]) + r).ceil().min(h as f32 - 1.0);
-    (x0 <= x1 && y0 <= y1).then(|| (x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+    (x0 <= x1 && y0 <= y1).then_some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
 }
 
 /// Calls `f(index, coverage, offset / radius)` for every pixel the capsule

@@ -291,10 +291,10 @@ fn mask_covers_the_joints_and_only_the_patient() {
     for n in 0..t.frames {
         s.render_mask(n, &mut mask);
         assert!(mask.iter().all(|&m| m == 0 || m == 255));
-        for k in 0..15 {
-            if let Some(p) = track(t, k)[n] {
+        for name in JOINT_NAMES {
+            if let Some(p) = t.joint(name).unwrap()[n] {
                 let (x, y) = (p[0].round() as usize, p[1].round() as usize);
-                assert_eq!(mask[y * w + x], 255, "frame {n} joint {}", JOINT_NAMES[k]);
+                assert_eq!(mask[y * w + x], 255, "frame {n} joint {name}");
             }
         }
         area.push(mask.iter().filter(|&&m| m == 255).count());
