@@ -62,7 +62,7 @@ use crate::truth::{Truth, JOINT_NAMES};
 use crate::y4m::{Chroma, Y4mWriter};
 
 use motion::{Pose, Script, Skeleton};
-use render::{Background, Camera, Clutter, Outfit, Prim};
+use render::{Background, Camera, Clutter, Fabric, Outfit, Prim};
 use rng::SplitMix64;
 
 /// Share of the frame height the standing person fills (crown to soles).
@@ -356,6 +356,7 @@ pub struct SyntheticScene {
     script: Script,
     camera: Camera,
     background: Background,
+    fabric: Fabric,
     clutter: Vec<Clutter>,
     patient: Outfit,
     bystander: Option<Bystander>,
@@ -414,6 +415,7 @@ impl SyntheticScene {
             script,
             camera,
             background,
+            fabric: Fabric::new(opts.seed ^ 0xFAB),
             clutter,
             patient,
             bystander,
@@ -528,7 +530,7 @@ impl SyntheticScene {
         let rgb = &mut buf.rgb;
         self.background.blit(rgb, w, h, shake);
         for c in &self.clutter {
-            c.draw(rgb, w, h, t, shake);
+            c.draw(rgb, [w, h], t, shake, &self.fabric);
         }
         let mut prims = Vec::with_capacity(64);
         let cam = &self.camera;
@@ -543,7 +545,7 @@ impl SyntheticScene {
         self.patient_prims(t, shake, &mut prims);
         prims.sort_by(|a, b| a.depth.total_cmp(&b.depth));
         for p in &prims {
-            render::draw_rgb(rgb, w, h, p);
+            render::draw_rgb(rgb, w, h, p, &self.fabric);
         }
         if self.opts.noise > 0.0 {
             let sigma = self.opts.noise as f32;

@@ -51,6 +51,8 @@ pub(crate) struct Outfit {
     pub(crate) skin: Rgb,
     pub(crate) hair: Rgb,
     pub(crate) shoes: Rgb,
+    /// Horizontal stripes on the shirt.
+    pub(crate) striped: bool,
 }
 
 const SHIRTS: [Rgb; 6] = [
@@ -105,6 +107,7 @@ impl Outfit {
             skin: pick(rng, &SKINS),
             hair: pick(rng, &HAIRS),
             shoes: pick(rng, &SHOES),
+            striped: rng.coin(),
         }
     }
 
@@ -118,6 +121,7 @@ impl Outfit {
             skin: pick(rng, &SKINS),
             hair: pick(rng, &HAIRS),
             shoes: [236.0, 236.0, 236.0],
+            striped: false,
         }
     }
 }
@@ -132,8 +136,87 @@ pub(crate) struct Prim {
     pub(crate) color: Rgb,
     /// Painter's order key: larger is nearer the camera.
     pub(crate) depth: f64,
+    /// How the surface looks.
+    pub(crate) look: Look,
+    /// Where in the fabric tile this capsule's texture starts.
+    pub(crate) tex_off: [f32; 2],
+}
+
+/// Surface finish of a capsule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Look {
     /// Lit as a round surface (else flat colour).
     pub(crate) shade: bool,
+    /// Relative amplitude of the fabric texture, attached to the capsule so
+    /// that it moves with the limb (something for optical flow to follow).
+    pub(crate) tex: f32,
+    /// Period in pixels of stripes across the capsule axis, 0 for none.
+    pub(crate) stripe: f32,
+}
+
+/// Skin: lit, faint texture.
+pub(crate) const SKIN: Look = Look {
+    shade: true,
+    tex: 0.04,
+    stripe: 0.0,
+};
+/// Cloth: lit, visible weave and folds.
+pub(crate) const CLOTH: Look = Look {
+    shade: true,
+    tex: 0.13,
+    stripe: 0.0,
+};
+/// Hair: lit, strong texture.
+const HAIR: Look = Look {
+    shade: true,
+    tex: 0.25,
+    stripe: 0.0,
+};
+/// Flat colour (eyes).
+const FLAT: Look = Look {
+    shade: false,
+    tex: 0.0,
+    stripe: 0.0,
+};
+
+/// Side of the square fabric texture tile, pixels (a power of two).
+const TILE: usize = 64;
+
+/// A tileable smooth-noise texture in `[-1, 1]`, sampled in capsule
+/// coordinates (along the axis, across it).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Fabric(Vec<f32>);
+
+impl Fabric {
+    /// Two octaves of value noise, wrapped to the tile.
+    pub(crate) fn new(seed: u64) -> Self {
+        let t = TILE as f64;
+        let mut v = Vec::with_capacity(TILE * TILE);
+        for j in 0..TILE {
+            for i in 0..TILE {
+                // Sum four shifted copies with blend weights so the tile wraps.
+                let (x, y) = (i as f64, j as f64);
+                let (wx, wy) = (x / t, y / t);
+                let f = |x: f64, y: f64| {
+                    0.7 * value_noise(seed, x, y, 4.0) + 0.3 * value_noise(seed ^ 1, x, y, 1.7)
+                };
+                let n = (1.0 - wx) * (1.0 - wy) * f(x, y)
+                    + wx * (1.0 - wy) * f(x - t, y)
+                    + (1.0 - wx) * wy * f(x, y - t)
+                    + wx * wy * f(x - t, y - t);
+                v.push((1.6 * n).clamp(-1.0, 1.0) as f32);
+            }
+        }
+        Self(v)
+    }
+
+    fn at(&self, u: f32, v: f32) -> f32 {
+        let (i, j) = (
+            u.floor() as i32 as usize & (TILE - 1),
+            v.floor() as i32 as usize & (TILE - 1),
+        );
+        self.0[j * TILE + i]
+    }
 }
 
 /// Effective half width of an elliptic cross-section `(wide, deep)` seen at `yaw`.
@@ -150,8 +233,9 @@ pub(crate) fn figure_prims(
     out: &mut Vec<Prim>,
 ) {
     let s = cam.s;
-    let mut cap = |a: V3, b: V3, ra: f64, rb: f64, color: Rgb, bias: f64, shade: bool| {
+    let mut cap = |a: V3, b: V3, ra: f64, rb: f64, color: Rgb, bias: f64, look: Look| {
         let (pa, pb) = (cam.project(a, shake), cam.project(b, shake));
+        let k = out.len() as f32;
         out.push(Prim {
             a: [pa[0] as f32, pa[1] as f32],
             b: [pb[0] as f32, pb[1] as f32],
@@ -159,7 +243,8 @@ pub(crate) fn figure_prims(
             rb: (rb * s) as f32,
             color,
             depth: 0.5 * (a[2] + b[2]) + bias,
-            shade,
+            look,
+            tex_off: [(k * 17.0) % 64.0, (k * 29.0) % 64.0],
         });
     };
     let j = &sk.joints;
@@ -174,7 +259,7 @@ pub(crate) fn figure_prims(
         0.42,
         outfit.hair,
         0.03,
-        true,
+        HAIR,
     );
     cap(
         add(sk.head, scale(up, -0.12)),
@@ -183,7 +268,7 @@ pub(crate) fn figure_prims(
         0.38,
         outfit.skin,
         0.06,
-        true,
+        SKIN,
     );
     for side in [1.0, -1.0] {
         let eye = add(
@@ -191,7 +276,7 @@ pub(crate) fn figure_prims(
             add(scale(fwd, 0.35), scale(sk.left, 0.15 * side)),
         );
         if eye[2] - sk.head[2] > 0.1 {
-            cap(eye, eye, 0.05, 0.05, [40.0, 30.0, 30.0], 0.5, false);
+            cap(eye, eye, 0.05, 0.05, [40.0, 30.0, 30.0], 0.5, FLAT);
         }
     }
     let neck = j[joint::NECK];
@@ -202,7 +287,7 @@ pub(crate) fn figure_prims(
         0.19,
         tint(outfit.skin, 0.92),
         0.02,
-        true,
+        SKIN,
     );
     // Trunk: chest to waist, shoulder yoke, trousers across the hips.
     let pelvis = j[joint::PELVIS];
@@ -213,7 +298,14 @@ pub(crate) fn figure_prims(
         section(0.62, 0.46, yaw),
         outfit.shirt,
         0.0,
-        true,
+        Look {
+            stripe: if outfit.striped {
+                (0.33 * s) as f32
+            } else {
+                0.0
+            },
+            ..CLOTH
+        },
     );
     cap(
         j[joint::arm(0)[0]],
@@ -222,7 +314,7 @@ pub(crate) fn figure_prims(
         0.3,
         outfit.shirt,
         0.01,
-        true,
+        CLOTH,
     );
     cap(
         j[joint::leg(0)[0]],
@@ -231,23 +323,23 @@ pub(crate) fn figure_prims(
         0.42,
         outfit.trousers,
         -0.05,
-        true,
+        CLOTH,
     );
     for s in 0..2 {
         let [sh, el, wr] = joint::arm(s);
         let [hp, kn, an] = joint::leg(s);
-        cap(j[hp], j[kn], 0.40, 0.30, outfit.trousers, -0.1, true);
-        cap(j[kn], j[an], 0.29, 0.2, outfit.trousers, -0.1, true);
+        cap(j[hp], j[kn], 0.40, 0.30, outfit.trousers, -0.1, CLOTH);
+        cap(j[kn], j[an], 0.29, 0.2, outfit.trousers, -0.1, CLOTH);
         let heel = add(
             j[an],
             add(scale(down, 0.12), scale(sub(sk.toes[s], j[an]), -0.12)),
         );
         let toe = add(sk.toes[s], scale(down, 0.14));
-        cap(heel, toe, 0.22, 0.19, outfit.shoes, -0.09, true);
-        cap(j[sh], j[el], 0.26, 0.21, outfit.sleeve, 0.1, true);
-        cap(j[el], j[wr], 0.2, 0.15, outfit.skin, 0.1, true);
+        cap(heel, toe, 0.22, 0.19, outfit.shoes, -0.09, CLOTH);
+        cap(j[sh], j[el], 0.26, 0.21, outfit.sleeve, 0.1, CLOTH);
+        cap(j[el], j[wr], 0.2, 0.15, outfit.skin, 0.1, SKIN);
         let tip = add(j[wr], scale(sub(sk.hands[s], j[wr]), 0.75));
-        cap(j[wr], tip, 0.15, 0.13, tint(outfit.skin, 0.96), 0.11, true);
+        cap(j[wr], tip, 0.15, 0.13, tint(outfit.skin, 0.96), 0.11, SKIN);
     }
 }
 
@@ -261,15 +353,22 @@ fn bounds(p: &Prim, w: usize, h: usize) -> Option<(usize, usize, usize, usize)> 
     (x0 <= x1 && y0 <= y1).then_some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
 }
 
-/// Calls `f(index, coverage, offset / radius)` for every pixel the capsule
-/// touches; the offset is from the nearest axis point to the pixel.
-fn raster(p: &Prim, w: usize, h: usize, mut f: impl FnMut(usize, f32, [f32; 2])) {
+/// Calls `f(index, coverage, offset / radius, [along, across])` for every
+/// pixel the capsule touches; the offset is from the nearest axis point to
+/// the pixel, `along` and `across` are pixels in the capsule's own frame.
+fn raster(p: &Prim, w: usize, h: usize, mut f: impl FnMut(usize, f32, [f32; 2], [f32; 2])) {
     let Some((x0, y0, x1, y1)) = bounds(p, w, h) else {
         return;
     };
     let ab = [p.b[0] - p.a[0], p.b[1] - p.a[1]];
     let len2 = ab[0] * ab[0] + ab[1] * ab[1];
     let inv = if len2 > 1e-9 { 1.0 / len2 } else { 0.0 };
+    let len = len2.sqrt();
+    let axis = if len > 1e-6 {
+        [ab[0] / len, ab[1] / len]
+    } else {
+        [1.0, 0.0]
+    };
     for y in y0..=y1 {
         let py = y as f32;
         for x in x0..=x1 {
@@ -282,16 +381,19 @@ fn raster(p: &Prim, w: usize, h: usize, mut f: impl FnMut(usize, f32, [f32; 2]))
             let cov = (r - dist + 0.5).clamp(0.0, 1.0);
             if cov > 0.0 {
                 let k = 1.0 / r.max(0.5);
-                f(y * w + x, cov, [d[0] * k, d[1] * k]);
+                let along = ap[0] * axis[0] + ap[1] * axis[1];
+                let across = axis[0] * ap[1] - axis[1] * ap[0];
+                f(y * w + x, cov, [d[0] * k, d[1] * k], [along, across]);
             }
         }
     }
 }
 
 /// Draws a capsule into an interleaved RGB image.
-pub(crate) fn draw_rgb(rgb: &mut [u8], w: usize, h: usize, p: &Prim) {
-    raster(p, w, h, |i, cov, n| {
-        let k = if p.shade {
+pub(crate) fn draw_rgb(rgb: &mut [u8], w: usize, h: usize, p: &Prim, fabric: &Fabric) {
+    let look = p.look;
+    raster(p, w, h, |i, cov, n, uv| {
+        let mut k = if look.shade {
             let (nx, ny) = (n[0].clamp(-1.0, 1.0), n[1].clamp(-1.0, 1.0));
             let nz = (1.0 - nx * nx - ny * ny).max(0.0).sqrt();
             let diff = (nx * LIGHT[0] + ny * LIGHT[1] + nz * LIGHT[2]).max(0.0);
@@ -299,6 +401,13 @@ pub(crate) fn draw_rgb(rgb: &mut [u8], w: usize, h: usize, p: &Prim) {
         } else {
             1.0
         };
+        if look.tex > 0.0 {
+            k *= 1.0 + look.tex * fabric.at(uv[0] + p.tex_off[0], uv[1] + p.tex_off[1]);
+        }
+        if look.stripe > 0.0 {
+            let phase = uv[0] * (std::f32::consts::TAU / look.stripe);
+            k *= 0.9 + 0.1 * phase.sin().clamp(-0.6, 0.6) / 0.6;
+        }
         let px = &mut rgb[3 * i..3 * i + 3];
         for (c, base) in px.iter_mut().zip(p.color) {
             let v = (base * k).min(255.0);
@@ -309,7 +418,7 @@ pub(crate) fn draw_rgb(rgb: &mut [u8], w: usize, h: usize, p: &Prim) {
 
 /// Marks a capsule in a mask (255 where coverage ≥ ½).
 pub(crate) fn draw_mask(mask: &mut [u8], w: usize, h: usize, p: &Prim) {
-    raster(p, w, h, |i, cov, _| {
+    raster(p, w, h, |i, cov, _, _| {
         if cov >= 0.5 {
             mask[i] = 255;
         }
@@ -651,7 +760,15 @@ impl Clutter {
     }
 
     /// Draws the object at time `t`.
-    pub(crate) fn draw(&self, rgb: &mut [u8], w: usize, h: usize, t: f64, shake: [f64; 2]) {
+    pub(crate) fn draw(
+        &self,
+        rgb: &mut [u8],
+        size: [usize; 2],
+        t: f64,
+        shake: [f64; 2],
+        fabric: &Fabric,
+    ) {
+        let [w, h] = size;
         let span = w as f64 + 4.0 * self.size;
         let x = (self.x0 + self.vx * t).rem_euclid(span) - 2.0 * self.size + shake[0];
         let y = self.y + shake[1];
@@ -663,9 +780,10 @@ impl Clutter {
                 rb: self.size as f32,
                 color: self.color,
                 depth: 0.0,
-                shade: true,
+                look: SKIN,
+                tex_off: [0.0, 0.0],
             };
-            draw_rgb(rgb, w, h, &p);
+            draw_rgb(rgb, w, h, &p, fabric);
             // A band that rolls with the ball, so its surface has texture.
             let ang = (self.x0 + self.vx * t) / self.size;
             let c = [
@@ -679,9 +797,10 @@ impl Clutter {
                 rb: (0.25 * self.size) as f32,
                 color: [245.0, 245.0, 240.0],
                 depth: 0.0,
-                shade: true,
+                look: SKIN,
+                tex_off: [0.0, 0.0],
             };
-            draw_rgb(rgb, w, h, &band);
+            draw_rgb(rgb, w, h, &band, fabric);
         } else {
             let half = self.size;
             let x0 = (x - half).floor().max(0.0) as usize;

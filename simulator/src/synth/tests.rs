@@ -456,4 +456,19 @@ fn preview_and_speed() {
         let img = image::RgbImage::from_raw(t.width, t.height, buf.rgb.clone()).unwrap();
         img.save(dir.join(format!("{view}-rest.png"))).unwrap();
     }
+    // The walk-in and the turn.
+    let o = SynthOptions {
+        lead_in: 0.5,
+        ..o.clone()
+    };
+    let s = SyntheticScene::new(&o).unwrap();
+    let mut buf = FrameBuf::new(s.format());
+    for (i, ph) in s.script.phases.iter().take(3).enumerate() {
+        for k in 1..4 {
+            let n = s.frame_at_or_after(ph.start + f64::from(k) * 0.25 * ph.dur);
+            s.render_frame(n, &mut buf).unwrap();
+            let img = image::RgbImage::from_raw(o.width, o.height, buf.rgb.clone()).unwrap();
+            img.save(dir.join(format!("walk-{i}-{k}.png"))).unwrap();
+        }
+    }
 }
