@@ -8,6 +8,36 @@
 //! lengths (see `motion`), so the truth is analytic: it is computed at
 //! construction, not measured from pixels.
 //!
+//! The figure wears a shirt with long sleeves, trousers and shoes, with skin
+//! on the forearms, hands, neck and head; each body segment is a shaded
+//! capsule with a fabric texture fixed to it (so optical flow has something
+//! to follow on the body), drawn back to front by depth. The room is a
+//! textured wall with tiles, posters and a clock over a plank floor; options
+//! add noise, camera shake, sliding clutter and a therapist standing by.
+//!
+//! ```
+//! use kinogram_hal::{FrameBuf, FrameSource};
+//! use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+//!
+//! let opts = SynthOptions {
+//!     exercises: parse_exercises("squat,arm-raise")?,
+//!     reps: 1,
+//!     width: 96,
+//!     height: 72,
+//!     ..SynthOptions::default()
+//! };
+//! let mut scene = SyntheticScene::new(&opts)?;
+//! let mut frame = FrameBuf::new(scene.format());
+//! let mut mask = vec![0u8; 96 * 72];
+//! while let Some(info) = scene.read_frame(&mut frame)? {
+//!     scene.render_mask(info.index as usize, &mut mask);
+//! }
+//! let truth = scene.truth();
+//! assert_eq!(truth.frames, scene.frame_count());
+//! assert_eq!(truth.boundaries.len(), 2 * 4); // out, hold, back, rest per rep
+//! # Ok::<(), kinogram_sim::SimError>(())
+//! ```
+//!
 //! # The script
 //!
 //! - With `lead_in > 0`: the empty room for `lead_in` s, then the person

@@ -292,10 +292,10 @@ pub(crate) fn figure_prims(
     // Trunk: chest to waist, shoulder yoke, trousers across the hips.
     let pelvis = j[joint::PELVIS];
     cap(
-        add(neck, scale(up, -0.45)),
-        add(pelvis, scale(up, 0.4)),
-        section(0.78, 0.52, yaw),
-        section(0.62, 0.46, yaw),
+        add(neck, scale(up, -0.5)),
+        add(pelvis, scale(up, 0.45)),
+        section(0.82, 0.52, yaw),
+        section(0.64, 0.46, yaw),
         outfit.shirt,
         0.0,
         Look {
@@ -310,8 +310,8 @@ pub(crate) fn figure_prims(
     cap(
         j[joint::arm(0)[0]],
         j[joint::arm(1)[0]],
-        0.3,
-        0.3,
+        0.34,
+        0.34,
         outfit.shirt,
         0.01,
         CLOTH,
@@ -328,18 +328,18 @@ pub(crate) fn figure_prims(
     for s in 0..2 {
         let [sh, el, wr] = joint::arm(s);
         let [hp, kn, an] = joint::leg(s);
-        cap(j[hp], j[kn], 0.40, 0.30, outfit.trousers, -0.1, CLOTH);
-        cap(j[kn], j[an], 0.29, 0.2, outfit.trousers, -0.1, CLOTH);
+        cap(j[hp], j[kn], 0.45, 0.33, outfit.trousers, -0.1, CLOTH);
+        cap(j[kn], j[an], 0.32, 0.22, outfit.trousers, -0.1, CLOTH);
         let heel = add(
             j[an],
             add(scale(down, 0.12), scale(sub(sk.toes[s], j[an]), -0.12)),
         );
         let toe = add(sk.toes[s], scale(down, 0.14));
         cap(heel, toe, 0.22, 0.19, outfit.shoes, -0.09, CLOTH);
-        cap(j[sh], j[el], 0.26, 0.21, outfit.sleeve, 0.1, CLOTH);
-        cap(j[el], j[wr], 0.2, 0.15, outfit.skin, 0.1, SKIN);
+        cap(j[sh], j[el], 0.28, 0.22, outfit.sleeve, 0.1, CLOTH);
+        cap(j[el], j[wr], 0.21, 0.15, outfit.skin, 0.1, SKIN);
         let tip = add(j[wr], scale(sub(sk.hands[s], j[wr]), 0.75));
-        cap(j[wr], tip, 0.15, 0.13, tint(outfit.skin, 0.96), 0.11, SKIN);
+        cap(j[wr], tip, 0.16, 0.14, tint(outfit.skin, 0.96), 0.11, SKIN);
     }
 }
 

@@ -456,6 +456,19 @@ fn preview_and_speed() {
         let img = image::RgbImage::from_raw(t.width, t.height, buf.rgb.clone()).unwrap();
         img.save(dir.join(format!("{view}-rest.png"))).unwrap();
     }
+    // A large frame to judge the figure.
+    let big = SynthOptions {
+        width: 640,
+        height: 480,
+        exercises: vec![Exercise::ArmRaise],
+        ..o.clone()
+    };
+    let s = SyntheticScene::new(&big).unwrap();
+    let mut buf = FrameBuf::new(s.format());
+    let n = s.frame_at_or_after(s.script.phases[1].start + 0.5 * s.script.phases[1].dur);
+    s.render_frame(n, &mut buf).unwrap();
+    let img = image::RgbImage::from_raw(640, 480, buf.rgb.clone()).unwrap();
+    img.save(dir.join("big.png")).unwrap();
     // The walk-in and the turn.
     let o = SynthOptions {
         lead_in: 0.5,
