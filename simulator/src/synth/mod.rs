@@ -377,6 +377,39 @@ impl Bystander {
     }
 }
 
+/// What the patient does during one scripted sub-action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SubActionKind {
+    /// Nobody in the room (the lead-in).
+    Absent,
+    /// Walking in from the side to the centre.
+    WalkIn,
+    /// Turning on the spot to face the camera.
+    Turn,
+    /// Holding still, at rest or at the top of a movement.
+    Pause,
+    /// Moving from rest to the top of the exercise.
+    MoveOut,
+    /// Moving from the top back to rest.
+    MoveBack,
+}
+
+/// One scripted sub-action as a half-open frame range `[start, end)`.
+/// The starts after the first are exactly `truth.boundaries`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SubAction {
+    /// First frame.
+    pub start: usize,
+    /// One past the last frame.
+    pub end: usize,
+    /// What happens.
+    pub kind: SubActionKind,
+    /// The exercise of pauses and moves (`None` for the walk-in).
+    pub exercise: Option<Exercise>,
+    /// 0-based repetition within the exercise (0 outside exercises).
+    pub rep: u32,
+}
+
 /// A synthetic exercise clip: a [`FrameSource`] of [`PixelFormat::LumaRgb8`]
 /// frames rendered on demand, with its [`Truth`] and a patient mask.
 #[derive(Debug, Clone)]
@@ -473,6 +506,48 @@ impl SyntheticScene {
     /// The ground truth: boundaries and all 15 joints per frame.
     pub fn truth(&self) -> &Truth {
         &self.truth
+    }
+
+    /// The scripted sub-actions, covering every frame in order; use them
+    /// to score segmentation by kind, exercise and repetition.
+    pub fn sub_actions(&self) -> Vec<SubAction> {
+        let frames = self.frame_count();
+        let mut out: Vec<SubAction> = Vec::new();
+        for ph in &self.script.phases {
+            let start = if out.is_empty() {
+                0
+            } else {
+                self.frame_at_or_after(ph.start)
+            };
+            let (kind, exercise, rep) = match ph.act {
+                motion::Act::Absent => (SubActionKind::Absent, None, 0),
+                motion::Act::Walk { .. } => (SubActionKind::WalkIn, None, 0),
+                motion::Act::Turn { .. } => (SubActionKind::Turn, None, 0),
+                motion::Act::Hold { ex, rep, .. } => (SubActionKind::Pause, Some(ex), rep),
+                motion::Act::Move { ex, rep, out, .. } => {
+                    let kind = if out {
+                        SubActionKind::MoveOut
+                    } else {
+                        SubActionKind::MoveBack
+                    };
+                    (kind, Some(ex), rep)
+                }
+            };
+            if start >= frames || out.last().is_some_and(|l| l.start >= start) {
+                continue;
+            }
+            if let Some(last) = out.last_mut() {
+                last.end = start;
+            }
+            out.push(SubAction {
+                start,
+                end: frames,
+                kind,
+                exercise,
+                rep,
+            });
+        }
+        out
     }
 
     /// The options the scene was made with.

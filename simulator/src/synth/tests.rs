@@ -107,6 +107,29 @@ fn truth_tracks_have_one_entry_per_frame() {
 }
 
 #[test]
+fn sub_actions_cover_the_clip_and_match_the_boundaries() {
+    let o = SynthOptions {
+        lead_in: 0.8,
+        ..opts(&[Exercise::KneeRaise, Exercise::SideBend])
+    };
+    let s = SyntheticScene::new(&o).unwrap();
+    let subs = s.sub_actions();
+    assert_eq!(subs[0].start, 0);
+    assert_eq!(subs.last().unwrap().end, s.frame_count());
+    assert!(subs
+        .windows(2)
+        .all(|w| w[0].end == w[1].start && w[0].start < w[0].end));
+    let starts: Vec<usize> = subs.iter().skip(1).map(|a| a.start).collect();
+    assert_eq!(starts, s.truth().boundaries);
+    let kinds: Vec<SubActionKind> = subs.iter().take(5).map(|a| a.kind).collect();
+    use SubActionKind::*;
+    assert_eq!(kinds, [Absent, WalkIn, Turn, Pause, MoveOut]);
+    let outs = subs.iter().filter(|a| a.kind == MoveOut).count();
+    assert_eq!(outs, 4);
+    assert_eq!(subs[4].exercise, Some(Exercise::KneeRaise));
+}
+
+#[test]
 fn in_plane_front_exercises_keep_2d_bone_lengths() {
     for ex in [
         Exercise::ArmRaise,
