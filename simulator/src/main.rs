@@ -1,8 +1,17 @@
-//! `kinogram-sim`: the simulator's command line.
+//! `kinogram-sim`: the simulator's command line. Every failure is one line on
+//! stderr naming the input and the problem, with exit status 2.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+use kinogram::config::BoardConfig;
+use kinogram_hal::{ErrorKind, FrameSource};
+use kinogram_sim::imagedir::ImageDirSource;
+use kinogram_sim::run::{parse_fps, run_source, sim_board};
+use kinogram_sim::synth::{parse_exercises, write_clip, SynthOptions};
+use kinogram_sim::y4m::Y4mSource;
+use kinogram_sim::{eval, SimError};
 
 /// Kinogram simulator: synthetic clips, runs of the pipeline, scoring.
 #[derive(Parser)]
@@ -13,15 +22,211 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Synthesise an exercise clip with exact ground truth.
+    Synth(SynthArgs),
+    /// Run the pipeline over a clip and write DIR/report.json.
+    Run(RunArgs),
+    /// Score a report.json against a truth.json; prints JSON.
+    Eval {
+        /// The report.json written by `run`.
+        report: PathBuf,
+        /// The truth.json of the clip.
+        truth: PathBuf,
+    },
+    /// Synthesise a short clip, run everything, write ./kinogram-out/.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "kinogram-out")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args)]
+struct SynthArgs {
+    /// Exercises to play one after another, comma-separated: arm-raise,
+    /// bicep-curl, squat, jumping-jack, knee-raise, side-bend.
+    #[arg(long, default_value = "arm-raise")]
+    exercise: String,
+    /// Repetitions of each exercise.
+    #[arg(long, default_value_t = 3)]
+    reps: u32,
+    /// Frame size WxH (even).
+    #[arg(long, default_value = "320x240")]
+    size: String,
+    /// Frame rate: 25, 29.97 or 30000/1001.
+    #[arg(long, default_value = "25")]
+    fps: String,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Gaussian noise sigma on each RGB channel, in grey levels.
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Hand-held camera shake amplitude in pixels.
+    #[arg(long, default_value_t = 0.0)]
+    shake: f64,
+    /// Moving objects in the background.
+    #[arg(long)]
+    clutter: bool,
+    /// Camera view: front or side.
+    #[arg(long, default_value = "front")]
+    view: String,
+    /// Seconds of empty scene before the person walks in.
+    #[arg(long, default_value_t = 0.0)]
+    lead_in: f64,
+    /// 2 adds a therapist standing by at the side.
+    #[arg(long, default_value_t = 1)]
+    people: u32,
+    /// The clip, as Y4M.
+    #[arg(long)]
+    out: PathBuf,
+    /// The ground truth, as truth.json.
+    #[arg(long)]
+    truth: PathBuf,
+    /// The person's mask, as a Cmono Y4M (255 = person).
+    #[arg(long)]
+    mask: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// A .y4m file, `-` for Y4M on stdin, or a folder of PNG/JPEG frames.
+    input: String,
+    /// Output folder for report.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frame rate of a frame folder (a Y4M carries its own).
+    #[arg(long, default_value = "25")]
+    fps: String,
+    /// Board configuration (default: the built-in sim board).
+    #[arg(long)]
+    board: Option<PathBuf>,
+}
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
             let _ = e.print();
-            return ExitCode::from(2);
+            return ExitCode::from(code);
         }
     };
-    match cli.command {}
+    let result = match cli.command {
+        Command::Synth(a) => synth(&a),
+        Command::Run(a) => run(&a),
+        Command::Eval { report, truth } => eval_cmd(&report, &truth),
+        Command::Demo { out } => demo(&out),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn synth_options(a: &SynthArgs) -> Result<SynthOptions, SimError> {
+    let (w, h) = a
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        .ok_or_else(|| SimError::format("--size", format!("'{}' is not WxH", a.size)))?;
+    Ok(SynthOptions {
+        exercises: parse_exercises(&a.exercise)?,
+        reps: a.reps,
+        width: w,
+        height: h,
+        fps: parse_fps(&a.fps)?,
+        seed: a.seed,
+        noise: a.noise,
+        shake: a.shake,
+        clutter: a.clutter,
+        view: a.view.parse()?,
+        lead_in: a.lead_in,
+        people: a.people,
+    })
+}
+
+fn synth(a: &SynthArgs) -> Result<(), SimError> {
+    let opts = synth_options(a)?;
+    write_clip(&opts, &a.out, &a.truth, a.mask.as_deref())
+}
+
+/// Opens `input`: `-` or a file is Y4M, a folder is a frame sequence.
+fn open_input(input: &str, fps: &str) -> Result<Box<dyn FrameSource<Error = SimError>>, SimError> {
+    let path = Path::new(input);
+    if input != "-" && path.is_dir() {
+        Ok(Box::new(ImageDirSource::open(path, parse_fps(fps)?)?))
+    } else {
+        Ok(Box::new(Y4mSource::open(path)?))
+    }
+}
+
+fn load_board(board: Option<&Path>) -> Result<BoardConfig, SimError> {
+    match board {
+        None => Ok(sim_board()),
+        Some(p) => BoardConfig::load(p).map_err(|e| SimError {
+            input: p.display().to_string(),
+            message: e.to_string(),
+            kind: ErrorKind::Format,
+        }),
+    }
+}
+
+fn run(a: &RunArgs) -> Result<(), SimError> {
+    let board = load_board(a.board.as_deref())?;
+    let mut src = open_input(&a.input, &a.fps)?;
+    let report = run_source(src.as_mut(), &a.input, &board, &a.out, true)?;
+    let segments = report.segments.as_ref().map_or(0, Vec::len);
+    println!(
+        "{}: {} frames, {} segments -> {}",
+        a.input,
+        report.input.frames,
+        segments,
+        a.out.join("report.json").display()
+    );
+    Ok(())
+}
+
+fn eval_cmd(report: &Path, truth: &Path) -> Result<(), SimError> {
+    let e = eval::eval_files(report, truth)?;
+    let text = serde_json::to_string_pretty(&e)
+        .map_err(|err| SimError::format(report.display(), err.to_string()))?;
+    println!("{text}");
+    Ok(())
+}
+
+fn demo(out: &Path) -> Result<(), SimError> {
+    std::fs::create_dir_all(out).map_err(|e| SimError::io(out.display(), &e))?;
+    let opts = SynthOptions {
+        exercises: parse_exercises("arm-raise,squat")?,
+        reps: 2,
+        ..SynthOptions::default()
+    };
+    let clip = out.join("clip.y4m");
+    let truth = out.join("truth.json");
+    let mask = out.join("mask.y4m");
+    write_clip(&opts, &clip, &truth, Some(&mask))?;
+    let name = clip.display().to_string();
+    let mut src = Y4mSource::open(&clip)?;
+    let report = run_source(&mut src, &name, &sim_board(), out, false)?;
+    let e = eval::eval_files(&out.join("report.json"), &truth)?;
+    let eval_path = out.join("eval.json");
+    let text = serde_json::to_string_pretty(&e)
+        .map_err(|err| SimError::format(eval_path.display(), err.to_string()))?;
+    std::fs::write(&eval_path, text + "\n")
+        .map_err(|err| SimError::io(eval_path.display(), &err))?;
+    println!("kinogram demo: wrote {}/", out.display());
+    println!(
+        "  clip.y4m     synthetic arm-raise + squat, {} frames",
+        report.input.frames
+    );
+    println!("  truth.json   its exact joints and sub-action boundaries");
+    println!("  mask.y4m     the person's mask");
+    println!("  report.json  what the pipeline found");
+    println!("  eval.json    the report scored against the truth");
+    Ok(())
 }

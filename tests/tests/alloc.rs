@@ -1,0 +1,44 @@
+//! The per-frame loop does not allocate: every buffer is sized in
+//! `Recorder::new`. (A test binary of its own, so no other test allocates
+//! while the counter is read.)
+
+use kinogram::recorder::Recorder;
+use kinogram_hal::{FrameBuf, FrameInfo, FrameSource};
+use kinogram_sim::heap::total_allocated_bytes;
+use kinogram_sim::run::sim_board;
+use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+
+#[test]
+fn recording_allocates_nothing_per_frame() {
+    let opts = SynthOptions {
+        exercises: parse_exercises("jumping-jack").unwrap(),
+        reps: 1,
+        ..SynthOptions::default()
+    };
+    let mut scene = SyntheticScene::new(&opts).unwrap();
+    let fmt = scene.format();
+    // Render first: the generator may allocate, the recorder may not.
+    let mut frames: Vec<(FrameBuf, FrameInfo)> = Vec::new();
+    let mut buf = FrameBuf::new(fmt);
+    while let Some(info) = scene.read_frame(&mut buf).unwrap() {
+        frames.push((buf.clone(), info));
+    }
+    assert!(frames.len() > 40);
+    let mut rec = Recorder::new(&sim_board(), fmt).unwrap();
+    let (warm, rest) = frames.split_at(2);
+    for (f, info) in warm {
+        rec.push(f, *info).unwrap();
+    }
+    let before = total_allocated_bytes();
+    for (f, info) in rest {
+        rec.push(f, *info).unwrap();
+    }
+    let after = total_allocated_bytes();
+    assert_eq!(
+        after - before,
+        0,
+        "{} bytes allocated in {} frames",
+        after - before,
+        rest.len()
+    );
+}
