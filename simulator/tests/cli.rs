@@ -1,6 +1,9 @@
 //! Bad input through the `kinogram-sim` binary: each case is a one-line error
 //! naming the input and the problem, exit status 2, and no panic.
 
+// Helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 use std::process::Command;
 

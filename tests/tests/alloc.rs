@@ -2,6 +2,9 @@
 //! `Recorder::new`. (A test binary of its own, so no other test allocates
 //! while the counter is read.)
 
+// Helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used)]
+
 use kinogram::recorder::Recorder;
 use kinogram_hal::{FrameBuf, FrameInfo, FrameSource};
 use kinogram_sim::heap::total_allocated_bytes;

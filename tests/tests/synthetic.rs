@@ -1,6 +1,9 @@
 //! End to end on synthetic clips: synth → run → eval through the same code as
 //! `kinogram-sim`, scored against the generator's exact truth.
 
+// Helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used)]
+
 use kinogram::report::Report;
 use kinogram_hal::FrameSource;
 use kinogram_sim::eval::evaluate;
