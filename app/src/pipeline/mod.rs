@@ -7,4 +7,6 @@
 #![warn(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
 
 pub mod budget;
+pub mod flow;
+pub mod fx;
 pub mod image;
