@@ -6,6 +6,7 @@
 //! board; `run` is the reference that tests and outside tools score.
 
 pub mod error;
+pub mod flowcmd;
 pub mod truth;
 pub mod y4m;
 

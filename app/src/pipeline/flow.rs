@@ -63,14 +63,15 @@ use super::image::GrayView;
 
 /// Side of the square patches in pixels of their pyramid level.
 pub const PATCH: usize = 8;
+/// Replicated border around every level of the later frame, in level pixels.
+const PAD: usize = 2 * PATCH;
 const AREA: usize = PATCH * PATCH;
 /// Largest Gauss–Newton step per iteration, in level pixels (2.0 px): keeps a
 /// step on a nearly singular Hessian from throwing the patch away.
 const MAX_STEP: i32 = 2 * WARP_ONE;
-/// Neighbour weights in the smoothing are confidences divided by
-/// `2^NEIGHBOUR_SHIFT` (1/4): a node with four equally confident
-/// neighbours keeps half of its own estimate.
-const NEIGHBOUR_SHIFT: u32 = 2;
+/// The structure tensors are stored over `2^TENSOR_SHIFT` (16) so that the
+/// smoothing's 2×2 solve stays inside `i64`.
+const TENSOR_SHIFT: u32 = 4;
 
 /// Tuning of [`FlowEstimator`]. All sizes are in pixels of the pyramid level
 /// they apply to.
@@ -100,6 +101,10 @@ pub struct FlowParams {
     /// Tikhonov weight added to the Hessian diagonal, per patch pixel, in
     /// squared central-difference units (grey levels² · 4).
     pub regularization: u32,
+    /// Weight α of the smoothness term between neighbouring nodes, in
+    /// structure-tensor units (sum over a patch of squared central
+    /// differences, over 16).
+    pub smoothness: u32,
     /// Forward+backward smoothing sweeps per level.
     pub smoothing_passes: usize,
     /// Extra sweeps on the coarsest level, where textureless regions are
@@ -116,8 +121,9 @@ impl Default for FlowParams {
             iterations: 8,
             stop_step: 4,
             regularization: 16,
+            smoothness: 64,
             smoothing_passes: 1,
-            coarse_smoothing_passes: 4,
+            coarse_smoothing_passes: 20,
         }
     }
 }
@@ -287,6 +293,9 @@ struct Level {
     w: usize,
     h: usize,
     prev: Vec<u8>,
+    /// The later frame with [`PAD`] replicated pixels on every side
+    /// (row stride `w + 2 PAD`), so patches near the border can follow
+    /// motion that carries them partly outside.
     next: Vec<u8>,
     /// `prev[x+1] - prev[x-1]` (one-sided at the border): twice the slope.
     gx: Vec<i16>,
@@ -297,10 +306,9 @@ struct Level {
     flow: Vec<[i32; 2]>,
     /// The patch search's own vectors before smoothing.
     data: Vec<[i32; 2]>,
-    /// Data confidence (`det H / trace H`, squared gradient units).
-    conf: Vec<i64>,
-    /// Spreading confidence used by the smoothing.
-    spread: Vec<i64>,
+    /// The patch's structure tensor `(h00, h01, h11)` over
+    /// `2^TENSOR_SHIFT`: the data term of the smoothing.
+    tensor: Vec<[i64; 3]>,
 }
 
 impl Level {
@@ -311,15 +319,14 @@ impl Level {
             w,
             h,
             prev: vec![0; w * h],
-            next: vec![0; w * h],
+            next: vec![0; (w + 2 * PAD) * (h + 2 * PAD)],
             gx: vec![0; w * h],
             gy: vec![0; w * h],
             cols,
             rows,
             flow: vec![[0; 2]; n],
             data: vec![[0; 2]; n],
-            conf: vec![0; n],
-            spread: vec![0; n],
+            tensor: vec![[0; 3]; n],
         }
     }
 }
@@ -418,12 +425,27 @@ impl FlowEstimator {
         }
         let n = self.width * self.height;
         self.levels[0].prev.copy_from_slice(&prev.data[..n]);
-        self.levels[0].next.copy_from_slice(&next.data[..n]);
+        {
+            let lv = &mut self.levels[0];
+            let ps = lv.w + 2 * PAD;
+            for (y, row) in next.data[..n].chunks_exact(lv.w).enumerate() {
+                lv.next[(y + PAD) * ps + PAD..][..lv.w].copy_from_slice(row);
+            }
+            pad_replicate(&mut lv.next, lv.w, lv.h);
+        }
         for l in 1..self.levels.len() {
             let (lo, hi) = self.levels.split_at_mut(l);
             let (src, dst) = (&lo[l - 1], &mut hi[0]);
-            downsample(&src.prev, src.w, &mut dst.prev, dst.w, dst.h);
-            downsample(&src.next, src.w, &mut dst.next, dst.w, dst.h);
+            downsample(&src.prev, src.w, &mut dst.prev, dst.w, (dst.w, dst.h));
+            let (sps, dps) = (src.w + 2 * PAD, dst.w + 2 * PAD);
+            downsample(
+                &src.next[PAD * sps + PAD..],
+                sps,
+                &mut dst.next[PAD * dps + PAD..],
+                dps,
+                (dst.w, dst.h),
+            );
+            pad_replicate(&mut dst.next, dst.w, dst.h);
         }
         let p = self.params;
         let coarsest = self.levels.len() - 1;
@@ -441,7 +463,7 @@ impl FlowEstimator {
             } else {
                 p.smoothing_passes
             };
-            smooth(lv, passes);
+            smooth(lv, passes, i64::from(p.smoothness));
         }
         let lv = &self.levels[finest];
         let level = u32::try_from(finest).unwrap_or(0);
@@ -452,10 +474,11 @@ impl FlowEstimator {
     }
 }
 
-/// 2×2 box reduction with rounding; `dst` is `dw × dh`, `src` has stride `sw`
-/// and at least `2 dw × 2 dh` pixels.
-fn downsample(src: &[u8], sw: usize, dst: &mut [u8], dw: usize, dh: usize) {
-    for (y, drow) in dst.chunks_exact_mut(dw).take(dh).enumerate() {
+/// 2×2 box reduction with rounding into `dw × dh` pixels of `dst` (row
+/// stride `ds`); `src` has stride `sw` and at least `2 dw × 2 dh` pixels.
+fn downsample(src: &[u8], sw: usize, dst: &mut [u8], ds: usize, (dw, dh): (usize, usize)) {
+    for y in 0..dh {
+        let drow = &mut dst[y * ds..][..dw];
         let r0 = &src[2 * y * sw..][..2 * dw];
         let r1 = &src[(2 * y + 1) * sw..][..2 * dw];
         for ((d, a), b) in drow
@@ -467,6 +490,28 @@ fn downsample(src: &[u8], sw: usize, dst: &mut [u8], dw: usize, dh: usize) {
             // s + 2 <= 1022, so s / 4 <= 255.
             *d = u8::try_from((s + 2) >> 2).unwrap_or(u8::MAX);
         }
+    }
+}
+
+/// Fills the [`PAD`]-wide frame of a padded `w × h` plane by replicating
+/// its outermost pixels.
+fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
+    let ps = w + 2 * PAD;
+    for y in PAD..PAD + h {
+        let row = &mut buf[y * ps..][..ps];
+        let (l, r) = (row[PAD], row[PAD + w - 1]);
+        row[..PAD].fill(l);
+        row[PAD + w..].fill(r);
+    }
+    let (top, rest) = buf.split_at_mut(PAD * ps);
+    let first = &rest[..ps];
+    for row in top.chunks_exact_mut(ps) {
+        row.copy_from_slice(first);
+    }
+    let (body, bottom) = buf.split_at_mut((PAD + h) * ps);
+    let last = &body[(PAD + h - 1) * ps..];
+    for row in bottom.chunks_exact_mut(ps) {
+        row.copy_from_slice(last);
     }
 }
 
@@ -603,12 +648,14 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
     let stride = p.patch_stride.max(1);
     let lambda = i64::from(p.regularization) * i64::try_from(AREA).unwrap_or(64);
     let (w, h) = (lv.w, lv.h);
-    // Largest positions that keep the patch inside the level; at the very
-    // last one the bilinear step starts a pixel earlier with weight 1.0.
-    let last_x = w - PATCH - 1;
-    let last_y = h - PATCH - 1;
-    let max_x = i32::try_from(w - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
-    let max_y = i32::try_from(h - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
+    // Positions are in the padded later frame. The largest keep the patch
+    // inside it; at the very last one the bilinear step starts a pixel
+    // earlier with weight 1.0.
+    let ps = w + 2 * PAD;
+    let last_x = ps - PATCH - 1;
+    let last_y = h + 2 * PAD - PATCH - 1;
+    let max_x = i32::try_from(ps - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
+    let max_y = i32::try_from(h + 2 * PAD - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
     let mut t = [0i32; AREA];
     let mut gxp = [0i32; AREA];
     let mut gyp = [0i32; AREA];
@@ -637,11 +684,15 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
             }
             let (h00, h01, h11) = (i64::from(h00), i64::from(h01), i64::from(h11));
             let node = j * lv.cols + i;
-            lv.conf[node] = (h00 * h11 - h01 * h01) / (h00 + h11 + 1);
+            lv.tensor[node] = [
+                h00 >> TENSOR_SHIFT,
+                h01 >> TENSOR_SHIFT,
+                h11 >> TENSOR_SHIFT,
+            ];
             let (a, d) = (h00 + lambda, h11 + lambda);
             let det = (a * d - h01 * h01).max(1);
-            let ox = i32::try_from(x0).unwrap_or(0) << WARP_FRAC_BITS;
-            let oy = i32::try_from(y0).unwrap_or(0) << WARP_FRAC_BITS;
+            let ox = i32::try_from(x0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
+            let oy = i32::try_from(y0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
             let [mut u, mut v] = lv.flow[node];
             u = u.clamp(-ox, max_x - ox);
             v = v.clamp(-oy, max_y - oy);
@@ -649,7 +700,7 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
                 let (px, py) = (ox + u, oy + v);
                 let (ix, fx) = split_pos(px, last_x);
                 let (iy, fy) = split_pos(py, last_y);
-                let (bx, by) = warp_residual(&lv.next, w, (ix, iy), (fx, fy), &t, &gxp, &gyp);
+                let (bx, by) = warp_residual(&lv.next, ps, (ix, iy), (fx, fy), &t, &gxp, &gyp);
                 let (bx, by) = (i64::from(bx), i64::from(by));
                 // Gradients are 2× slopes and samples 16× grey levels, so the
                 // solve gives steps in 1/8 px; ×32 makes them Q.8.
@@ -657,8 +708,15 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
                 let dv = div_round_i64(32 * (a * by - h01 * bx), det);
                 let du = sat_i32(du).clamp(-MAX_STEP, MAX_STEP);
                 let dv = sat_i32(dv).clamp(-MAX_STEP, MAX_STEP);
-                u = (u - du).clamp(-ox, max_x - ox);
-                v = (v - dv).clamp(-oy, max_y - oy);
+                let (nu, nv) = (u - du, v - dv);
+                u = nu.clamp(-ox, max_x - ox);
+                v = nv.clamp(-oy, max_y - oy);
+                if (u, v) != (nu, nv) {
+                    // The patch left the padded frame: its vector says
+                    // nothing, let the smoothing fill it in.
+                    lv.tensor[node] = [0; 3];
+                    break;
+                }
                 if du.abs() + dv.abs() <= p.stop_step {
                     break;
                 }
@@ -669,48 +727,53 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
     }
 }
 
-/// Confidence-weighted smoothing of `lv.flow`: `passes` forward+backward
-/// Gauss–Seidel sweeps. Each node blends its data vector (weight = its
-/// confidence) with its four neighbours' current vectors (weight = their
-/// spreading confidence / 4); the spreading confidence of a node is the
-/// larger of its own and half its best neighbour's, so textureless regions
-/// fill from the outside in.
-fn smooth(lv: &mut Level, passes: usize) {
+/// Smoothing of `lv.flow` by `passes` forward+backward Gauss–Seidel sweeps
+/// on the quadratic energy
+/// `Σ_i (u_i - d_i)ᵀ H_i (u_i - d_i) + α Σ_(i~j) |u_i - u_j|²`,
+/// where `d_i` is the patch search's vector, `H_i` its structure tensor and
+/// `j` runs over the four neighbours. Textured patches keep their vector,
+/// edges keep their normal component, and textureless regions (`H ≈ 0`)
+/// become the harmonic interpolation of their surroundings, which
+/// reproduces translations and affine motion exactly.
+fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
     let (cols, rows) = (lv.cols, lv.rows);
-    lv.spread.copy_from_slice(&lv.conf);
-    let mut visit = |node: usize, lv: &mut Level| {
+    let alpha = alpha.max(1);
+    let visit = |node: usize, lv: &mut Level| {
         let (i, j) = (node % cols, node / cols);
-        let c = lv.conf[node];
-        let mut num = [c * i64::from(lv.data[node][0]), c * i64::from(lv.data[node][1])];
-        let mut den = c;
-        let mut best = 0i64;
-        let mut add = |m: usize, num: &mut [i64; 2], den: &mut i64| {
-            let s = lv.spread[m];
-            best = best.max(s);
-            let wgt = s >> NEIGHBOUR_SHIFT;
-            num[0] += wgt * i64::from(lv.flow[m][0]);
-            num[1] += wgt * i64::from(lv.flow[m][1]);
-            *den += wgt;
+        let mut sum = [0i64; 2];
+        let mut n = 0i64;
+        let mut add = |m: usize| {
+            sum[0] += i64::from(lv.flow[m][0]);
+            sum[1] += i64::from(lv.flow[m][1]);
+            n += 1;
         };
         if i > 0 {
-            add(node - 1, &mut num, &mut den);
+            add(node - 1);
         }
         if i + 1 < cols {
-            add(node + 1, &mut num, &mut den);
+            add(node + 1);
         }
         if j > 0 {
-            add(node - cols, &mut num, &mut den);
+            add(node - cols);
         }
         if j + 1 < rows {
-            add(node + cols, &mut num, &mut den);
+            add(node + cols);
         }
-        if den > 0 {
-            lv.flow[node] = [
-                sat_i32(div_round_i64(num[0], den)),
-                sat_i32(div_round_i64(num[1], den)),
-            ];
+        if n == 0 {
+            return;
         }
-        lv.spread[node] = c.max(best / 2);
+        let [h00, h01, h11] = lv.tensor[node];
+        let [d0, d1] = [i64::from(lv.data[node][0]), i64::from(lv.data[node][1])];
+        // (H + nα I) u = H d + α Σ u_j. Bounds: H <= 2^22 >> 4, |d| < 2^18,
+        // so every product stays below 2^62.
+        let (a, b, d) = (h00 + n * alpha, h01, h11 + n * alpha);
+        let r0 = h00 * d0 + h01 * d1 + alpha * sum[0];
+        let r1 = h01 * d0 + h11 * d1 + alpha * sum[1];
+        let det = (a * d - b * b).max(1);
+        lv.flow[node] = [
+            sat_i32(div_round_i64(d * r0 - b * r1, det)),
+            sat_i32(div_round_i64(a * r1 - b * r0, det)),
+        ];
     };
     for _ in 0..passes {
         for node in 0..cols * rows {
