@@ -135,21 +135,31 @@ pub fn flow_command(
         for _ in 0..3 {
             run_once(&mut est, &la, &lb, &mut field, &mut dense);
         }
-        let mut times: Vec<f64> = (0..n)
-            .map(|_| {
-                let t = Instant::now();
-                run_once(&mut est, &la, &lb, &mut field, &mut dense);
-                t.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
+        let va = GrayView { width: w, height: h, data: &la.2 };
+        let vb = GrayView { width: w, height: h, data: &lb.2 };
+        let mut grid = Vec::with_capacity(n);
+        let mut times = Vec::with_capacity(n);
+        for _ in 0..n {
+            let t0 = Instant::now();
+            let ok = est.estimate_mut(va, vb, &mut field).is_ok();
+            let t1 = Instant::now();
+            let ok = ok && field.write_dense(w, h, &mut dense).is_ok();
+            let t2 = Instant::now();
+            debug_assert!(ok, "flow buffers were planned for this pair");
+            grid.push((t1 - t0).as_secs_f64() * 1e3);
+            times.push((t2 - t0).as_secs_f64() * 1e3);
+        }
+        grid.sort_by(f64::total_cmp);
         times.sort_by(f64::total_cmp);
-        let pick = |q: usize| times[(times.len() - 1) * q / 100];
+        let pick = |v: &[f64], q: usize| v[(v.len() - 1) * q / 100];
         report += &format!(
-            "runs: {n}\np10_ms: {:.3}\np90_ms: {:.3}\nmin_ms: {:.3}\nmedian_ms: {:.3}\n",
-            pick(10),
-            pick(90),
+            "runs: {n} (grid + dense field; the grid alone: median {:.3} ms)\n\
+             p10_ms: {:.3}\np90_ms: {:.3}\nmin_ms: {:.3}\nmedian_ms: {:.3}\n",
+            pick(&grid, 50),
+            pick(&times, 10),
+            pick(&times, 90),
             times[0],
-            pick(50)
+            pick(&times, 50)
         );
     }
     Ok(report)

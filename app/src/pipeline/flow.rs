@@ -56,13 +56,17 @@
 //! solve and the smoothing use `i64`.
 
 use super::fx::{
-    div_round_i64, sat_i32, Flow, Px, Weight, SAMPLE_FRAC_BITS, WARP_FRAC_BITS, WARP_ONE,
-    WEIGHT_FRAC_BITS,
+    div_round_i64, round_half_up_shift_i64, sat_i32, Flow, Recip, Px, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS, WARP_FRAC_BITS,
+    WARP_ONE, WEIGHT_FRAC_BITS,
 };
 use super::image::GrayView;
 
 /// Side of the square patches in pixels of their pyramid level.
 pub const PATCH: usize = 8;
+/// Fractional bits of the smoothing's precomputed update matrices.
+const SMOOTH_FRAC_BITS: u32 = 24;
+/// From the solve's units (2× slope gradients, Q.6 samples: 1/32 px) to Q.8.
+const STEP_SCALE: i64 = 1 << (WARP_FRAC_BITS + 1 - SAMPLE_FRAC_BITS);
 /// Replicated border around every level of the later frame, in level pixels.
 const PAD: usize = 2 * PATCH;
 const AREA: usize = PATCH * PATCH;
@@ -118,11 +122,11 @@ impl Default for FlowParams {
             levels: 4,
             finest_level: 0,
             patch_stride: 4,
-            iterations: 8,
+            iterations: 4,
             stop_step: 4,
             regularization: 16,
-            smoothness: 64,
-            smoothing_passes: 1,
+            smoothness: 4096,
+            smoothing_passes: 4,
             coarse_smoothing_passes: 20,
         }
     }
@@ -267,19 +271,61 @@ impl FlowField {
                 got: out.len(),
             });
         }
+        if width == 0 {
+            return Ok(());
+        }
         let to_px = |k: usize| Px::from_int(i32::try_from(k).unwrap_or(i32::MAX));
-        for (y, row) in out.chunks_exact_mut(width.max(1)).enumerate() {
+        // Along x the grid coordinate of pixel x is (2x - s + 1) / (2s) in
+        // Q16, rounded as in `axis`; it is stepped exactly by quotient and
+        // remainder instead of dividing per pixel.
+        let s = i64::try_from(self.spacing).unwrap_or(1);
+        let den = 2 * s;
+        let step = (2i64 << 16) / den;
+        let step_rem = (2i64 << 16) % den;
+        let last = i64::try_from(self.cols - 1).unwrap_or(0) << 16;
+        let one = 1i64 << WEIGHT_FRAC_BITS;
+        for (y, row) in out.chunks_exact_mut(width).enumerate() {
             let (j0, j1, wy) = self.axis(to_px(y), self.rows);
-            for (x, o) in row.iter_mut().enumerate() {
-                let (i0, i1, wx) = self.axis(to_px(x), self.cols);
-                *o = Flow::bilerp(
-                    self.at(i0, j0),
-                    self.at(i1, j0),
-                    self.at(i0, j1),
-                    self.at(i1, j1),
-                    wx,
-                    wy,
+            let wy = i64::from(wy.to_bits());
+            // Vertical blend of node column i, exact (Q.6 · Q16).
+            let column = |i: usize| {
+                let (a, b) = (self.at(i, j0).to_bits(), self.at(i, j1).to_bits());
+                [
+                    i64::from(a.0) * (one - wy) + i64::from(b.0) * wy,
+                    i64::from(a.1) * (one - wy) + i64::from(b.1) * wy,
+                ]
+            };
+            // Numerator (1 - s) · 2^16 + den / 2 at x = 0; floor division
+            // tracks the rounding of `div_round_i64` for non-negative values,
+            // and negative ones clamp to node 0 either way.
+            let num0 = ((1 - s) << 16) + den / 2;
+            let (mut q, mut r) = (num0.div_euclid(den), num0.rem_euclid(den));
+            let mut cur = usize::MAX;
+            let mut c0 = [0i64; 2];
+            let mut c1 = [0i64; 2];
+            for o in row.iter_mut() {
+                let g = q.clamp(0, last);
+                let i0 = usize::try_from(g >> 16).unwrap_or(0);
+                if i0 != cur {
+                    cur = i0;
+                    c0 = column(i0);
+                    c1 = column((i0 + 1).min(self.cols - 1));
+                }
+                let wx = g & 0xFFFF;
+                let blend = |k: usize| {
+                    let v = c0[k] * (one - wx) + c1[k] * wx;
+                    round_half_up_shift_i64(v, 2 * WEIGHT_FRAC_BITS)
+                };
+                *o = Flow::from_bits(
+                    i16::try_from(blend(0)).unwrap_or(0),
+                    i16::try_from(blend(1)).unwrap_or(0),
                 );
+                q += step;
+                r += step_rem;
+                if r >= den {
+                    q += 1;
+                    r -= den;
+                }
             }
         }
         Ok(())
@@ -309,6 +355,8 @@ struct Level {
     /// The patch's structure tensor `(h00, h01, h11)` over
     /// `2^TENSOR_SHIFT`: the data term of the smoothing.
     tensor: Vec<[i64; 3]>,
+    /// Per-node smoothing update `(c0, c1, m00, m01, m11)`, see [`smooth`].
+    update: Vec<[i32; 5]>,
 }
 
 impl Level {
@@ -327,6 +375,7 @@ impl Level {
             flow: vec![[0; 2]; n],
             data: vec![[0; 2]; n],
             tensor: vec![[0; 3]; n],
+            update: vec![[0; 5]; n],
         }
     }
 }
@@ -495,6 +544,7 @@ fn downsample(src: &[u8], sw: usize, dst: &mut [u8], ds: usize, (dw, dh): (usize
 
 /// Fills the [`PAD`]-wide frame of a padded `w × h` plane by replicating
 /// its outermost pixels.
+#[inline(never)]
 fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
     let ps = w + 2 * PAD;
     for y in PAD..PAD + h {
@@ -516,6 +566,7 @@ fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
 }
 
 /// Central differences (one-sided on the border), `|g| <= 255`.
+#[inline(never)]
 fn gradients(img: &[u8], w: usize, h: usize, gx: &mut [i16], gy: &mut [i16]) {
     for y in 0..h {
         let row = &img[y * w..][..w];
@@ -568,6 +619,7 @@ fn sample_grid(grid: &[[i32; 2]], cols: usize, rows: usize, gx: i64, gy: i64) ->
 /// Initialises `fine`'s grid from the next coarser level: node `i` of the
 /// finer grid sits at coarse grid coordinate `(2i - 1) / 4` (both grids have
 /// the same stride in their own pixels), and vectors double.
+#[inline(never)]
 fn upsample_into(coarse: &Level, fine: &mut Level) {
     for j in 0..fine.rows {
         let gy = (2 * i64::try_from(j).unwrap_or(0) - 1) << 14;
@@ -588,42 +640,68 @@ fn patch_origin(i: usize, stride: usize, len: usize) -> usize {
     start.min(len - PATCH)
 }
 
-/// Sums of `g · e` over the patch at integer offset `(ix, iy)` of `next` with
-/// bilinear weights `(fx, fy)` in Q.8, where `e` is the warped later frame
-/// (Q.4) minus the template `t` (Q.4).
+/// Sums of `g · e` over the patch at integer offset `(ix, iy)` of `next`
+/// (row stride `w`) with bilinear weights `(fx, fy)` in Q.8 (`0..=256`),
+/// where `e` is the warped later frame minus the template `t`, both Q.6.
 ///
-/// Bounds: warped values are Q.16 <= 255·2^16 before the shift; `|e| <= 4080`,
-/// `|g| <= 255`, 64 terms: `|sum| <= 6.7e7`, far inside `i32`.
-#[inline]
+/// The lanes are 16-bit, as SSE2 and NEON like them: the horizontal blend
+/// `a·128 + (b - a)·fx7` is a convex combination `<= 255·128 = 32640`; the
+/// vertical blend takes the high halves of `u16` products with weights
+/// `(128 - fy7)·256 <= 32768` (`hi·wy >> 16`), so it is Q.6 (`<= 16320`),
+/// rounded down by less than 2/64 of a grey level. The sums are `i32`:
+/// `|g| <= 255`, `|e| <= 16320`, 64 terms: `<= 2.7e8`.
+#[inline(never)]
 fn warp_residual(
     next: &[u8],
     w: usize,
     (ix, iy): (usize, usize),
     (fx, fy): (i32, i32),
-    t: &[i32; AREA],
-    gx: &[i32; AREA],
-    gy: &[i32; AREA],
+    t: &[i16; AREA],
+    gx: &[i16; AREA],
+    gy: &[i16; AREA],
 ) -> (i32, i32) {
-    let round = 1i32 << (2 * WARP_FRAC_BITS - SAMPLE_FRAC_BITS - 1);
+    let to_lerp = WARP_FRAC_BITS - LERP_FRAC_BITS;
+    let one = 1i16 << LERP_FRAC_BITS;
+    let fx = i16::try_from(fx >> to_lerp).unwrap_or(one);
+    let fy = u32::try_from(fy >> to_lerp).unwrap_or(0);
+    let wy1 = u16::try_from(fy << 8).unwrap_or(u16::MAX);
+    let wy0 = u16::try_from((u32::from(one.unsigned_abs()) - fy) << 8).unwrap_or(u16::MAX);
     let mut bx = [0i32; PATCH];
     let mut by = [0i32; PATCH];
-    let mut top: &[u8] = &next[iy * w + ix..][..PATCH + 1];
+    let blend = |row: &[u8], out: &mut [u16; PATCH]| {
+        for (c, o) in out.iter_mut().enumerate() {
+            let (a, b) = (i16::from(row[c]), i16::from(row[c + 1]));
+            // A convex combination of a and b, so in 0..=32640: the cast
+            // is exact (and keeps the loop free of branches).
+            #[allow(clippy::cast_sign_loss)]
+            {
+                *o = (a * one + (b - a) * fx) as u16;
+            }
+        }
+    };
+    let mut hi = [0u16; PATCH];
+    let mut lo = [0u16; PATCH];
+    blend(&next[iy * w + ix..][..PATCH + 1], &mut hi);
     for r in 0..PATCH {
-        let bot: &[u8] = &next[(iy + r + 1) * w + ix..][..PATCH + 1];
+        blend(&next[(iy + r + 1) * w + ix..][..PATCH + 1], &mut lo);
         let tr = &t[r * PATCH..][..PATCH];
         let gxr = &gx[r * PATCH..][..PATCH];
         let gyr = &gy[r * PATCH..][..PATCH];
+        let mut e = [0i16; PATCH];
         for c in 0..PATCH {
-            let (a, b) = (i32::from(top[c]), i32::from(top[c + 1]));
-            let (d, e) = (i32::from(bot[c]), i32::from(bot[c + 1]));
-            let hi = (a << WARP_FRAC_BITS) + (b - a) * fx;
-            let lo = (d << WARP_FRAC_BITS) + (e - d) * fx;
-            let v = (hi << WARP_FRAC_BITS) + (lo - hi) * fy;
-            let err = ((v + round) >> (2 * WARP_FRAC_BITS - SAMPLE_FRAC_BITS)) - tr[c];
-            bx[c] += gxr[c] * err;
-            by[c] += gyr[c] * err;
+            // High halves of u16 products (pmulhuw / vqdmulh-like), each
+            // <= 16320 and their sum too, so the casts are exact.
+            #[allow(clippy::cast_possible_truncation)]
+            let top = ((u32::from(hi[c]) * u32::from(wy0)) >> 16) as u16;
+            #[allow(clippy::cast_possible_truncation)]
+            let bot = ((u32::from(lo[c]) * u32::from(wy1)) >> 16) as u16;
+            e[c] = (top + bot).cast_signed() - tr[c];
         }
-        top = bot;
+        for c in 0..PATCH {
+            bx[c] += i32::from(gxr[c]) * i32::from(e[c]);
+            by[c] += i32::from(gyr[c]) * i32::from(e[c]);
+        }
+        hi = lo;
     }
     (bx.iter().sum(), by.iter().sum())
 }
@@ -644,6 +722,7 @@ fn split_pos(p: i32, last: usize) -> (usize, i32) {
 
 /// Runs the inverse-compositional search for every patch of `lv`, starting
 /// from `lv.flow`, and records the data vectors and confidences.
+#[inline(never)]
 fn solve_patches(lv: &mut Level, p: &FlowParams) {
     let stride = p.patch_stride.max(1);
     let lambda = i64::from(p.regularization) * i64::try_from(AREA).unwrap_or(64);
@@ -656,33 +735,31 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
     let last_y = h + 2 * PAD - PATCH - 1;
     let max_x = i32::try_from(ps - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
     let max_y = i32::try_from(h + 2 * PAD - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
-    let mut t = [0i32; AREA];
-    let mut gxp = [0i32; AREA];
-    let mut gyp = [0i32; AREA];
+    let mut t = [0i16; AREA];
+    let mut gxp = [0i16; AREA];
+    let mut gyp = [0i16; AREA];
     for j in 0..lv.rows {
         let y0 = patch_origin(j, stride, h);
         for i in 0..lv.cols {
             let x0 = patch_origin(i, stride, w);
-            let (mut h00, mut h01, mut h11) = (0i32, 0i32, 0i32);
             for r in 0..PATCH {
                 let o = (y0 + r) * w + x0;
-                let (pr, xr, yr) = (
-                    &lv.prev[o..][..PATCH],
-                    &lv.gx[o..][..PATCH],
-                    &lv.gy[o..][..PATCH],
-                );
-                for c in 0..PATCH {
-                    let (gx, gy) = (i32::from(xr[c]), i32::from(yr[c]));
-                    t[r * PATCH + c] = i32::from(pr[c]) << SAMPLE_FRAC_BITS;
-                    gxp[r * PATCH + c] = gx;
-                    gyp[r * PATCH + c] = gy;
-                    // <= 64 · 255² = 4.2e6 each.
-                    h00 += gx * gx;
-                    h01 += gx * gy;
-                    h11 += gy * gy;
+                let k = r * PATCH;
+                for (d, &p) in t[k..k + PATCH].iter_mut().zip(&lv.prev[o..o + PATCH]) {
+                    *d = i16::from(p) << SAMPLE_FRAC_BITS;
                 }
+                gxp[k..k + PATCH].copy_from_slice(&lv.gx[o..o + PATCH]);
+                gyp[k..k + PATCH].copy_from_slice(&lv.gy[o..o + PATCH]);
             }
-            let (h00, h01, h11) = (i64::from(h00), i64::from(h01), i64::from(h11));
+            // <= 64 · 255² = 4.2e6 each.
+            let dot = |a: &[i16; AREA], b: &[i16; AREA]| -> i32 {
+                a.iter().zip(b).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum()
+            };
+            let (h00, h01, h11) = (
+                i64::from(dot(&gxp, &gxp)),
+                i64::from(dot(&gxp, &gyp)),
+                i64::from(dot(&gyp, &gyp)),
+            );
             let node = j * lv.cols + i;
             lv.tensor[node] = [
                 h00 >> TENSOR_SHIFT,
@@ -690,7 +767,7 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
                 h11 >> TENSOR_SHIFT,
             ];
             let (a, d) = (h00 + lambda, h11 + lambda);
-            let det = (a * d - h01 * h01).max(1);
+            let inv = Recip::new(a * d - h01 * h01);
             let ox = i32::try_from(x0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
             let oy = i32::try_from(y0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
             let [mut u, mut v] = lv.flow[node];
@@ -702,10 +779,10 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
                 let (iy, fy) = split_pos(py, last_y);
                 let (bx, by) = warp_residual(&lv.next, ps, (ix, iy), (fx, fy), &t, &gxp, &gyp);
                 let (bx, by) = (i64::from(bx), i64::from(by));
-                // Gradients are 2× slopes and samples 16× grey levels, so the
-                // solve gives steps in 1/8 px; ×32 makes them Q.8.
-                let du = div_round_i64(32 * (d * bx - h01 * by), det);
-                let dv = div_round_i64(32 * (a * by - h01 * bx), det);
+                // Gradients are 2× slopes and samples 64× grey levels, so the
+                // solve gives steps in 1/32 px; ×8 makes them Q.8.
+                let du = inv.div(STEP_SCALE * (d * bx - h01 * by));
+                let dv = inv.div(STEP_SCALE * (a * by - h01 * bx));
                 let du = sat_i32(du).clamp(-MAX_STEP, MAX_STEP);
                 let dv = sat_i32(dv).clamp(-MAX_STEP, MAX_STEP);
                 let (nu, nv) = (u - du, v - dv);
@@ -738,14 +815,48 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
 fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
     let (cols, rows) = (lv.cols, lv.rows);
     let alpha = alpha.max(1);
-    let visit = |node: usize, lv: &mut Level| {
+    let neighbours = |node: usize| {
+        let (i, j) = (node % cols, node / cols);
+        i64::from(u8::from(i > 0) + u8::from(i + 1 < cols) + u8::from(j > 0) + u8::from(j + 1 < rows))
+    };
+    // Each visit solves (H + nα I) u = H d + α Σ u_j. The matrix and H d do
+    // not change between sweeps, so the node's update is precomputed as
+    // u = c + M Σ u_j with c = (H + nαI)⁻¹ H d (Q.8) and
+    // M = α (H + nαI)⁻¹ (Q.SMOOTH_FRAC_BITS, entries <= 1/n): the sweeps
+    // need no division. Bounds: H <= 2^22 >> 4, |d| < 2^19, α <= 2^32:
+    // products stay below 2^62.
+    for node in 0..cols * rows {
+        let n = neighbours(node);
+        let [h00, h01, h11] = lv.tensor[node];
+        let [d0, d1] = [i64::from(lv.data[node][0]), i64::from(lv.data[node][1])];
+        let (a, b, d) = (h00 + n * alpha, h01, h11 + n * alpha);
+        let det = (a * d - b * b).max(1);
+        let r0 = h00 * d0 + h01 * d1;
+        let r1 = h01 * d0 + h11 * d1;
+        let m = |x: i64| sat_i32(div_round_i64((alpha * x) << SMOOTH_FRAC_BITS, det));
+        lv.update[node] = [
+            sat_i32(div_round_i64(d * r0 - b * r1, det)),
+            sat_i32(div_round_i64(a * r1 - b * r0, det)),
+            m(d),
+            m(-b),
+            m(a),
+        ];
+    }
+    let round = 1i64 << (SMOOTH_FRAC_BITS - 1);
+    let update = |u: &[i32; 5], sum: [i64; 2]| {
+        let [c0, c1, m00, m01, m11] = u.map(i64::from);
+        [
+            sat_i32(c0 + ((m00 * sum[0] + m01 * sum[1] + round) >> SMOOTH_FRAC_BITS)),
+            sat_i32(c1 + ((m01 * sum[0] + m11 * sum[1] + round) >> SMOOTH_FRAC_BITS)),
+        ]
+    };
+    // A node on the grid's rim: only the neighbours that exist.
+    let rim = |node: usize, lv: &mut Level| {
         let (i, j) = (node % cols, node / cols);
         let mut sum = [0i64; 2];
-        let mut n = 0i64;
         let mut add = |m: usize| {
             sum[0] += i64::from(lv.flow[m][0]);
             sum[1] += i64::from(lv.flow[m][1]);
-            n += 1;
         };
         if i > 0 {
             add(node - 1);
@@ -759,28 +870,40 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
         if j + 1 < rows {
             add(node + cols);
         }
-        if n == 0 {
-            return;
-        }
-        let [h00, h01, h11] = lv.tensor[node];
-        let [d0, d1] = [i64::from(lv.data[node][0]), i64::from(lv.data[node][1])];
-        // (H + nα I) u = H d + α Σ u_j. Bounds: H <= 2^22 >> 4, |d| < 2^18,
-        // so every product stays below 2^62.
-        let (a, b, d) = (h00 + n * alpha, h01, h11 + n * alpha);
-        let r0 = h00 * d0 + h01 * d1 + alpha * sum[0];
-        let r1 = h01 * d0 + h11 * d1 + alpha * sum[1];
-        let det = (a * d - b * b).max(1);
-        lv.flow[node] = [
-            sat_i32(div_round_i64(d * r0 - b * r1, det)),
-            sat_i32(div_round_i64(a * r1 - b * r0, det)),
-        ];
+        lv.flow[node] = update(&lv.update[node], sum);
     };
-    for _ in 0..passes {
-        for node in 0..cols * rows {
-            visit(node, lv);
-        }
-        for node in (0..cols * rows).rev() {
-            visit(node, lv);
+    // Red-black Gauss–Seidel: nodes of one colour ((i + j) even or odd)
+    // only read the other colour, so each half-sweep is a set of independent
+    // updates the CPU can overlap.
+    for _ in 0..2 * passes {
+        for colour in 0..2 {
+            for j in 0..rows {
+                if j == 0 || j + 1 == rows || cols < 3 {
+                    for i in (j + colour) % 2..cols {
+                        if (i + j) % 2 == colour {
+                            rim(j * cols + i, lv);
+                        }
+                    }
+                    continue;
+                }
+                let first = 1 + (j + colour + 1) % 2;
+                if (j + colour) % 2 == 0 {
+                    rim(j * cols, lv);
+                }
+                for i in (first..cols - 1).step_by(2) {
+                    let node = j * cols + i;
+                    let f = &lv.flow;
+                    let (l, r, u, d) = (f[node - 1], f[node + 1], f[node - cols], f[node + cols]);
+                    let sum = [
+                        i64::from(l[0]) + i64::from(r[0]) + i64::from(u[0]) + i64::from(d[0]),
+                        i64::from(l[1]) + i64::from(r[1]) + i64::from(u[1]) + i64::from(d[1]),
+                    ];
+                    lv.flow[node] = update(&lv.update[node], sum);
+                }
+                if (cols - 1 + j) % 2 == colour {
+                    rim(j * cols + cols - 1, lv);
+                }
+            }
         }
     }
 }

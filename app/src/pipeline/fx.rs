@@ -15,7 +15,9 @@
 //!
 //! * warp offsets are `i32` in Q.[`WARP_FRAC_BITS`] (1/256 px), in the pixel
 //!   units of the pyramid level being solved;
-//! * warped grey values are `i32` in Q.[`SAMPLE_FRAC_BITS`] (1/16 grey level).
+//! * bilinear warp weights are Q.[`LERP_FRAC_BITS`] (1/128), so that the
+//!   horizontal blend of two 8-bit pixels fits an `i16`/`u16` lane;
+//! * warped grey values are `i16` in Q.[`SAMPLE_FRAC_BITS`] (1/64 grey level).
 //!
 //! Conversions round to nearest (ties away from zero) and saturate; they
 //! never wrap.
@@ -26,8 +28,11 @@ use fixed::types::{I10F6, I16F16};
 pub const WARP_FRAC_BITS: u32 = 8;
 /// One pixel in Q.[`WARP_FRAC_BITS`]: 1.0 px.
 pub const WARP_ONE: i32 = 1 << WARP_FRAC_BITS;
-/// Fractional bits of a bilinearly warped grey value in the flow kernel.
-pub const SAMPLE_FRAC_BITS: u32 = 4;
+/// Fractional bits of a bilinearly warped grey value in the flow kernel
+/// (`255 << 6` = 16320 fits `i16`).
+pub const SAMPLE_FRAC_BITS: u32 = 6;
+/// Fractional bits of the bilinear weights of the flow kernel's warp.
+pub const LERP_FRAC_BITS: u32 = 7;
 /// Fractional bits of a [`Flow`] component.
 pub const FLOW_FRAC_BITS: u32 = 6;
 /// Fractional bits of a [`Weight`].
@@ -41,6 +46,37 @@ pub fn round_shift_i64(x: i64, shift: u32) -> i64 {
         (x + half) >> shift
     } else {
         -((-x + half) >> shift)
+    }
+}
+
+/// Rounds `x / 2^shift` to nearest, ties towards +∞ (`shift` in 1..63):
+/// branch-free, for hot loops.
+#[inline]
+pub fn round_half_up_shift_i64(x: i64, shift: u32) -> i64 {
+    (x + (1i64 << (shift - 1))) >> shift
+}
+
+/// A reciprocal `2^62 / den` for dividing many numerators by one positive
+/// denominator with a multiply: [`Recip::div`] is within 1 of
+/// `num / den` rounded, for `|num| < 2^62` and `den` in `1..2^62`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Recip(i64);
+
+impl Recip {
+    const SHIFT: u32 = 62;
+
+    /// The reciprocal of `den` (clamped to at least 1).
+    #[inline]
+    pub fn new(den: i64) -> Recip {
+        Recip((1i64 << Self::SHIFT) / den.max(1))
+    }
+
+    /// `num / den`, rounded (ties towards +∞; the truncated reciprocal can
+    /// make it one less than the exact rounding), saturated to `i64`.
+    #[inline]
+    pub fn div(self, num: i64) -> i64 {
+        let p = i128::from(num) * i128::from(self.0) + (1i128 << (Self::SHIFT - 1));
+        i64::try_from(p >> Self::SHIFT).unwrap_or(if num < 0 { i64::MIN } else { i64::MAX })
     }
 }
 
@@ -215,7 +251,7 @@ impl Flow {
 
     /// Bilinear blend of four corner vectors: `f00` at (0,0), `f10` at (1,0),
     /// `f01` at (0,1), `f11` at (1,1), at fractional position `(wx, wy)`,
-    /// rounded to nearest (within 1/2 LSB of the exact value).
+    /// rounded to nearest, ties up (within 1/2 LSB of the exact value).
     #[inline]
     pub fn bilerp(f00: Flow, f10: Flow, f01: Flow, f11: Flow, wx: Weight, wy: Weight) -> Flow {
         let (ax, ay) = (i64::from(wx.complement().0), i64::from(wy.complement().0));
@@ -223,7 +259,7 @@ impl Flow {
         let w = [ax * ay, bx * ay, ax * by, bx * by];
         let blend = |c: [i16; 4]| {
             let s: i64 = c.iter().zip(w).map(|(&c, w)| i64::from(c) * w).sum();
-            sat_i16(round_shift_i64(s, 2 * WEIGHT_FRAC_BITS))
+            sat_i16(round_half_up_shift_i64(s, 2 * WEIGHT_FRAC_BITS))
         };
         Flow::from_bits(
             blend([f00.u.to_bits(), f10.u.to_bits(), f01.u.to_bits(), f11.u.to_bits()]),
@@ -244,6 +280,10 @@ mod tests {
         assert_eq!(Weight::ONE.to_bits(), 65536);
         assert_eq!(Flow::from_bits(Flow::ONE_PX_BITS, 0).to_f32(), (1.0, 0.0));
         assert_eq!(WARP_ONE, 256);
+        // The kernel's lane bounds: a 7-bit blend of 8-bit pixels fits i16,
+        // and the two rounded-down halves of the vertical blend give Q.6.
+        assert!(255 << LERP_FRAC_BITS <= i32::from(i16::MAX));
+        assert_eq!(2 * LERP_FRAC_BITS + 8 - 16, SAMPLE_FRAC_BITS);
         assert_eq!(Px::from_int(3).to_bits(), 3 << 16);
     }
 
@@ -270,6 +310,13 @@ mod tests {
             let (bu, bv) = f.to_bits();
             prop_assert!((f64::from(bu) - exact(u)).abs() <= 0.5 + 1e-9 || exact(u).abs() > 32767.0);
             prop_assert!((f64::from(bv) - exact(v)).abs() <= 0.5 + 1e-9 || exact(v).abs() > 32767.0);
+        }
+
+        #[test]
+        fn recip_matches_f64(num in -(1i64 << 56)..(1i64 << 56), den in 1i64..(1i64 << 44)) {
+            let exact = (num as f64 / den as f64).round();
+            let got = Recip::new(den).div(num) as f64;
+            prop_assert!((got - exact).abs() <= 1.0 + exact.abs() * 1e-15, "{} vs {}", got, exact);
         }
 
         #[test]
