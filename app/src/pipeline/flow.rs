@@ -56,7 +56,7 @@
 //! solve and the smoothing use `i64`.
 
 use super::fx::{
-    div_round_i64, round_half_up_shift_i64, sat_i32, Flow, Recip, Px, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS, WARP_FRAC_BITS,
+    div_round_i64, sat_i32, Flow, Recip, Px, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS, WARP_FRAC_BITS,
     WARP_ONE, WEIGHT_FRAC_BITS,
 };
 use super::image::GrayView;
@@ -98,8 +98,15 @@ pub struct FlowParams {
     pub finest_level: usize,
     /// Distance between patch centres, level pixels (≥ 1).
     pub patch_stride: usize,
-    /// Most Gauss–Newton steps per patch and level.
+    /// Most Gauss–Newton steps per patch on the levels above the output one.
     pub iterations: usize,
+    /// Most Gauss–Newton steps per patch on the output level, which starts
+    /// from a good initialisation and has the most patches.
+    pub finest_iterations: usize,
+    /// Patches whose mean squared central difference (`trace H / area`) is
+    /// below this are not searched: they keep their initial vector and get
+    /// no weight in the smoothing (saves time in flat regions).
+    pub min_texture: u32,
     /// A patch stops early once a step is at most this long (Q.8 px, |du|+|dv|).
     pub stop_step: i32,
     /// Tikhonov weight added to the Hessian diagonal, per patch pixel, in
@@ -109,8 +116,11 @@ pub struct FlowParams {
     /// structure-tensor units (sum over a patch of squared central
     /// differences, over 16).
     pub smoothness: u32,
-    /// Forward+backward smoothing sweeps per level.
+    /// Smoothing passes (two red-black sweeps each) per level above the
+    /// output one.
     pub smoothing_passes: usize,
+    /// Smoothing passes on the output level.
+    pub finest_smoothing_passes: usize,
     /// Extra sweeps on the coarsest level, where textureless regions are
     /// filled from their surroundings.
     pub coarse_smoothing_passes: usize,
@@ -123,10 +133,13 @@ impl Default for FlowParams {
             finest_level: 0,
             patch_stride: 4,
             iterations: 4,
-            stop_step: 4,
+            finest_iterations: 2,
+            min_texture: 4,
+            stop_step: 8,
             regularization: 16,
             smoothness: 4096,
             smoothing_passes: 4,
+            finest_smoothing_passes: 2,
             coarse_smoothing_passes: 20,
         }
     }
@@ -275,62 +288,58 @@ impl FlowField {
             return Ok(());
         }
         let to_px = |k: usize| Px::from_int(i32::try_from(k).unwrap_or(i32::MAX));
-        // Along x the grid coordinate of pixel x is (2x - s + 1) / (2s) in
-        // Q16, rounded as in `axis`; it is stepped exactly by quotient and
-        // remainder instead of dividing per pixel.
-        let s = i64::try_from(self.spacing).unwrap_or(1);
-        let den = 2 * s;
-        let step = (2i64 << 16) / den;
-        let step_rem = (2i64 << 16) % den;
-        let last = i64::try_from(self.cols - 1).unwrap_or(0) << 16;
         let one = 1i64 << WEIGHT_FRAC_BITS;
-        for (y, row) in out.chunks_exact_mut(width).enumerate() {
-            let (j0, j1, wy) = self.axis(to_px(y), self.rows);
-            let wy = i64::from(wy.to_bits());
-            // Vertical blend of node column i, exact (Q.6 · Q16).
-            let column = |i: usize| {
-                let (a, b) = (self.at(i, j0).to_bits(), self.at(i, j1).to_bits());
-                [
-                    i64::from(a.0) * (one - wy) + i64::from(b.0) * wy,
-                    i64::from(a.1) * (one - wy) + i64::from(b.1) * wy,
-                ]
-            };
-            // Numerator (1 - s) · 2^16 + den / 2 at x = 0; floor division
-            // tracks the rounding of `div_round_i64` for non-negative values,
-            // and negative ones clamp to node 0 either way.
-            let num0 = ((1 - s) << 16) + den / 2;
-            let (mut q, mut r) = (num0.div_euclid(den), num0.rem_euclid(den));
-            let mut cur = usize::MAX;
-            let mut c0 = [0i64; 2];
-            let mut c1 = [0i64; 2];
-            for o in row.iter_mut() {
-                let g = q.clamp(0, last);
-                let i0 = usize::try_from(g >> 16).unwrap_or(0);
-                if i0 != cur {
-                    cur = i0;
-                    c0 = column(i0);
-                    c1 = column((i0 + 1).min(self.cols - 1));
+        let half = 1i64 << (2 * WEIGHT_FRAC_BITS - 1);
+        // Columns go in chunks of DENSE_CHUNK pixels: their node indices and
+        // weights are the same on every row, so they are computed once per
+        // chunk (on the stack, no allocation), and each row then blends the
+        // vertically interpolated node columns with a branch-free loop.
+        let mut first_col = 0;
+        while first_col < width {
+            let n = DENSE_CHUNK.min(width - first_col);
+            let mut node = [0usize; DENSE_CHUNK];
+            let mut wgt = [0i64; DENSE_CHUNK];
+            for k in 0..n {
+                let (i0, _, wx) = self.axis(to_px(first_col + k), self.cols);
+                node[k] = i0;
+                wgt[k] = i64::from(wx.to_bits());
+            }
+            let (lo, hi) = (node[0], (node[n - 1] + 1).min(self.cols - 1));
+            for y in 0..height {
+                let (j0, j1, wy) = self.axis(to_px(y), self.rows);
+                let wy = i64::from(wy.to_bits());
+                // Vertical blends of node columns lo..=hi, exact (Q.6 · Q16),
+                // relative to `lo`; the last one repeats past the grid edge.
+                let mut col = [[0i64; 2]; DENSE_CHUNK + 2];
+                for (c, i) in col.iter_mut().zip(lo..=hi) {
+                    let (a, b) = (self.at(i, j0).to_bits(), self.at(i, j1).to_bits());
+                    *c = [
+                        i64::from(a.0) * (one - wy) + i64::from(b.0) * wy,
+                        i64::from(a.1) * (one - wy) + i64::from(b.1) * wy,
+                    ];
                 }
-                let wx = g & 0xFFFF;
-                let blend = |k: usize| {
-                    let v = c0[k] * (one - wx) + c1[k] * wx;
-                    round_half_up_shift_i64(v, 2 * WEIGHT_FRAC_BITS)
-                };
-                *o = Flow::from_bits(
-                    i16::try_from(blend(0)).unwrap_or(0),
-                    i16::try_from(blend(1)).unwrap_or(0),
-                );
-                q += step;
-                r += step_rem;
-                if r >= den {
-                    q += 1;
-                    r -= den;
+                col[hi - lo + 1] = col[hi - lo];
+                let row = &mut out[y * width + first_col..][..n];
+                for k in 0..n {
+                    let (c0, c1) = (col[node[k] - lo], col[node[k] - lo + 1]);
+                    let wx = wgt[k];
+                    // A convex combination of i16 values (times 2^32), so
+                    // the rounded result fits i16 and the casts are exact.
+                    #[allow(clippy::cast_possible_truncation)]
+                    let u = ((c0[0] * (one - wx) + c1[0] * wx + half) >> 32) as i16;
+                    #[allow(clippy::cast_possible_truncation)]
+                    let v = ((c0[1] * (one - wx) + c1[1] * wx + half) >> 32) as i16;
+                    row[k] = Flow::from_bits(u, v);
                 }
             }
+            first_col += n;
         }
         Ok(())
     }
 }
+
+/// Columns per chunk of [`FlowField::write_dense`].
+const DENSE_CHUNK: usize = 256;
 
 /// One pyramid level: both frames, the earlier frame's gradients and the
 /// level's patch grid.
@@ -506,9 +515,12 @@ impl FlowEstimator {
                 Some(coarse) => upsample_into(coarse, lv),
                 None => lv.flow.fill([0; 2]),
             }
-            solve_patches(lv, &p);
+            let iterations = if l == finest { p.finest_iterations } else { p.iterations };
+            solve_patches(lv, &p, iterations);
             let passes = if l == coarsest {
                 p.smoothing_passes + p.coarse_smoothing_passes
+            } else if l == finest {
+                p.finest_smoothing_passes
             } else {
                 p.smoothing_passes
             };
@@ -544,7 +556,7 @@ fn downsample(src: &[u8], sw: usize, dst: &mut [u8], ds: usize, (dw, dh): (usize
 
 /// Fills the [`PAD`]-wide frame of a padded `w × h` plane by replicating
 /// its outermost pixels.
-#[inline(never)]
+
 fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
     let ps = w + 2 * PAD;
     for y in PAD..PAD + h {
@@ -566,7 +578,7 @@ fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
 }
 
 /// Central differences (one-sided on the border), `|g| <= 255`.
-#[inline(never)]
+
 fn gradients(img: &[u8], w: usize, h: usize, gx: &mut [i16], gy: &mut [i16]) {
     for y in 0..h {
         let row = &img[y * w..][..w];
@@ -619,7 +631,7 @@ fn sample_grid(grid: &[[i32; 2]], cols: usize, rows: usize, gx: i64, gy: i64) ->
 /// Initialises `fine`'s grid from the next coarser level: node `i` of the
 /// finer grid sits at coarse grid coordinate `(2i - 1) / 4` (both grids have
 /// the same stride in their own pixels), and vectors double.
-#[inline(never)]
+
 fn upsample_into(coarse: &Level, fine: &mut Level) {
     for j in 0..fine.rows {
         let gy = (2 * i64::try_from(j).unwrap_or(0) - 1) << 14;
@@ -650,15 +662,13 @@ fn patch_origin(i: usize, stride: usize, len: usize) -> usize {
 /// `(128 - fy7)·256 <= 32768` (`hi·wy >> 16`), so it is Q.6 (`<= 16320`),
 /// rounded down by less than 2/64 of a grey level. The sums are `i32`:
 /// `|g| <= 255`, `|e| <= 16320`, 64 terms: `<= 2.7e8`.
-#[inline(never)]
+#[inline]
 fn warp_residual(
     next: &[u8],
-    w: usize,
+    ns: usize,
     (ix, iy): (usize, usize),
     (fx, fy): (i32, i32),
-    t: &[i16; AREA],
-    gx: &[i16; AREA],
-    gy: &[i16; AREA],
+    tpl: &Template,
 ) -> (i32, i32) {
     let to_lerp = WARP_FRAC_BITS - LERP_FRAC_BITS;
     let one = 1i16 << LERP_FRAC_BITS;
@@ -666,9 +676,11 @@ fn warp_residual(
     let fy = u32::try_from(fy >> to_lerp).unwrap_or(0);
     let wy1 = u16::try_from(fy << 8).unwrap_or(u16::MAX);
     let wy0 = u16::try_from((u32::from(one.unsigned_abs()) - fy) << 8).unwrap_or(u16::MAX);
-    let mut bx = [0i32; PATCH];
-    let mut by = [0i32; PATCH];
-    let blend = |row: &[u8], out: &mut [u16; PATCH]| {
+    // Horizontal blends of the PATCH + 1 rows first, then the vertical
+    // blends: both products see the same lane types and vectorise alike.
+    let mut hz = [[0u16; PATCH]; PATCH + 1];
+    for (r, out) in hz.iter_mut().enumerate() {
+        let row = &next[(iy + r) * ns + ix..][..PATCH + 1];
         for (c, o) in out.iter_mut().enumerate() {
             let (a, b) = (i16::from(row[c]), i16::from(row[c + 1]));
             // A convex combination of a and b, so in 0..=32640: the cast
@@ -678,32 +690,34 @@ fn warp_residual(
                 *o = (a * one + (b - a) * fx) as u16;
             }
         }
-    };
-    let mut hi = [0u16; PATCH];
-    let mut lo = [0u16; PATCH];
-    blend(&next[iy * w + ix..][..PATCH + 1], &mut hi);
+    }
+    let mut bx = [0i32; PATCH];
+    let mut by = [0i32; PATCH];
     for r in 0..PATCH {
-        blend(&next[(iy + r + 1) * w + ix..][..PATCH + 1], &mut lo);
-        let tr = &t[r * PATCH..][..PATCH];
-        let gxr = &gx[r * PATCH..][..PATCH];
-        let gyr = &gy[r * PATCH..][..PATCH];
-        let mut e = [0i16; PATCH];
+        let (hi, lo) = (&hz[r], &hz[r + 1]);
+        let (tr, gxr, gyr) = (&tpl.t[r], &tpl.gx[r], &tpl.gy[r]);
         for c in 0..PATCH {
-            // High halves of u16 products (pmulhuw / vqdmulh-like), each
-            // <= 16320 and their sum too, so the casts are exact.
+            // High halves of u16 products (pmulhuw), each <= 16320 and so
+            // is their sum, so the casts are exact.
             #[allow(clippy::cast_possible_truncation)]
             let top = ((u32::from(hi[c]) * u32::from(wy0)) >> 16) as u16;
             #[allow(clippy::cast_possible_truncation)]
             let bot = ((u32::from(lo[c]) * u32::from(wy1)) >> 16) as u16;
-            e[c] = (top + bot).cast_signed() - tr[c];
+            let e = (top + bot).cast_signed() - tr[c];
+            bx[c] += i32::from(gxr[c]) * i32::from(e);
+            by[c] += i32::from(gyr[c]) * i32::from(e);
         }
-        for c in 0..PATCH {
-            bx[c] += i32::from(gxr[c]) * i32::from(e[c]);
-            by[c] += i32::from(gyr[c]) * i32::from(e[c]);
-        }
-        hi = lo;
     }
     (bx.iter().sum(), by.iter().sum())
+}
+
+/// A patch of the earlier frame: samples in Q.[`SAMPLE_FRAC_BITS`] and the
+/// two gradients, row by row.
+#[derive(Debug, Clone, Copy)]
+struct Template {
+    t: [[i16; PATCH]; PATCH],
+    gx: [[i16; PATCH]; PATCH],
+    gy: [[i16; PATCH]; PATCH],
 }
 
 /// Integer pixel and Q.8 fraction of a non-negative position, with the
@@ -722,8 +736,9 @@ fn split_pos(p: i32, last: usize) -> (usize, i32) {
 
 /// Runs the inverse-compositional search for every patch of `lv`, starting
 /// from `lv.flow`, and records the data vectors and confidences.
-#[inline(never)]
-fn solve_patches(lv: &mut Level, p: &FlowParams) {
+
+fn solve_patches(lv: &mut Level, p: &FlowParams, iterations: usize) {
+    let min_trace = i64::from(p.min_texture) * i64::try_from(AREA).unwrap_or(64);
     let stride = p.patch_stride.max(1);
     let lambda = i64::from(p.regularization) * i64::try_from(AREA).unwrap_or(64);
     let (w, h) = (lv.w, lv.h);
@@ -735,31 +750,34 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
     let last_y = h + 2 * PAD - PATCH - 1;
     let max_x = i32::try_from(ps - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
     let max_y = i32::try_from(h + 2 * PAD - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
-    let mut t = [0i16; AREA];
-    let mut gxp = [0i16; AREA];
-    let mut gyp = [0i16; AREA];
+    let mut tpl = Template {
+        t: [[0; PATCH]; PATCH],
+        gx: [[0; PATCH]; PATCH],
+        gy: [[0; PATCH]; PATCH],
+    };
     for j in 0..lv.rows {
         let y0 = patch_origin(j, stride, h);
         for i in 0..lv.cols {
             let x0 = patch_origin(i, stride, w);
             for r in 0..PATCH {
                 let o = (y0 + r) * w + x0;
-                let k = r * PATCH;
-                for (d, &p) in t[k..k + PATCH].iter_mut().zip(&lv.prev[o..o + PATCH]) {
+                for (d, &p) in tpl.t[r].iter_mut().zip(&lv.prev[o..o + PATCH]) {
                     *d = i16::from(p) << SAMPLE_FRAC_BITS;
                 }
-                gxp[k..k + PATCH].copy_from_slice(&lv.gx[o..o + PATCH]);
-                gyp[k..k + PATCH].copy_from_slice(&lv.gy[o..o + PATCH]);
+                tpl.gx[r].copy_from_slice(&lv.gx[o..o + PATCH]);
+                tpl.gy[r].copy_from_slice(&lv.gy[o..o + PATCH]);
             }
             // <= 64 · 255² = 4.2e6 each.
-            let dot = |a: &[i16; AREA], b: &[i16; AREA]| -> i32 {
-                a.iter().zip(b).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum()
+            let dot = |a: &[i16], b: &[i16]| -> i64 {
+                i64::from(
+                    a.iter()
+                        .zip(b)
+                        .map(|(&x, &y)| i32::from(x) * i32::from(y))
+                        .sum::<i32>(),
+                )
             };
-            let (h00, h01, h11) = (
-                i64::from(dot(&gxp, &gxp)),
-                i64::from(dot(&gxp, &gyp)),
-                i64::from(dot(&gyp, &gyp)),
-            );
+            let (gxf, gyf) = (tpl.gx.as_flattened(), tpl.gy.as_flattened());
+            let (h00, h01, h11) = (dot(gxf, gxf), dot(gxf, gyf), dot(gyf, gyf));
             let node = j * lv.cols + i;
             lv.tensor[node] = [
                 h00 >> TENSOR_SHIFT,
@@ -773,11 +791,17 @@ fn solve_patches(lv: &mut Level, p: &FlowParams) {
             let [mut u, mut v] = lv.flow[node];
             u = u.clamp(-ox, max_x - ox);
             v = v.clamp(-oy, max_y - oy);
-            for _ in 0..p.iterations {
+            let iterations = if h00 + h11 < min_trace {
+                lv.tensor[node] = [0; 3];
+                0
+            } else {
+                iterations
+            };
+            for _ in 0..iterations {
                 let (px, py) = (ox + u, oy + v);
                 let (ix, fx) = split_pos(px, last_x);
                 let (iy, fy) = split_pos(py, last_y);
-                let (bx, by) = warp_residual(&lv.next, ps, (ix, iy), (fx, fy), &t, &gxp, &gyp);
+                let (bx, by) = warp_residual(&lv.next, ps, (ix, iy), (fx, fy), &tpl);
                 let (bx, by) = (i64::from(bx), i64::from(by));
                 // Gradients are 2× slopes and samples 64× grey levels, so the
                 // solve gives steps in 1/32 px; ×8 makes them Q.8.
@@ -830,13 +854,13 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
         let [h00, h01, h11] = lv.tensor[node];
         let [d0, d1] = [i64::from(lv.data[node][0]), i64::from(lv.data[node][1])];
         let (a, b, d) = (h00 + n * alpha, h01, h11 + n * alpha);
-        let det = (a * d - b * b).max(1);
+        let inv = Recip::new(a * d - b * b);
         let r0 = h00 * d0 + h01 * d1;
         let r1 = h01 * d0 + h11 * d1;
-        let m = |x: i64| sat_i32(div_round_i64((alpha * x) << SMOOTH_FRAC_BITS, det));
+        let m = |x: i64| sat_i32(inv.div((alpha * x) << SMOOTH_FRAC_BITS));
         lv.update[node] = [
-            sat_i32(div_round_i64(d * r0 - b * r1, det)),
-            sat_i32(div_round_i64(a * r1 - b * r0, det)),
+            sat_i32(inv.div(d * r0 - b * r1)),
+            sat_i32(inv.div(a * r1 - b * r0)),
             m(d),
             m(-b),
             m(a),
