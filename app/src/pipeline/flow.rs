@@ -663,12 +663,13 @@ fn patch_origin(i: usize, stride: usize, len: usize) -> usize {
 /// rounded down by less than 2/64 of a grey level. The sums are `i32`:
 /// `|g| <= 255`, `|e| <= 16320`, 64 terms: `<= 2.7e8`.
 #[inline]
-fn warp_residual(
+fn warp_residual<const WITH_TENSOR: bool>(
     next: &[u8],
     ns: usize,
     (ix, iy): (usize, usize),
     (fx, fy): (i32, i32),
     tpl: &Template,
+    tensor: &mut [i32; 3],
 ) -> (i32, i32) {
     let to_lerp = WARP_FRAC_BITS - LERP_FRAC_BITS;
     let one = 1i16 << LERP_FRAC_BITS;
@@ -693,9 +694,15 @@ fn warp_residual(
     }
     let mut bx = [0i32; PATCH];
     let mut by = [0i32; PATCH];
+    let mut hs = [[0i32; PATCH]; 3];
     for r in 0..PATCH {
         let (hi, lo) = (&hz[r], &hz[r + 1]);
-        let (tr, gxr, gyr) = (&tpl.t[r], &tpl.gx[r], &tpl.gy[r]);
+        let o = r * tpl.stride;
+        let (tr, gxr, gyr) = (
+            &tpl.prev[o..o + PATCH],
+            &tpl.gx[o..o + PATCH],
+            &tpl.gy[o..o + PATCH],
+        );
         for c in 0..PATCH {
             // High halves of u16 products (pmulhuw), each <= 16320 and so
             // is their sum, so the casts are exact.
@@ -703,21 +710,34 @@ fn warp_residual(
             let top = ((u32::from(hi[c]) * u32::from(wy0)) >> 16) as u16;
             #[allow(clippy::cast_possible_truncation)]
             let bot = ((u32::from(lo[c]) * u32::from(wy1)) >> 16) as u16;
-            let e = (top + bot).cast_signed() - tr[c];
-            bx[c] += i32::from(gxr[c]) * i32::from(e);
-            by[c] += i32::from(gyr[c]) * i32::from(e);
+            let e = (top + bot).cast_signed() - (i16::from(tr[c]) << SAMPLE_FRAC_BITS);
+            let (gx, gy) = (i32::from(gxr[c]), i32::from(gyr[c]));
+            bx[c] += gx * i32::from(e);
+            by[c] += gy * i32::from(e);
+            if WITH_TENSOR {
+                // The structure tensor rides along on the first step, where
+                // the gradients are in vector registers anyway;
+                // <= 64 · 255² = 4.2e6 each.
+                hs[0][c] += gx * gx;
+                hs[1][c] += gx * gy;
+                hs[2][c] += gy * gy;
+            }
         }
+    }
+    if WITH_TENSOR {
+        *tensor = hs.map(|h| h.iter().sum());
     }
     (bx.iter().sum(), by.iter().sum())
 }
 
-/// A patch of the earlier frame: samples in Q.[`SAMPLE_FRAC_BITS`] and the
-/// two gradients, row by row.
+/// A patch of the earlier frame in place: its pixels and gradients from the
+/// patch's top-left corner on, rows `stride` apart.
 #[derive(Debug, Clone, Copy)]
-struct Template {
-    t: [[i16; PATCH]; PATCH],
-    gx: [[i16; PATCH]; PATCH],
-    gy: [[i16; PATCH]; PATCH],
+struct Template<'a> {
+    prev: &'a [u8],
+    gx: &'a [i16],
+    gy: &'a [i16],
+    stride: usize,
 }
 
 /// Integer pixel and Q.8 fraction of a non-negative position, with the
@@ -750,58 +770,47 @@ fn solve_patches(lv: &mut Level, p: &FlowParams, iterations: usize) {
     let last_y = h + 2 * PAD - PATCH - 1;
     let max_x = i32::try_from(ps - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
     let max_y = i32::try_from(h + 2 * PAD - PATCH).unwrap_or(0) << WARP_FRAC_BITS;
-    let mut tpl = Template {
-        t: [[0; PATCH]; PATCH],
-        gx: [[0; PATCH]; PATCH],
-        gy: [[0; PATCH]; PATCH],
-    };
     for j in 0..lv.rows {
         let y0 = patch_origin(j, stride, h);
         for i in 0..lv.cols {
             let x0 = patch_origin(i, stride, w);
-            for r in 0..PATCH {
-                let o = (y0 + r) * w + x0;
-                for (d, &p) in tpl.t[r].iter_mut().zip(&lv.prev[o..o + PATCH]) {
-                    *d = i16::from(p) << SAMPLE_FRAC_BITS;
-                }
-                tpl.gx[r].copy_from_slice(&lv.gx[o..o + PATCH]);
-                tpl.gy[r].copy_from_slice(&lv.gy[o..o + PATCH]);
-            }
-            // <= 64 · 255² = 4.2e6 each.
-            let dot = |a: &[i16], b: &[i16]| -> i64 {
-                i64::from(
-                    a.iter()
-                        .zip(b)
-                        .map(|(&x, &y)| i32::from(x) * i32::from(y))
-                        .sum::<i32>(),
-                )
+            let o = y0 * w + x0;
+            let tpl = Template {
+                prev: &lv.prev[o..],
+                gx: &lv.gx[o..],
+                gy: &lv.gy[o..],
+                stride: w,
             };
-            let (gxf, gyf) = (tpl.gx.as_flattened(), tpl.gy.as_flattened());
-            let (h00, h01, h11) = (dot(gxf, gxf), dot(gxf, gyf), dot(gyf, gyf));
             let node = j * lv.cols + i;
-            lv.tensor[node] = [
-                h00 >> TENSOR_SHIFT,
-                h01 >> TENSOR_SHIFT,
-                h11 >> TENSOR_SHIFT,
-            ];
-            let (a, d) = (h00 + lambda, h11 + lambda);
-            let inv = Recip::new(a * d - h01 * h01);
+            lv.tensor[node] = [0; 3];
+            let (mut a, mut d, mut h01) = (0i64, 0i64, 0i64);
+            let mut inv = Recip::new(1);
             let ox = i32::try_from(x0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
             let oy = i32::try_from(y0 + PAD).unwrap_or(0) << WARP_FRAC_BITS;
             let [mut u, mut v] = lv.flow[node];
             u = u.clamp(-ox, max_x - ox);
             v = v.clamp(-oy, max_y - oy);
-            let iterations = if h00 + h11 < min_trace {
-                lv.tensor[node] = [0; 3];
-                0
-            } else {
-                iterations
-            };
-            for _ in 0..iterations {
+            for it in 0..iterations {
                 let (px, py) = (ox + u, oy + v);
                 let (ix, fx) = split_pos(px, last_x);
                 let (iy, fy) = split_pos(py, last_y);
-                let (bx, by) = warp_residual(&lv.next, ps, (ix, iy), (fx, fy), &tpl);
+                let at = (ix, iy);
+                let mut hs = [0i32; 3];
+                let (bx, by) = if it == 0 {
+                    let b = warp_residual::<true>(&lv.next, ps, at, (fx, fy), &tpl, &mut hs);
+                    let [h00, h, h11] = hs.map(i64::from);
+                    if h00 + h11 < min_trace {
+                        // Too flat to measure: keep the initial vector, no
+                        // weight in the smoothing.
+                        break;
+                    }
+                    lv.tensor[node] = [h00, h, h11].map(|x| x >> TENSOR_SHIFT);
+                    (a, d, h01) = (h00 + lambda, h11 + lambda, h);
+                    inv = Recip::new(a * d - h01 * h01);
+                    b
+                } else {
+                    warp_residual::<false>(&lv.next, ps, at, (fx, fy), &tpl, &mut hs)
+                };
                 let (bx, by) = (i64::from(bx), i64::from(by));
                 // Gradients are 2× slopes and samples 64× grey levels, so the
                 // solve gives steps in 1/32 px; ×8 makes them Q.8.
