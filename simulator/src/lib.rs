@@ -9,6 +9,7 @@ pub mod button;
 pub mod display;
 pub mod error;
 pub mod eval;
+pub mod flowcmd;
 pub mod heap;
 pub mod imagedir;
 pub mod printer;

@@ -7,5 +7,7 @@
 #![warn(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
 
 pub mod budget;
+pub mod flow;
+pub mod fx;
 pub mod image;
 pub mod segment;
