@@ -8,19 +8,13 @@ cargo build -q --release -p kinogram-sim
 sim=target/release/kinogram-sim
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-f1() { # report truth -> "f1@0.1 chance@0.1 f1@0.3 chance@0.3 n_pred n_true"
-  "$sim" eval "$1" "$2" | python3 -c '
-import json,sys
-e=json.load(sys.stdin)["boundaries"]
-a,b=e["at_0_1s"],e["at_0_3s"]
-print(f"{a[\"f1\"]:.3f} {a[\"chance_f1\"]:.3f} {b[\"f1\"]:.3f} {b[\"chance_f1\"]:.3f} {e[\"n_pred\"]} {e[\"n_true\"]}")'
-}
-printf '%-34s %8s %8s %8s %8s %5s %5s\n' clip F1@0.1s chance F1@0.3s chance pred true
+f1() { "$sim" eval "$1" "$2" | python3 bench/eval_row.py; }
+printf '%-34s %8s %8s %8s %8s %5s %5s %6s\n' clip F1@0.1s chance F1@0.3s chance pred true PCK
 for opts in "" "--noise 4 --shake 2"; do
   for ex in arm-raise bicep-curl squat jumping-jack knee-raise side-bend; do
     "$sim" synth --exercise "$ex" $opts --out "$tmp/c.y4m" --truth "$tmp/t.json"
     "$sim" run "$tmp/c.y4m" --out "$tmp/o" >/dev/null 2>&1
-    printf '%-34s %8s %8s %8s %8s %5s %5s\n' "$ex ${opts}" $(f1 "$tmp/o/report.json" "$tmp/t.json")
+    printf '%-34s %8s %8s %8s %8s %5s %5s %6s\n' "$ex ${opts}" $(f1 "$tmp/o/report.json" "$tmp/t.json")
   done
 done
 real=../shared/data/real
@@ -28,6 +22,6 @@ if [ -d "$real" ]; then
   for c in bicep_curl davis_dance-twirl jhmdb_catch_goalkeeping jumping_jacks_a taiji_hybrik; do
     fps=$(python3 -c "import json;print(json.load(open('$real/$c/frames.json'))['fps'])")
     "$sim" run "$real/$c/frames" --fps "$fps" --out "$tmp/r" >/dev/null 2>&1
-    printf '%-34s %8s %8s %8s %8s %5s %5s\n' "$c" $(f1 "$tmp/r/report.json" "$real/$c/truth.json")
+    printf '%-34s %8s %8s %8s %8s %5s %5s %6s\n' "$c" $(f1 "$tmp/r/report.json" "$real/$c/truth.json")
   done
 fi

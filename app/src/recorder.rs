@@ -1,25 +1,31 @@
 //! The per-frame step that runs while recording.
 //!
 //! [`Recorder::push`] takes one camera frame, reduces it to working
-//! resolution and appends a fixed-size [`FrameRecord`] to a store whose
-//! capacity was planned from the memory budget in [`Recorder::new`]; it does
-//! not allocate. The raw clip is not kept: the whole-clip stages
-//! ([`crate::summarize`]) read only the records.
+//! resolution, estimates the optical flow from the previous working frame
+//! ([`crate::pipeline::flow`]), advances the streamlines of §2.1
+//! ([`crate::pipeline::segment`]) and appends a fixed-size [`FrameRecord`];
+//! every buffer was planned from the memory budget in [`Recorder::new`], and
+//! `push` does not allocate. The raw clip is not kept: the whole-clip stages
+//! ([`crate::summarize`]) read only the per-frame state.
 //!
-//! # Per-frame record layout
+//! # Per-frame state
 //!
-//! | field | type | bytes |
+//! | what | type | bytes |
 //! |---|---|---|
-//! | `timestamp_us` | `u64` | 8 |
+//! | `FrameRecord::timestamp_us` | `u64` | 8 |
+//! | streamline distance `r[s]` | `u32` | 4 |
 //!
-//! Total: `size_of::<FrameRecord>()` = 8 bytes per frame. Fixed part: two
-//! working frames (luma + RGB), `2 * 4 * w * h` bytes at working size `w × h`.
+//! Total: 12 bytes per frame. Fixed part: two working frames (luma + RGB),
+//! the flow estimator's pyramids and scratch, one flow field, and the
+//! streamline tracker's `L` seed sets; [`Recorder::fixed_bytes`] sums them.
 
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, PixelFormat};
 
 use crate::config::BoardConfig;
 use crate::pipeline::budget::{self, BudgetError, Capacity};
+use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
 use crate::pipeline::image::{Downscaler, WorkingFrame};
+use crate::pipeline::segment::{SegmentParams, StreamlineTracker};
 
 /// What one frame leaves behind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,6 +50,9 @@ pub struct Recorder {
     current: WorkingFrame,
     previous: WorkingFrame,
     records: Vec<FrameRecord>,
+    flow: FlowEstimator,
+    field: FlowField,
+    streamlines: StreamlineTracker,
     capacity: Capacity,
 }
 
@@ -58,16 +67,27 @@ impl Recorder {
         );
         let with_rgb = input.pixel == PixelFormat::LumaRgb8;
         let (w, h) = down.working_size();
-        let fixed = 2 * 4 * (w * h) as u64;
-        let per_frame = std::mem::size_of::<FrameRecord>() as u64;
         let by_time = u64::from(board.max_recording_s) * input.fps.millis() / 1000;
-        let capacity = budget::plan(board.memory_budget_bytes, fixed, per_frame, by_time)?;
+        let max_frames = usize::try_from(by_time).unwrap_or(usize::MAX);
+        let flow = FlowEstimator::new(w, h, FlowParams::default());
+        let field = flow.new_field();
+        let streamlines = StreamlineTracker::new(w, h, &SegmentParams::default(), max_frames);
+        let current = down.new_frame(with_rgb);
+        let fixed = 2 * frame_bytes(&current)
+            + flow.heap_bytes()
+            + field.heap_bytes()
+            + streamlines.fixed_bytes();
+        let per_frame = (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<u32>()) as u64;
+        let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
         Ok(Self {
             input,
             down,
-            current: down.new_frame(with_rgb),
-            previous: down.new_frame(with_rgb),
+            previous: current.clone(),
+            current,
             records: Vec::with_capacity(capacity.max_frames),
+            flow,
+            field,
+            streamlines,
             capacity,
         })
     }
@@ -92,6 +112,16 @@ impl Recorder {
         &self.records
     }
 
+    /// The streamline bookkeeping of §2.1.
+    pub fn streamlines(&self) -> &StreamlineTracker {
+        &self.streamlines
+    }
+
+    /// Bytes of the buffers that do not grow with the clip.
+    pub fn fixed_bytes(&self) -> u64 {
+        self.capacity.fixed_bytes
+    }
+
     /// Runs the per-frame stages on `frame`. `frame` must have the size of
     /// [`Self::input`]. Returns [`Full`] once the planned capacity is used
     /// up; the frame is then not recorded.
@@ -103,11 +133,26 @@ impl Recorder {
         }
         std::mem::swap(&mut self.current, &mut self.previous);
         self.down.downscale_mut(frame, &mut self.current);
+        if !self.records.is_empty() {
+            self.flow
+                .estimate_mut(
+                    self.previous.luma.view(),
+                    self.current.luma.view(),
+                    &mut self.field,
+                )
+                .expect("both working frames come from the same downscaler");
+            self.streamlines.push_field(&self.field);
+        }
         self.records.push(FrameRecord {
             timestamp_us: info.timestamp_us,
         });
         Ok(())
     }
+}
+
+/// Heap bytes of a working frame's planes.
+fn frame_bytes(f: &WorkingFrame) -> usize {
+    f.luma.data().len() + f.rgb.as_ref().map_or(0, |p| p.data().len())
 }
 
 #[cfg(test)]

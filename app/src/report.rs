@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::segment::ANGLE_ONE;
 use crate::summarize::Summary;
 
 /// Version written in `kinogram_report`.
@@ -63,7 +64,7 @@ pub struct Report {
     /// Sub-actions covering every frame in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segments: Option<Vec<SegmentJson>>,
-    /// One value per frame: the low-passed streamline distance.
+    /// One value per frame: the low-passed streamline distance, in radians.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segmentation_curve: Option<Vec<f64>>,
     /// Per part name, one `[x1, y1, x2, y2]` (proximal, distal) or `null` per frame.
@@ -92,7 +93,11 @@ impl Report {
                     })
                     .collect()
             }),
-            segmentation_curve: None,
+            segmentation_curve: summary.segmentation_curve.as_ref().map(|c| {
+                c.iter()
+                    .map(|&v| f64::from(v) / f64::from(ANGLE_ONE))
+                    .collect()
+            }),
             parts: None,
             cards: None,
             timing_ms: BTreeMap::new(),
@@ -117,6 +122,7 @@ mod tests {
             &Summary {
                 frames: 3,
                 segments: None,
+                segmentation_curve: None,
             },
             MemoryJson {
                 peak_heap_bytes: 1,

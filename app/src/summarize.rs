@@ -3,6 +3,7 @@
 //! (§2.2.2) and depiction (§2.3). Each field of [`Summary`] is `None` until
 //! its stage exists, so `report.json` leaves it out rather than faking it.
 
+use crate::pipeline::segment::{find_boundaries, low_pass, segments_from_boundaries, PeakParams};
 use crate::recorder::Recorder;
 
 /// A half-open range of frames `[start, end)`.
@@ -21,12 +22,23 @@ pub struct Summary {
     pub frames: usize,
     /// Sub-actions covering every frame in order (§2.1).
     pub segments: Option<Vec<Segment>>,
+    /// One value per frame: the low-passed streamline distance, Q12 radians.
+    pub segmentation_curve: Option<Vec<u32>>,
 }
 
-/// Runs every whole-clip stage that is built over `rec`'s records.
+/// Runs every whole-clip stage that is built over `rec`'s per-frame state.
 pub fn summarize(rec: &Recorder) -> Summary {
+    let frames = rec.records().len();
+    let mut raw = Vec::with_capacity(frames);
+    rec.streamlines().curve(frames, &mut raw);
+    let mut curve = Vec::with_capacity(frames);
+    low_pass(&raw, &mut curve);
+    let mut boundaries = Vec::new();
+    let peaks = PeakParams::for_fps(rec.input().fps.millis());
+    find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
     Summary {
-        frames: rec.records().len(),
-        segments: None,
+        frames,
+        segments: Some(segments_from_boundaries(&boundaries, frames)),
+        segmentation_curve: Some(curve),
     }
 }

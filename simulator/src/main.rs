@@ -34,6 +34,19 @@ enum Command {
         /// The truth.json of the clip.
         truth: PathBuf,
     },
+    /// Dense optical flow between two PNG frames, as Middlebury .flo.
+    Flow {
+        /// The earlier frame.
+        a: PathBuf,
+        /// The later frame.
+        b: PathBuf,
+        /// Where to write the .flo file.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Time N runs on the pair (I/O excluded); prints `median_ms: X` last.
+        #[arg(long)]
+        bench: Option<usize>,
+    },
     /// Synthesise a short clip, run everything, write ./kinogram-out/.
     Demo {
         /// Output folder.
@@ -117,6 +130,13 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth(&a),
         Command::Run(a) => run(&a),
         Command::Eval { report, truth } => eval_cmd(&report, &truth),
+        Command::Flow { a, b, out, bench } => {
+            kinogram_sim::flowcmd::flow_command(&a, &b, out.as_deref(), bench).map(|text| {
+                if !text.is_empty() {
+                    println!("{}", text.trim_end());
+                }
+            })
+        }
         Command::Demo { out } => demo(&out),
     };
     match result {

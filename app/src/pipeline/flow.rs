@@ -56,8 +56,8 @@
 //! solve and the smoothing use `i64`.
 
 use super::fx::{
-    div_round_i64, sat_i32, Flow, Recip, Px, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS, WARP_FRAC_BITS,
-    WARP_ONE, WEIGHT_FRAC_BITS,
+    div_round_i64, sat_i32, Flow, Px, Recip, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS,
+    WARP_FRAC_BITS, WARP_ONE, WEIGHT_FRAC_BITS,
 };
 use super::image::GrayView;
 
@@ -523,7 +523,11 @@ impl FlowEstimator {
                 Some(coarse) => upsample_into(coarse, lv),
                 None => lv.flow.fill([0; 2]),
             }
-            let iterations = if l == finest { p.finest_iterations } else { p.iterations };
+            let iterations = if l == finest {
+                p.finest_iterations
+            } else {
+                p.iterations
+            };
             solve_patches(lv, &p, iterations);
             let passes = if l == coarsest {
                 p.smoothing_passes + p.coarse_smoothing_passes
@@ -532,7 +536,11 @@ impl FlowEstimator {
             } else {
                 p.smoothing_passes
             };
-            let alpha = if l == finest { p.finest_smoothness } else { p.smoothness };
+            let alpha = if l == finest {
+                p.finest_smoothness
+            } else {
+                p.smoothness
+            };
             smooth(lv, passes, i64::from(alpha));
         }
         let lv = &self.levels[finest];
@@ -870,7 +878,9 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
     let alpha = alpha.max(1);
     let neighbours = |node: usize| {
         let (i, j) = (node % cols, node / cols);
-        i64::from(u8::from(i > 0) + u8::from(i + 1 < cols) + u8::from(j > 0) + u8::from(j + 1 < rows))
+        i64::from(
+            u8::from(i > 0) + u8::from(i + 1 < cols) + u8::from(j > 0) + u8::from(j + 1 < rows),
+        )
     };
     // Each visit solves (H + nα I) u = H d + α Σ u_j. The matrix and H d do
     // not change between sweeps, so the node's update is precomputed as
@@ -961,6 +971,30 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
     }
 }
 
+impl FlowField {
+    /// Heap bytes of the field's vectors.
+    pub fn heap_bytes(&self) -> usize {
+        self.data.capacity() * std::mem::size_of::<Flow>()
+    }
+}
+
+impl FlowEstimator {
+    /// Heap bytes of the pyramids, gradients and per-node scratch.
+    pub fn heap_bytes(&self) -> usize {
+        self.levels
+            .iter()
+            .map(|l| {
+                l.prev.capacity()
+                    + l.next.capacity()
+                    + 2 * (l.gx.capacity() + l.gy.capacity())
+                    + std::mem::size_of::<[i32; 2]>() * (l.flow.capacity() + l.data.capacity())
+                    + std::mem::size_of::<[i64; 3]>() * l.tensor.capacity()
+                    + std::mem::size_of::<[i32; 5]>() * l.update.capacity()
+            })
+            .sum()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -1041,9 +1075,20 @@ mod tests {
             // at the median, and nowhere off by 3/8 px: a few nodes on weak
             // texture take part of their vector from the smoother coarser
             // level.
-            assert!(100 * within >= 95 * n, "({dx},{dy}): {within}/{n} within 1/8 px");
-            assert!(errs[n / 2] <= one / 32, "({dx},{dy}): median {}/64", errs[n / 2]);
-            assert!(errs[n - 1] <= 3 * one / 8, "({dx},{dy}): worst {}/64", errs[n - 1]);
+            assert!(
+                100 * within >= 95 * n,
+                "({dx},{dy}): {within}/{n} within 1/8 px"
+            );
+            assert!(
+                errs[n / 2] <= one / 32,
+                "({dx},{dy}): median {}/64",
+                errs[n / 2]
+            );
+            assert!(
+                errs[n - 1] <= 3 * one / 8,
+                "({dx},{dy}): worst {}/64",
+                errs[n - 1]
+            );
         }
     }
 
@@ -1052,7 +1097,13 @@ mod tests {
         let (w, h) = (64, 48);
         let a = frame(w, h, 0, 0);
         let f = run(w, h, &a, &a);
-        let bad: Vec<_> = f.vectors().iter().enumerate().filter(|(_, v)| **v != Flow::ZERO).take(5).collect();
+        let bad: Vec<_> = f
+            .vectors()
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != Flow::ZERO)
+            .take(5)
+            .collect();
         assert!(bad.is_empty(), "{bad:?}");
     }
 
@@ -1097,7 +1148,12 @@ mod tests {
             .is_err());
     }
 
-    fn field(cols: usize, rows: usize, spacing: usize, f: impl Fn(usize, usize) -> Flow) -> FlowField {
+    fn field(
+        cols: usize,
+        rows: usize,
+        spacing: usize,
+        f: impl Fn(usize, usize) -> Flow,
+    ) -> FlowField {
         let mut out = FlowField::new(cols, rows, spacing);
         for j in 0..rows {
             for i in 0..cols {
@@ -1128,13 +1184,18 @@ mod tests {
 
     #[test]
     fn dense_matches_sample() {
-        let f = field(5, 4, 4, |i, j| Flow::from_bits((i * 37 % 11) as i16 * 20, (j * 13 + i) as i16 * -9));
+        let f = field(5, 4, 4, |i, j| {
+            Flow::from_bits((i * 37 % 11) as i16 * 20, (j * 13 + i) as i16 * -9)
+        });
         let (w, h) = (19, 14);
         let mut d = vec![Flow::ZERO; w * h];
         f.write_dense(w, h, &mut d).unwrap();
         for y in 0..h {
             for x in 0..w {
-                assert_eq!(d[y * w + x], f.sample(Px::from_int(x as i32), Px::from_int(y as i32)));
+                assert_eq!(
+                    d[y * w + x],
+                    f.sample(Px::from_int(x as i32), Px::from_int(y as i32))
+                );
             }
         }
     }

@@ -262,8 +262,18 @@ impl Flow {
             sat_i16(round_half_up_shift_i64(s, 2 * WEIGHT_FRAC_BITS))
         };
         Flow::from_bits(
-            blend([f00.u.to_bits(), f10.u.to_bits(), f01.u.to_bits(), f11.u.to_bits()]),
-            blend([f00.v.to_bits(), f10.v.to_bits(), f01.v.to_bits(), f11.v.to_bits()]),
+            blend([
+                f00.u.to_bits(),
+                f10.u.to_bits(),
+                f01.u.to_bits(),
+                f11.u.to_bits(),
+            ]),
+            blend([
+                f00.v.to_bits(),
+                f10.v.to_bits(),
+                f01.v.to_bits(),
+                f11.v.to_bits(),
+            ]),
         )
     }
 }
@@ -298,7 +308,10 @@ mod tests {
 
     #[test]
     fn flow_saturates_instead_of_wrapping() {
-        assert_eq!(Flow::from_int(100_000, -100_000).to_bits(), (i16::MAX, i16::MIN));
+        assert_eq!(
+            Flow::from_int(100_000, -100_000).to_bits(),
+            (i16::MAX, i16::MIN)
+        );
         assert_eq!(Flow::from_level_warp(i32::MAX, 0, 3).to_bits().0, i16::MAX);
     }
 

@@ -43,6 +43,8 @@
 //!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
 //!   than `L + 2` frames to be segmented at all.
 
+use crate::pipeline::flow::FlowField;
+use crate::pipeline::fx::Px;
 use crate::summarize::Segment;
 
 /// Q12 radians: 4096 = 1 rad.
@@ -57,6 +59,18 @@ pub trait MotionField {
     /// Displacement `(dx, dy)` in 1/256 px of the point `(x, y)`, given in
     /// 1/256 px of the working frame: the point moves to `(x + dx, y + dy)`.
     fn displacement_q8(&self, x_q8: i32, y_q8: i32) -> (i32, i32);
+}
+
+impl MotionField for FlowField {
+    fn displacement_q8(&self, x_q8: i32, y_q8: i32) -> (i32, i32) {
+        // Q8 position -> Px (Q16); Flow is Q6 -> Q8.
+        let f = self.sample(
+            Px::from_bits(x_q8.saturating_mul(256)),
+            Px::from_bits(y_q8.saturating_mul(256)),
+        );
+        let (u, v) = f.to_bits();
+        (i32::from(u) * 4, i32::from(v) * 4)
+    }
 }
 
 /// Streamline parameters.
@@ -206,6 +220,19 @@ impl StreamlineTracker {
             scratch: Vec::with_capacity(n),
             params,
         }
+    }
+
+    /// Heap bytes that do not grow with the clip (seed sets, feature sets,
+    /// scratch); the per-frame distances add 4 bytes a frame.
+    pub fn fixed_bytes(&self) -> usize {
+        let sets: usize = self
+            .sets
+            .iter()
+            .map(|s| 8 * s.pos.capacity() + 4 * s.shape.capacity())
+            .sum();
+        let feats = 2 * (self.previous.moving.capacity() + self.current.moving.capacity());
+        sets + feats
+            + 4 * (self.global_x.capacity() + self.global_y.capacity() + self.scratch.capacity())
     }
 
     /// Seeds per set.
