@@ -82,6 +82,15 @@ pub struct SegmentParams {
     pub length: usize,
     /// Centre speed below which a streamline is still, in 1/256 px per frame.
     pub still_speed_q8: i32,
+    /// A streamline is also still when its centre speed is below this
+    /// percentage of its own fastest step: a rigid limb's points all flip
+    /// at the same frame whatever their distance from the joint.
+    pub still_ratio_percent: i32,
+    /// A streamline is also still when its centre speed is below this
+    /// percentage of the set's fast level (the 90th percentile of the moving
+    /// centre speeds): the flow field bleeds a limb's motion into the still
+    /// surroundings, weaker with distance, and this keeps that halo out.
+    pub still_set_percent: i32,
     /// Distance between a still and a moving streamline, Q12 radians.
     pub still_distance: u32,
     /// Shift added to the frame a curve value belongs to (see module doc).
@@ -95,10 +104,12 @@ impl Default for SegmentParams {
         Self {
             seeds: 768,
             length: 15,
-            // 0.3 px per frame.
-            still_speed_q8: 77,
-            // π/2: a still streamline is "orthogonal" to every moving one.
-            still_distance: ANGLE_PI / 2,
+            // 0.15 px per frame.
+            still_speed_q8: 38,
+            still_ratio_percent: 2,
+            still_set_percent: 25,
+            // π: a still streamline is as far from a moving one as a reversal.
+            still_distance: ANGLE_PI,
             align: 0,
             seed: 0x6b69_6e6f_6772_616d,
         }
@@ -176,6 +187,10 @@ pub struct StreamlineTracker {
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
     scratch: Vec<u32>,
+    /// Per seed `(centre², fastest step²)` of the set being scored.
+    speeds: Vec<(i64, i64)>,
+    /// Scratch for the percentile of the centre speeds.
+    ranks: Vec<i64>,
 }
 
 impl StreamlineTracker {
@@ -218,6 +233,8 @@ impl StreamlineTracker {
             raw: Vec::with_capacity(max_frames),
             max_frames,
             scratch: Vec::with_capacity(n),
+            speeds: Vec::with_capacity(n),
+            ranks: Vec::with_capacity(n),
             params,
         }
     }
@@ -230,8 +247,9 @@ impl StreamlineTracker {
             .iter()
             .map(|s| 8 * s.pos.capacity() + 4 * s.shape.capacity())
             .sum();
+        let speeds = 16 * self.speeds.capacity() + 8 * self.ranks.capacity();
         let feats = 2 * (self.previous.moving.capacity() + self.current.moving.capacity());
-        sets + feats
+        sets + feats + speeds
             + 4 * (self.global_x.capacity() + self.global_y.capacity() + self.scratch.capacity())
     }
 
@@ -336,25 +354,54 @@ impl StreamlineTracker {
         let l = self.params.length;
         let c = l / 2;
         let still2 = i64::from(self.params.still_speed_q8) * 2;
+        let set = &self.sets[slot];
+        // Pass 1: each streamline's squared centre speed (over two steps) and
+        // fastest single step.
+        self.speeds.clear();
+        for i in 0..set.pos.len() {
+            let sh = &set.shape[i * 2 * l..(i + 1) * 2 * l];
+            let point = |k: usize| point_of(sh, k);
+            let (a, b) = (point(c - 1), point(c + 1));
+            let centre2 = (b.0 - a.0).pow(2) + (b.1 - a.1).pow(2);
+            let fastest2 = (0..l)
+                .map(|k| {
+                    let (p, q) = (point(k), point(k + 1));
+                    (q.0 - p.0).pow(2) + (q.1 - p.1).pow(2)
+                })
+                .max()
+                .unwrap_or(0);
+            self.speeds.push((centre2, fastest2));
+        }
+        // The set's fast level: the 90th percentile of the centre speeds
+        // above the absolute threshold.
+        self.ranks.clear();
+        self.ranks.extend(
+            self.speeds
+                .iter()
+                .map(|s| s.0)
+                .filter(|&v| v >= still2 * still2),
+        );
+        let fast2 = if self.ranks.is_empty() {
+            0
+        } else {
+            let k = self.ranks.len() * 9 / 10;
+            *self.ranks.select_nth_unstable(k).1
+        };
+        let own = i64::from(self.params.still_ratio_percent);
+        let of_set = i64::from(self.params.still_set_percent);
+        // Pass 2: classify and normalise.
         let f = &mut self.current;
         f.moving.clear();
         f.n_moving = 0;
         f.n_still = 0;
-        let set = &self.sets[slot];
-        for i in 0..set.pos.len() {
+        for (i, &(centre2, fastest2)) in self.speeds.iter().enumerate() {
             let sh = &set.shape[i * 2 * l..(i + 1) * 2 * l];
-            // Points are 1..=L of the streamline; point 0 is the origin.
-            let point = |k: usize| -> (i64, i64) {
-                if k == 0 {
-                    (0, 0)
-                } else {
-                    (i64::from(sh[2 * k - 2]), i64::from(sh[2 * k - 1]))
-                }
-            };
-            let (a, b) = (point(c - 1), point(c + 1));
-            let (ex, ey) = (b.0 - a.0, b.1 - a.1);
             let norm2: i64 = sh.iter().map(|&v| i64::from(v) * i64::from(v)).sum();
-            if ex * ex + ey * ey < still2 * still2 || norm2 == 0 {
+            let still = centre2 < still2 * still2
+                || centre2 * 100 * 100 < 4 * fastest2 * own * own
+                || centre2 * 100 * 100 < fast2 * of_set * of_set
+                || norm2 == 0;
+            if still {
                 f.n_still += 1;
                 continue;
             }
@@ -400,6 +447,15 @@ impl StreamlineTracker {
                 }
             }
         }
+    }
+}
+
+/// Point `k` (0..=L) of a streamline's shape; point 0 is the origin.
+fn point_of(shape: &[i32], k: usize) -> (i64, i64) {
+    if k == 0 {
+        (0, 0)
+    } else {
+        (i64::from(shape[2 * k - 2]), i64::from(shape[2 * k - 1]))
     }
 }
 
@@ -494,7 +550,14 @@ fn set_distance(
         sum_f += u64::from(row_min);
     }
     sum_g += g_min.iter().map(|&a| u64::from(a)).sum::<u64>();
-    let d = sum_f / nf as u64 + sum_g / ng as u64;
+    // The census: streamlines that changed state between the two instants,
+    // at `still` each. Min-matching alone hides a partial stop (the limbs
+    // still moving cover the ones that stopped), so a pause of one limb
+    // would not show.
+    let mf = f.n_moving as u64 * ng as u64;
+    let mg = g.n_moving as u64 * nf as u64;
+    let census = u64::from(still) * mf.abs_diff(mg) / (nf as u64 * ng as u64);
+    let d = sum_f / nf as u64 + sum_g / ng as u64 + census;
     u32::try_from(d).unwrap_or(u32::MAX)
 }
 
