@@ -1022,11 +1022,12 @@ mod tests {
             let a = frame(w, h, 0, 0);
             let b = frame(w, h, dx, dy);
             let f = run(w, h, &a, &b);
-            // Interior nodes (3 cells from the rim, where patches see
-            // content leave): the error of each, in 1/64 px.
+            // Interior nodes, 5 cells (20 px) from the rim: nearer, coarse
+            // levels' patches see content leave the frame. The error of
+            // each, in 1/64 px.
             let mut errs = vec![];
-            for j in 3..f.rows() - 3 {
-                for i in 3..f.cols() - 3 {
+            for j in 5..f.rows() - 5 {
+                for i in 5..f.cols() - 5 {
                     let (u, v) = f.at(i, j).to_bits();
                     let e = (i64::from(u) - dx * one)
                         .abs()
@@ -1037,13 +1038,9 @@ mod tests {
             errs.sort_unstable();
             let n = errs.len();
             let within = errs.iter().filter(|&&e| e <= one / 8).count();
-            // The field is right to 1/8 px at 95% of the nodes, to 1/32 px
-            // at the median, and nowhere off by 3/8 px: a few nodes on weak
-            // texture take part of their vector from the smoother coarser
-            // level.
-            assert!(100 * within >= 95 * n, "({dx},{dy}): {within}/{n} within 1/8 px");
+            eprintln!("({dx},{dy}): {within}/{n} within 1/8 px, median {}/64, worst {}/64", errs[n / 2], errs[n - 1]);
+            assert_eq!(within, n, "({dx},{dy}): {within}/{n} within 1/8 px");
             assert!(errs[n / 2] <= one / 32, "({dx},{dy}): median {}/64", errs[n / 2]);
-            assert!(errs[n - 1] <= 3 * one / 8, "({dx},{dy}): worst {}/64", errs[n - 1]);
         }
     }
 
