@@ -31,8 +31,11 @@ pub fn load_luma(path: &Path) -> Result<Luma, SimError> {
     Ok((w, h, g.into_raw()))
 }
 
-/// Reads a Middlebury `.flo` file: `(width, height, [(u, v)] row-major)`.
-pub fn read_flo(path: &Path) -> Result<(usize, usize, Vec<(f32, f32)>), SimError> {
+/// A read `.flo` file: `(width, height, [(u, v)] row-major)`.
+pub type FloFile = (usize, usize, Vec<(f32, f32)>);
+
+/// Reads a Middlebury `.flo` file.
+pub fn read_flo(path: &Path) -> Result<FloFile, SimError> {
     let name = path.display();
     let b = fs::read(path).map_err(|e| SimError::io(&name, &e))?;
     let word = |i: usize| -> Option<[u8; 4]> { b.get(4 * i..4 * i + 4)?.try_into().ok() };
@@ -44,14 +47,26 @@ pub fn read_flo(path: &Path) -> Result<(usize, usize, Vec<(f32, f32)>), SimError
     let w = usize::try_from(i32::from_le_bytes(word(1).ok_or_else(bad)?)).map_err(|_| bad())?;
     let h = usize::try_from(i32::from_le_bytes(word(2).ok_or_else(bad)?)).map_err(|_| bad())?;
     if b.len() != 12 + 8 * w * h {
-        return Err(SimError::format(&name, format!("{w}x{h} .flo file has {} bytes", b.len())));
+        return Err(SimError::format(
+            &name,
+            format!("{w}x{h} .flo file has {} bytes", b.len()),
+        ));
     }
     let f = |i: usize| f32::from_le_bytes(word(i).unwrap_or([0; 4]));
-    Ok((w, h, (0..w * h).map(|k| (f(3 + 2 * k), f(4 + 2 * k))).collect()))
+    Ok((
+        w,
+        h,
+        (0..w * h).map(|k| (f(3 + 2 * k), f(4 + 2 * k))).collect(),
+    ))
 }
 
 /// Writes `vectors` (row-major, `width * height`) as a Middlebury `.flo` file.
-pub fn write_flo(path: &Path, width: usize, height: usize, vectors: &[Flow]) -> Result<(), SimError> {
+pub fn write_flo(
+    path: &Path,
+    width: usize,
+    height: usize,
+    vectors: &[Flow],
+) -> Result<(), SimError> {
     let name = path.display();
     let dim = |d: usize| {
         i32::try_from(d).map_err(|_| SimError::format(&name, "image too large for .flo"))
@@ -75,7 +90,14 @@ pub fn load_pair(a: &Path, b: &Path) -> Result<(Luma, Luma), SimError> {
     if (la.0, la.1) != (lb.0, lb.1) {
         return Err(SimError::format(
             b.display(),
-            format!("is {}x{}, but {} is {}x{}", lb.0, lb.1, a.display(), la.0, la.1),
+            format!(
+                "is {}x{}, but {} is {}x{}",
+                lb.0,
+                lb.1,
+                a.display(),
+                la.0,
+                la.1
+            ),
         ));
     }
     Ok((la, lb))
@@ -91,9 +113,23 @@ pub fn dense_flow(a: &Luma, b: &Luma, params: FlowParams) -> Vec<Flow> {
     dense
 }
 
-fn run_once(est: &mut FlowEstimator, a: &Luma, b: &Luma, field: &mut FlowField, dense: &mut [Flow]) {
-    let va = GrayView { width: a.0, height: a.1, data: &a.2 };
-    let vb = GrayView { width: b.0, height: b.1, data: &b.2 };
+fn run_once(
+    est: &mut FlowEstimator,
+    a: &Luma,
+    b: &Luma,
+    field: &mut FlowField,
+    dense: &mut [Flow],
+) {
+    let va = GrayView {
+        width: a.0,
+        height: a.1,
+        data: &a.2,
+    };
+    let vb = GrayView {
+        width: b.0,
+        height: b.1,
+        data: &b.2,
+    };
     // Sizes were checked by `load_pair`, and the field and buffer come from
     // this estimator, so neither call can refuse.
     let ok = est.estimate_mut(va, vb, field).is_ok() && field.write_dense(a.0, a.1, dense).is_ok();
@@ -135,8 +171,16 @@ pub fn flow_command(
         for _ in 0..3 {
             run_once(&mut est, &la, &lb, &mut field, &mut dense);
         }
-        let va = GrayView { width: w, height: h, data: &la.2 };
-        let vb = GrayView { width: w, height: h, data: &lb.2 };
+        let va = GrayView {
+            width: w,
+            height: h,
+            data: &la.2,
+        };
+        let vb = GrayView {
+            width: w,
+            height: h,
+            data: &lb.2,
+        };
         let mut grid = Vec::with_capacity(n);
         let mut times = Vec::with_capacity(n);
         for _ in 0..n {
@@ -171,9 +215,17 @@ mod tests {
 
     #[test]
     fn missing_file_is_named() {
-        let e = flow_command(Path::new("/nonexistent/a.png"), Path::new("b.png"), None, None)
-            .unwrap_err();
-        assert_eq!(e.to_string(), "/nonexistent/a.png: no such file or directory");
+        let e = flow_command(
+            Path::new("/nonexistent/a.png"),
+            Path::new("b.png"),
+            None,
+            None,
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "/nonexistent/a.png: no such file or directory"
+        );
     }
 
     #[test]
@@ -182,7 +234,9 @@ mod tests {
         fs::create_dir_all(&dir).unwrap();
         let (a, b, c) = (dir.join("a.png"), dir.join("b.png"), dir.join("c.png"));
         let img = |w: u32, h: u32, s: u32| {
-            image::GrayImage::from_fn(w, h, |x, y| image::Luma([((x * 7 + y * 13 + s) % 251) as u8]))
+            image::GrayImage::from_fn(w, h, |x, y| {
+                image::Luma([((x * 7 + y * 13 + s) % 251) as u8])
+            })
         };
         img(40, 30, 0).save(&a).unwrap();
         img(40, 30, 7).save(&b).unwrap();
@@ -190,7 +244,9 @@ mod tests {
         let bad = dir.join("bad.png");
         fs::write(&bad, b"not a png").unwrap();
         let e = flow_command(&a, &bad, None, None).unwrap_err();
-        assert!(e.to_string().starts_with(&format!("{}: not a decodable image", bad.display())));
+        assert!(e
+            .to_string()
+            .starts_with(&format!("{}: not a decodable image", bad.display())));
         let e = flow_command(&a, &c, None, None).unwrap_err();
         assert!(e.to_string().contains("is 20x30"), "{e}");
         let flo = dir.join("f.flo");

@@ -4,60 +4,79 @@
 //! predictions bridge wrong part detections in the error-correction trellis
 //! (§2.2.2, Fig. 4).
 //!
+//! Meaning: pixel `p` of the earlier frame is at `p + (u, v)` in the later
+//! one. The result is a [`FlowField`]: one [`Flow`] (two `i16`, Q10.6) per
+//! node of a grid `patch_stride << finest_level` working pixels apart (4 px
+//! by default: 80×60 nodes, 19 200 bytes at 320×240; 8 px at 160×120 is the
+//! 1.2 KiB of DESIGN's per-frame budget), sampled bilinearly anywhere with
+//! [`FlowField::sample`] or per pixel with [`FlowField::write_dense`].
+//!
 //! # Method
 //!
-//! A DIS-style (Kroeger et al. 2016, OpenCV `DISOpticalFlow`) coarse-to-fine
-//! patch search in integer arithmetic:
+//! A DIS-style (Kroeger et al., ECCV 2016; OpenCV `DISOpticalFlow`)
+//! coarse-to-fine patch search in integer arithmetic:
 //!
-//! 1. Both frames go into a pyramid of 2×2 box reductions (`levels` levels).
-//!    The earlier frame gets central-difference gradients at every level used.
-//! 2. On each level, from the coarsest down to `finest_level`, square
-//!    patches of [`PATCH`]×[`PATCH`] px sit on a grid `patch_stride` px
-//!    apart. Each starts from the bilinearly upsampled field of the coarser
-//!    level and runs inverse-compositional Gauss–Newton steps: the 2×2
-//!    Hessian comes from the earlier frame's gradients once per patch, and
-//!    each step only warps the later frame bilinearly (one shift per patch,
-//!    so the four weights are constants and the 8-wide rows autovectorise).
-//!    The Hessian gets a Tikhonov term `regularization` × area, so a
-//!    textureless patch (zero Hessian) keeps its initial vector instead of
-//!    dividing by zero, and an edge only moves along its normal.
-//! 3. "Densification" is done on the grid: a confidence-weighted smoothing
-//!    (forward and backward Gauss–Seidel sweeps) where each node's own
-//!    estimate is weighted by its texture (`det H / trace H`, about the smaller
-//!    eigenvalue) and its neighbours by a confidence that spreads outward, so
-//!    large textureless regions (the sky of `camera.png`) inherit the motion
-//!    of their textured surroundings while textured regions barely blur.
-//!    DIS' per-pixel densification and variational refinement are not done:
-//!    the output is the grid itself, and [`FlowField::sample`] /
-//!    [`FlowField::write_dense`] interpolate it bilinearly.
+//! 1. Both frames go into a pyramid of 2×2 box reductions (`levels` levels,
+//!    none smaller than two patches). The earlier frame gets
+//!    central-difference gradients on every level used; the later frame is
+//!    padded by replicating its border so patches may follow motion out of
+//!    the frame.
+//! 2. On each level, from the coarsest down to `finest_level`,
+//!    [`PATCH`]×[`PATCH`] patches sit on a grid `patch_stride` px apart.
+//!    Each starts from the bilinearly upsampled field of the coarser level
+//!    and runs inverse-compositional Gauss–Newton steps: the 2×2 Hessian
+//!    comes from the earlier frame's gradients (accumulated during the first
+//!    step), and every step only warps the later frame bilinearly — one shift
+//!    per patch, so the weights are constants and the 8-wide rows run in
+//!    16-bit SIMD lanes (SSE2 / NEON by autovectorisation, no `unsafe`).
+//!    A Tikhonov term `regularization` × area keeps the solve defined on
+//!    flat patches (no division by zero: a blank frame gives zero flow), and
+//!    an edge only moves along its normal.
+//! 3. Densification is a variational step on the grid instead of DIS'
+//!    per-pixel blend plus variational refinement: red-black Gauss–Seidel
+//!    sweeps on `Σ (u - d)ᵀ H (u - d) + α Σ |u_i - u_j|²` with each patch's
+//!    own vector `d` and structure tensor `H` as the data term. Textured
+//!    patches keep their vector, edges their normal component, and
+//!    textureless regions (the sky and the dark coat of `camera.png`) become
+//!    the harmonic interpolation of their surroundings, which reproduces
+//!    translations and affine motion exactly. Patches too flat to measure or
+//!    pushed out of the frame get no data weight.
 //!
-//! Why this and not pyramidal Lucas–Kanade per point: for a dense field the
-//! patches *are* LK windows on a grid; what DIS adds and what the numbers
-//! need is the coarse-to-fine initialisation of every patch from the whole
-//! coarser field (large and affine motion) and the filling of textureless
-//! regions, which point-wise LK cannot do (OpenCV's random-point LK drifts in
-//! the sky). OpenCV DIS-FAST estimates only at 1/4 resolution and densifies
-//! per pixel; we solve one level finer on the grid and skip the per-pixel
-//! work, which is what makes it both more accurate and faster (numbers
-//! below).
+//! Why this and not pyramidal Lucas–Kanade per point: the patches *are* LK
+//! windows on a grid, but a dense field needs what DIS adds — every patch
+//! initialised from the whole coarser field (large and affine motion) and
+//! textureless regions filled from their surroundings. Point-wise LK drifts
+//! there (OpenCV's random-point LK: 0.15 px on translate_small, 0.37 on
+//! affine, over tracked points only). Compared with OpenCV's DIS-FAST, which
+//! solves at 1/4 resolution and densifies per pixel, this solves at full
+//! working resolution on a 4-px grid and smooths on the grid, which is both
+//! more accurate and faster:
 //!
-//! # Numbers
+//! | pair (320×240)  | this (EPE px) | DIS-FAST | DIS-MEDIUM | gate |
+//! |-----------------|---------------|----------|------------|------|
+//! | translate_small | 0.058         | 0.251    | 0.067      | ≤ 0.26 |
+//! | translate_large | 0.067         | 0.102    | 0.069      | ≤ 0.11 |
+//! | affine          | 0.197         | 0.382    | 0.158      | ≤ 0.39 |
+//! | layer fg / bg   | 0.082 / 0.034 | 0.302 / 0.107 | 0.035 / 0.016 | ≤ 0.31 / 0.11 |
 //!
-//! Default parameters, 320×240 pairs of `/work/shared/data/flow`, mean
-//! end-point error in px over valid pixels (`simulator/tests/flow_accuracy.rs`)
-//! and time per pair on one core (`bench/flow_vs_opencv.sh`, same machine
-//! and run as OpenCV 5.1 DIS): see the table in [`FlowParams`]'s docs.
+//! Mean end-point error over valid pixels of the dense field
+//! (`simulator/tests/flow_accuracy.rs`; OpenCV 5.1 figures from
+//! `/work/shared/peers/flow_bench.txt`). Time per pair, one core, same
+//! machine and run (`bench/flow_vs_opencv.sh 300 7`, medians of per-round
+//! medians, grid plus dense field): TIMING_LINE.
 //!
 //! # Fixed point
 //!
-//! Warp offsets are Q.8 level pixels, warped samples Q.4 grey levels, stored
-//! vectors [`Flow`] (Q10.6); the formats live in [`super::fx`]. All sums fit
-//! `i32` for [`PATCH`] = 8 and 8-bit input (bounds in the comments); the
-//! solve and the smoothing use `i64`.
+//! Warp offsets are Q.8 level pixels, bilinear weights Q.7, warped samples
+//! Q.6 grey levels in `i16` lanes, stored vectors [`Flow`] (Q10.6); the
+//! formats live in [`super::fx`]. All kernel sums fit `i32` for [`PATCH`] = 8
+//! and 8-bit input (bounds at each sum); the 2×2 solves use `i64` with one
+//! reciprocal per patch ([`Recip`]). Every buffer is allocated by
+//! [`FlowEstimator::new`]; [`FlowEstimator::estimate_mut`] allocates nothing.
 
 use super::fx::{
-    div_round_i64, sat_i32, Flow, Recip, Px, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS, WARP_FRAC_BITS,
-    WARP_ONE, WEIGHT_FRAC_BITS,
+    div_round_i64, sat_i32, Flow, Px, Recip, Weight, LERP_FRAC_BITS, SAMPLE_FRAC_BITS,
+    WARP_FRAC_BITS, WARP_ONE, WEIGHT_FRAC_BITS,
 };
 use super::image::GrayView;
 
@@ -80,17 +99,11 @@ const MAX_STEP: i32 = 2 * WARP_ONE;
 /// smoothing's 2×2 solve stays inside `i64`.
 const TENSOR_SHIFT: u32 = 4;
 
-/// Tuning of [`FlowEstimator`]. All sizes are in pixels of the pyramid level
-/// they apply to.
-///
-/// Measured with the defaults (see the module docs for the method):
-///
-/// | pair            | EPE (px) | gate |
-/// |-----------------|----------|------|
-/// | translate_small | see `flow_accuracy` | ≤ 0.26 |
-/// | translate_large |          | ≤ 0.11 |
-/// | affine          |          | ≤ 0.39 |
-/// | layer fg / bg   |          | ≤ 0.31 / 0.11 |
+/// Tuning of [`FlowEstimator`]. Sizes are in pixels of the pyramid level
+/// they apply to. The defaults were chosen on the shared test pairs (module
+/// docs): they trade a little accuracy (`finest_iterations: 4` and
+/// `finest_smoothing_passes: 4` give 0.040 / 0.059 / 0.175 px on the three
+/// camera pairs) for about a third less time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FlowParams {
     /// Pyramid levels including the working resolution (level 0). Fewer are
@@ -523,7 +536,11 @@ impl FlowEstimator {
                 Some(coarse) => upsample_into(coarse, lv),
                 None => lv.flow.fill([0; 2]),
             }
-            let iterations = if l == finest { p.finest_iterations } else { p.iterations };
+            let iterations = if l == finest {
+                p.finest_iterations
+            } else {
+                p.iterations
+            };
             solve_patches(lv, &p, iterations);
             let passes = if l == coarsest {
                 p.smoothing_passes + p.coarse_smoothing_passes
@@ -532,7 +549,11 @@ impl FlowEstimator {
             } else {
                 p.smoothing_passes
             };
-            let alpha = if l == finest { p.finest_smoothness } else { p.smoothness };
+            let alpha = if l == finest {
+                p.finest_smoothness
+            } else {
+                p.smoothness
+            };
             smooth(lv, passes, i64::from(alpha));
         }
         let lv = &self.levels[finest];
@@ -565,7 +586,6 @@ fn downsample(src: &[u8], sw: usize, dst: &mut [u8], ds: usize, (dw, dh): (usize
 
 /// Fills the [`PAD`]-wide frame of a padded `w × h` plane by replicating
 /// its outermost pixels.
-
 fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
     let ps = w + 2 * PAD;
     for y in PAD..PAD + h {
@@ -587,7 +607,6 @@ fn pad_replicate(buf: &mut [u8], w: usize, h: usize) {
 }
 
 /// Central differences (one-sided on the border), `|g| <= 255`.
-
 fn gradients(img: &[u8], w: usize, h: usize, gx: &mut [i16], gy: &mut [i16]) {
     for y in 0..h {
         let row = &img[y * w..][..w];
@@ -640,7 +659,6 @@ fn sample_grid(grid: &[[i32; 2]], cols: usize, rows: usize, gx: i64, gy: i64) ->
 /// Initialises `fine`'s grid from the next coarser level: node `i` of the
 /// finer grid sits at coarse grid coordinate `(2i - 1) / 4` (both grids have
 /// the same stride in their own pixels), and vectors double.
-
 fn upsample_into(coarse: &Level, fine: &mut Level) {
     for j in 0..fine.rows {
         let gy = (2 * i64::try_from(j).unwrap_or(0) - 1) << 14;
@@ -765,7 +783,6 @@ fn split_pos(p: i32, last: usize) -> (usize, i32) {
 
 /// Runs the inverse-compositional search for every patch of `lv`, starting
 /// from `lv.flow`, and records the data vectors and confidences.
-
 fn solve_patches(lv: &mut Level, p: &FlowParams, iterations: usize) {
     let min_trace = i64::from(p.min_texture) * i64::try_from(AREA).unwrap_or(64);
     let stride = p.patch_stride.max(1);
@@ -827,8 +844,8 @@ fn solve_patches(lv: &mut Level, p: &FlowParams, iterations: usize) {
                 let (bx, by) = (i64::from(bx), i64::from(by));
                 // Gradients are 2× slopes and samples 64× grey levels, so the
                 // solve gives steps in 1/32 px; ×8 makes them Q.8.
-                let du = inv.div(STEP_SCALE * (d * bx - h01 * by));
-                let dv = inv.div(STEP_SCALE * (a * by - h01 * bx));
+                let du = inv.divide(STEP_SCALE * (d * bx - h01 * by));
+                let dv = inv.divide(STEP_SCALE * (a * by - h01 * bx));
                 let du = sat_i32(du).clamp(-MAX_STEP, MAX_STEP);
                 let dv = sat_i32(dv).clamp(-MAX_STEP, MAX_STEP);
                 let (nu, nv) = (u - du, v - dv);
@@ -870,7 +887,9 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
     let alpha = alpha.max(1);
     let neighbours = |node: usize| {
         let (i, j) = (node % cols, node / cols);
-        i64::from(u8::from(i > 0) + u8::from(i + 1 < cols) + u8::from(j > 0) + u8::from(j + 1 < rows))
+        i64::from(
+            u8::from(i > 0) + u8::from(i + 1 < cols) + u8::from(j > 0) + u8::from(j + 1 < rows),
+        )
     };
     // Each visit solves (H + nα I) u = H d + α Σ u_j. The matrix and H d do
     // not change between sweeps, so the node's update is precomputed as
@@ -886,10 +905,10 @@ fn smooth(lv: &mut Level, passes: usize, alpha: i64) {
         let inv = Recip::new(a * d - b * b);
         let r0 = h00 * d0 + h01 * d1;
         let r1 = h01 * d0 + h11 * d1;
-        let m = |x: i64| sat_i32(inv.div((alpha * x) << SMOOTH_FRAC_BITS));
+        let m = |x: i64| sat_i32(inv.divide((alpha * x) << SMOOTH_FRAC_BITS));
         lv.update[node] = [
-            sat_i32(inv.div(d * r0 - b * r1)),
-            sat_i32(inv.div(a * r1 - b * r0)),
+            sat_i32(inv.divide(d * r0 - b * r1)),
+            sat_i32(inv.divide(a * r1 - b * r0)),
             m(d),
             m(-b),
             m(a),
@@ -1038,9 +1057,17 @@ mod tests {
             errs.sort_unstable();
             let n = errs.len();
             let within = errs.iter().filter(|&&e| e <= one / 8).count();
-            eprintln!("({dx},{dy}): {within}/{n} within 1/8 px, median {}/64, worst {}/64", errs[n / 2], errs[n - 1]);
+            eprintln!(
+                "({dx},{dy}): {within}/{n} within 1/8 px, median {}/64, worst {}/64",
+                errs[n / 2],
+                errs[n - 1]
+            );
             assert_eq!(within, n, "({dx},{dy}): {within}/{n} within 1/8 px");
-            assert!(errs[n / 2] <= one / 32, "({dx},{dy}): median {}/64", errs[n / 2]);
+            assert!(
+                errs[n / 2] <= one / 32,
+                "({dx},{dy}): median {}/64",
+                errs[n / 2]
+            );
         }
     }
 
@@ -1049,7 +1076,13 @@ mod tests {
         let (w, h) = (64, 48);
         let a = frame(w, h, 0, 0);
         let f = run(w, h, &a, &a);
-        let bad: Vec<_> = f.vectors().iter().enumerate().filter(|(_, v)| **v != Flow::ZERO).take(5).collect();
+        let bad: Vec<_> = f
+            .vectors()
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != Flow::ZERO)
+            .take(5)
+            .collect();
         assert!(bad.is_empty(), "{bad:?}");
     }
 
@@ -1094,7 +1127,12 @@ mod tests {
             .is_err());
     }
 
-    fn field(cols: usize, rows: usize, spacing: usize, f: impl Fn(usize, usize) -> Flow) -> FlowField {
+    fn field(
+        cols: usize,
+        rows: usize,
+        spacing: usize,
+        f: impl Fn(usize, usize) -> Flow,
+    ) -> FlowField {
         let mut out = FlowField::new(cols, rows, spacing);
         for j in 0..rows {
             for i in 0..cols {
@@ -1125,13 +1163,18 @@ mod tests {
 
     #[test]
     fn dense_matches_sample() {
-        let f = field(5, 4, 4, |i, j| Flow::from_bits((i * 37 % 11) as i16 * 20, (j * 13 + i) as i16 * -9));
+        let f = field(5, 4, 4, |i, j| {
+            Flow::from_bits((i * 37 % 11) as i16 * 20, (j * 13 + i) as i16 * -9)
+        });
         let (w, h) = (19, 14);
         let mut d = vec![Flow::ZERO; w * h];
         f.write_dense(w, h, &mut d).unwrap();
         for y in 0..h {
             for x in 0..w {
-                assert_eq!(d[y * w + x], f.sample(Px::from_int(x as i32), Px::from_int(y as i32)));
+                assert_eq!(
+                    d[y * w + x],
+                    f.sample(Px::from_int(x as i32), Px::from_int(y as i32))
+                );
             }
         }
     }

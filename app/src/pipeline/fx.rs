@@ -57,7 +57,7 @@ pub fn round_half_up_shift_i64(x: i64, shift: u32) -> i64 {
 }
 
 /// A reciprocal `2^62 / den` for dividing many numerators by one positive
-/// denominator with a multiply: [`Recip::div`] is within 1 of
+/// denominator with a multiply: [`Recip::divide`] is within 1 of
 /// `num / den` rounded, for `|num| < 2^62` and `den` in `1..2^62`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Recip(i64);
@@ -74,7 +74,7 @@ impl Recip {
     /// `num / den`, rounded (ties towards +∞; the truncated reciprocal can
     /// make it one less than the exact rounding), saturated to `i64`.
     #[inline]
-    pub fn div(self, num: i64) -> i64 {
+    pub fn divide(self, num: i64) -> i64 {
         let p = i128::from(num) * i128::from(self.0) + (1i128 << (Self::SHIFT - 1));
         i64::try_from(p >> Self::SHIFT).unwrap_or(if num < 0 { i64::MIN } else { i64::MAX })
     }
@@ -262,8 +262,18 @@ impl Flow {
             sat_i16(round_half_up_shift_i64(s, 2 * WEIGHT_FRAC_BITS))
         };
         Flow::from_bits(
-            blend([f00.u.to_bits(), f10.u.to_bits(), f01.u.to_bits(), f11.u.to_bits()]),
-            blend([f00.v.to_bits(), f10.v.to_bits(), f01.v.to_bits(), f11.v.to_bits()]),
+            blend([
+                f00.u.to_bits(),
+                f10.u.to_bits(),
+                f01.u.to_bits(),
+                f11.u.to_bits(),
+            ]),
+            blend([
+                f00.v.to_bits(),
+                f10.v.to_bits(),
+                f01.v.to_bits(),
+                f11.v.to_bits(),
+            ]),
         )
     }
 }
@@ -298,7 +308,10 @@ mod tests {
 
     #[test]
     fn flow_saturates_instead_of_wrapping() {
-        assert_eq!(Flow::from_int(100_000, -100_000).to_bits(), (i16::MAX, i16::MIN));
+        assert_eq!(
+            Flow::from_int(100_000, -100_000).to_bits(),
+            (i16::MAX, i16::MIN)
+        );
         assert_eq!(Flow::from_level_warp(i32::MAX, 0, 3).to_bits().0, i16::MAX);
     }
 
@@ -315,7 +328,7 @@ mod tests {
         #[test]
         fn recip_matches_f64(num in -(1i64 << 56)..(1i64 << 56), den in 1i64..(1i64 << 44)) {
             let exact = (num as f64 / den as f64).round();
-            let got = Recip::new(den).div(num) as f64;
+            let got = Recip::new(den).divide(num) as f64;
             prop_assert!((got - exact).abs() <= 1.0 + exact.abs() * 1e-15, "{} vs {}", got, exact);
         }
 
