@@ -17,7 +17,8 @@ fn main() -> anyhow::Result<()> {
     }
     let [a, b] = <[String; 2]>::try_from(args)
         .map_err(|_| anyhow::anyhow!("usage: flow A.png B.png [--out F.flo] [--bench N]"))?;
-    let report = kinogram_sim::flowcmd::flow_command(a.as_ref(), b.as_ref(), out.as_deref(), bench)?;
+    let report =
+        kinogram_sim::flowcmd::flow_command(a.as_ref(), b.as_ref(), out.as_deref(), bench)?;
     print!("{report}");
     Ok(())
 }
