@@ -31,8 +31,11 @@ pub fn load_luma(path: &Path) -> Result<Luma, SimError> {
     Ok((w, h, g.into_raw()))
 }
 
-/// Reads a Middlebury `.flo` file: `(width, height, [(u, v)] row-major)`.
-pub fn read_flo(path: &Path) -> Result<(usize, usize, Vec<(f32, f32)>), SimError> {
+/// A read `.flo` file: `(width, height, [(u, v)] row-major)`.
+pub type FloFile = (usize, usize, Vec<(f32, f32)>);
+
+/// Reads a Middlebury `.flo` file.
+pub fn read_flo(path: &Path) -> Result<FloFile, SimError> {
     let name = path.display();
     let b = fs::read(path).map_err(|e| SimError::io(&name, &e))?;
     let word = |i: usize| -> Option<[u8; 4]> { b.get(4 * i..4 * i + 4)?.try_into().ok() };

@@ -249,7 +249,8 @@ impl StreamlineTracker {
             .sum();
         let speeds = 16 * self.speeds.capacity() + 8 * self.ranks.capacity();
         let feats = 2 * (self.previous.moving.capacity() + self.current.moving.capacity());
-        sets + feats + speeds
+        sets + feats
+            + speeds
             + 4 * (self.global_x.capacity() + self.global_y.capacity() + self.scratch.capacity())
     }
 
