@@ -13,9 +13,9 @@
 //! | what | type | bytes |
 //! |---|---|---|
 //! | `FrameRecord::timestamp_us` | `u64` | 8 |
-//! | streamline distance `r[s]` | `u32` | 4 |
+//! | streamline distance `r[s]`: shape term, census | `[u32; 2]` | 8 |
 //!
-//! Total: 12 bytes per frame. Fixed part: two working frames (luma + RGB),
+//! Total: 16 bytes per frame. Fixed part: two working frames (luma + RGB),
 //! the flow estimator's pyramids and scratch, one flow field, and the
 //! streamline tracker's `L` seed sets; [`Recorder::fixed_bytes`] sums them.
 
@@ -77,7 +77,7 @@ impl Recorder {
             + flow.heap_bytes()
             + field.heap_bytes()
             + streamlines.fixed_bytes();
-        let per_frame = (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<u32>()) as u64;
+        let per_frame = (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 2]>()) as u64;
         let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
         Ok(Self {
             input,

@@ -106,7 +106,7 @@ impl Default for SegmentParams {
             length: 15,
             // 0.15 px per frame.
             still_speed_q8: 38,
-            still_ratio_percent: 2,
+            still_ratio_percent: 1,
             still_set_percent: 25,
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
@@ -182,8 +182,9 @@ pub struct StreamlineTracker {
     have_previous: bool,
     global_x: Vec<i32>,
     global_y: Vec<i32>,
-    /// `raw[s] = d(F_{s−1}, F_s)` in Q12 radians for `s >= 1`; `raw[0] = 0`.
-    raw: Vec<u32>,
+    /// `raw[s] = d(F_{s−1}, F_s)` in Q12 radians for `s >= 1`, split into
+    /// the paper's shape term and the still/moving census; `raw[0] = 0`.
+    raw: Vec<[u32; 2]>,
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
     scratch: Vec<u32>,
@@ -264,8 +265,9 @@ impl StreamlineTracker {
         &self.params
     }
 
-    /// The raw distances recorded so far: `raw[s] = d(F_{s−1}, F_s)`.
-    pub fn raw(&self) -> &[u32] {
+    /// The raw distances recorded so far: `raw[s] = d(F_{s−1}, F_s)` as
+    /// `[shape term, census]`.
+    pub fn raw(&self) -> &[[u32; 2]] {
         &self.raw
     }
 
@@ -417,7 +419,7 @@ impl StreamlineTracker {
         }
         if self.have_previous {
             if self.raw.is_empty() {
-                self.raw.push(0);
+                self.raw.push([0, 0]);
             }
             if self.raw.len() < self.max_frames {
                 let d = set_distance(
@@ -433,20 +435,34 @@ impl StreamlineTracker {
         self.have_previous = true;
     }
 
-    /// The segmentation curve before filtering: one value per frame of a clip
-    /// of `frames` frames, Q12 radians, 0 where undefined (see module doc).
-    pub fn curve(&self, frames: usize, out: &mut Vec<u32>) {
-        out.clear();
-        out.resize(frames, 0);
+    /// The segmentation curve: one value per frame of a clip of `frames`
+    /// frames, Q12 radians, 0 where undefined (see module doc). The shape
+    /// term is low-passed with [`low_pass`]; the census, a sharp step where
+    /// streamlines stop or start, only with `[1 2 1] / 4`, so it keeps its
+    /// frame. `scratch` is reused.
+    pub fn curve(&self, frames: usize, out: &mut Vec<u32>, scratch: &mut Vec<u32>) {
         let shift =
             i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(self.params.align);
-        for (s, &v) in self.raw.iter().enumerate().skip(1) {
-            let t = i64::try_from(s).unwrap_or(i64::MAX) + shift;
-            if let Ok(t) = usize::try_from(t) {
-                if t < frames {
-                    out[t] = v;
+        let aligned = |part: usize, dst: &mut Vec<u32>| {
+            dst.clear();
+            dst.resize(frames, 0);
+            for (s, v) in self.raw.iter().enumerate().skip(1) {
+                let t = i64::try_from(s).unwrap_or(i64::MAX) + shift;
+                if let Ok(t) = usize::try_from(t) {
+                    if t < frames {
+                        dst[t] = v[part];
+                    }
                 }
             }
+        };
+        aligned(0, scratch);
+        low_pass(scratch, out);
+        aligned(1, scratch);
+        for t in 0..frames {
+            let prev = scratch[t.saturating_sub(1)];
+            let next = scratch[(t + 1).min(frames - 1)];
+            let c = (u64::from(prev) + 2 * u64::from(scratch[t]) + u64::from(next) + 2) / 4;
+            out[t] = out[t].saturating_add(u32::try_from(c).unwrap_or(u32::MAX));
         }
     }
 }
@@ -519,10 +535,10 @@ fn set_distance(
     dim: usize,
     still: u32,
     g_min: &mut Vec<u32>,
-) -> u32 {
+) -> [u32; 2] {
     let (nf, ng) = (f.n_moving + f.n_still, g.n_moving + g.n_still);
     if nf == 0 || ng == 0 {
-        return 0;
+        return [0, 0];
     }
     // A still streamline's nearest neighbour is a still one (0) if there is
     // one, else any moving one (`still`). A moving one's is its nearest
@@ -558,8 +574,11 @@ fn set_distance(
     let mf = f.n_moving as u64 * ng as u64;
     let mg = g.n_moving as u64 * nf as u64;
     let census = u64::from(still) * mf.abs_diff(mg) / (nf as u64 * ng as u64);
-    let d = sum_f / nf as u64 + sum_g / ng as u64 + census;
-    u32::try_from(d).unwrap_or(u32::MAX)
+    let shape = sum_f / nf as u64 + sum_g / ng as u64;
+    [
+        u32::try_from(shape).unwrap_or(u32::MAX),
+        u32::try_from(census).unwrap_or(u32::MAX),
+    ]
 }
 
 /// `2·asin(i·32/16384)` in Q12 radians for i = 0..=365 (generated once with
@@ -785,10 +804,8 @@ mod tests {
             rect.0 += vel.0 / 256;
             rect.2 += vel.0 / 256;
         }
-        let mut curve = Vec::new();
-        tr.curve(frames, &mut curve);
         let mut smooth = Vec::new();
-        low_pass(&curve, &mut smooth);
+        tr.curve(frames, &mut smooth, &mut Vec::new());
         let mut b = Vec::new();
         find_boundaries(
             &smooth,
