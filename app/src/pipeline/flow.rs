@@ -54,10 +54,10 @@
 //!
 //! | pair (320×240)  | this (EPE px) | DIS-FAST | DIS-MEDIUM | gate |
 //! |-----------------|---------------|----------|------------|------|
-//! | translate_small | 0.058         | 0.251    | 0.067      | ≤ 0.26 |
-//! | translate_large | 0.067         | 0.102    | 0.069      | ≤ 0.11 |
-//! | affine          | 0.197         | 0.382    | 0.158      | ≤ 0.39 |
-//! | layer fg / bg   | 0.082 / 0.034 | 0.302 / 0.107 | 0.035 / 0.016 | ≤ 0.31 / 0.11 |
+//! | translate_small | 0.065         | 0.251    | 0.067      | ≤ 0.26 |
+//! | translate_large | 0.075         | 0.102    | 0.069      | ≤ 0.11 |
+//! | affine          | 0.191         | 0.382    | 0.158      | ≤ 0.39 |
+//! | layer fg / bg   | 0.076 / 0.033 | 0.302 / 0.107 | 0.035 / 0.016 | ≤ 0.31 / 0.11 |
 //!
 //! Mean end-point error over valid pixels of the dense field
 //! (`simulator/tests/flow_accuracy.rs`; OpenCV 5.1 figures from
@@ -101,9 +101,11 @@ const TENSOR_SHIFT: u32 = 4;
 
 /// Tuning of [`FlowEstimator`]. Sizes are in pixels of the pyramid level
 /// they apply to. The defaults were chosen on the shared test pairs (module
-/// docs): they trade a little accuracy (`finest_iterations: 4` and
-/// `finest_smoothing_passes: 4` give 0.040 / 0.059 / 0.175 px on the three
-/// camera pairs) for about a third less time.
+/// docs) for speed at an accuracy well inside the gates: more work on the
+/// output level (`finest_iterations: 4`, `finest_smoothing_passes: 4`,
+/// `finest_smoothness: 4096`, `smoothing_passes: 4`) gives 0.043 / 0.058 /
+/// 0.174 px on the three camera pairs (but 0.134 / 0.051 on layer, whose
+/// motion boundary prefers less smoothing) for about 35% more time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FlowParams {
     /// Pyramid levels including the working resolution (level 0). Fewer are
@@ -158,8 +160,8 @@ impl Default for FlowParams {
             regularization: 16,
             smoothness: 4096,
             finest_smoothness: 1024,
-            smoothing_passes: 4,
-            finest_smoothing_passes: 2,
+            smoothing_passes: 3,
+            finest_smoothing_passes: 1,
             coarse_smoothing_passes: 20,
         }
     }
