@@ -63,7 +63,11 @@
 //! (`simulator/tests/flow_accuracy.rs`; OpenCV 5.1 figures from
 //! `/work/shared/peers/flow_bench.txt`). Time per pair, one core, same
 //! machine and run (`bench/flow_vs_opencv.sh 300 7`, medians of per-round
-//! medians, grid plus dense field): TIMING_LINE.
+//! medians, grid plus dense field, 2-vCPU shared VM): 2.56 ms against
+//! DIS-FAST 2.76 ms (0.93×) and DIS-ULTRAFAST 1.37 ms at load average 6.8,
+//! faster than DIS-FAST in each of the 7 rounds; 1.56 against 2.21 / 1.02 ms
+//! (0.71×) in a quieter run. The grid alone is about 0.35 ms of less; the
+//! dense field is for files and tests, the pipeline samples the grid.
 //!
 //! # Fixed point
 //!
