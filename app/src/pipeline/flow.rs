@@ -66,7 +66,7 @@
 //! medians, grid plus dense field, 2-vCPU shared VM): 2.56 ms against
 //! DIS-FAST 2.76 ms (0.93×) and DIS-ULTRAFAST 1.37 ms at load average 6.8,
 //! faster than DIS-FAST in each of the 7 rounds; 1.56 against 2.21 / 1.02 ms
-//! (0.71×) in a quieter run. The grid alone is about 0.35 ms of less; the
+//! (0.71×) in a quieter run. The grid alone takes about 0.35 ms less; the
 //! dense field is for files and tests, the pipeline samples the grid.
 //!
 //! # Fixed point
