@@ -77,7 +77,8 @@ impl Recorder {
             + flow.heap_bytes()
             + field.heap_bytes()
             + streamlines.fixed_bytes();
-        let per_frame = (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 2]>()) as u64;
+        let per_frame =
+            (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 2]>()) as u64;
         let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
         Ok(Self {
             input,

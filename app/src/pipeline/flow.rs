@@ -1217,7 +1217,10 @@ mod tests {
         proptest! {
             #[test]
             fn sample_matches_f64(
-                c in proptest::collection::vec(any::<i16>(), 2 * 20),
+                // Flows up to ±128 px: the Q16 weights then add at most
+                // 1/8 LSB to the final rounding's 1/2 (corner differences up
+                // to 2^14 LSB times a weight error of 2^-17).
+                c in proptest::collection::vec(-8192i16..=8192, 2 * 20),
                 x in -10i32..(30 << 16), y in -10i32..(30 << 16),
             ) {
                 let f = field(5, 4, 6, |i, j| Flow::from_bits(c[2 * (j * 5 + i)], c[2 * (j * 5 + i) + 1]));
