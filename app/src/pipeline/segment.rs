@@ -215,7 +215,8 @@ impl StreamlineTracker {
             pos: vec![(0, 0); n],
             shape: vec![0; n * 2 * l],
         };
-        let features = FeatureSet {
+        // Built twice rather than cloned: a clone would not keep the capacity.
+        let features = || FeatureSet {
             moving: Vec::with_capacity(n * 2 * l),
             n_moving: 0,
             n_still: 0,
@@ -226,8 +227,8 @@ impl StreamlineTracker {
             grid: (gx, gy),
             sets: vec![set; l],
             fields_seen: 0,
-            previous: features.clone(),
-            current: features,
+            previous: features(),
+            current: features(),
             have_previous: false,
             global_x: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
             global_y: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
