@@ -206,10 +206,8 @@ fn compare(got: &EinkFrame, want: &EinkFrame, exclude: &[TextBox]) -> (usize, Ve
                 continue;
             }
             differing += 1;
-            if !(has_near(want, x, y, g) && has_near(got, x, y, w))
-                && !pinhole(want, x, y, g)
-                && !pinhole(got, x, y, w)
-            {
+            let shifted = has_near(want, x, y, g) && has_near(got, x, y, w);
+            if !(shifted || pinhole(want, x, y, g) || pinhole(got, x, y, w)) {
                 bad.push((x, y));
             }
         }

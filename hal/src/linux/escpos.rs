@@ -28,6 +28,11 @@
 //! out". Without a status reader, or when the printer does not answer in
 //! time, the status is [`PaperStatus::Unknown`] and the print goes ahead.
 //!
+//! On a serial port, give the port a write timeout long enough for the
+//! printer's flow control to stall it (`serialport`'s timeout governs
+//! writes too and defaults to 100 ms): a missed one fails the print with
+//! `ErrorKind::Timeout`.
+//!
 //! Sources checked: the `GS v 0` layout (`1D 76 30 m xL xH yL yH d1…dk`,
 //! `k = (xL + xH·256)·(yL + yH·256)`, MSB = leftmost dot, 1 prints) in the
 //! HPRT TP80K and Daisy 1200 programmer's manuals and the Seiko DPU-S445

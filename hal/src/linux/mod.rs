@@ -72,7 +72,12 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
 /// it, and a zero poll would turn "nothing yet" into a busy loop.
 const MIN_POLL: Duration = Duration::from_millis(1);
 
+/// How long one write may wait for room in the port's output buffer (the
+/// port's single timeout is also set by every `read_timeout`).
+const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
+
 fn serial_write_all<P: SerialPort + ?Sized>(port: &mut P, bytes: &[u8]) -> io::Result<()> {
+    port.set_timeout(WRITE_TIMEOUT)?;
     io::Write::write_all(port, bytes)?;
     io::Write::flush(port)
 }
