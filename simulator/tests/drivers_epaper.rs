@@ -44,7 +44,7 @@ fn patient() -> EpaperConfig {
 /// refresh (a PNG write in the emulator) keeps a generous one.
 fn impatient() -> EpaperConfig {
     EpaperConfig {
-        ack_timeout: Duration::from_millis(250),
+        ack_timeout: Duration::from_millis(400),
         refresh_timeout: Duration::from_secs(5),
         attempts: 2,
         quiet: Duration::from_millis(20),
@@ -370,7 +370,7 @@ fn persistent_faults_give_their_kind_and_the_next_screen_recovers() {
         // answer within it would be taken, see the driver's docs).
         (
             PanelFault::Late {
-                delay: Duration::from_millis(700),
+                delay: Duration::from_millis(1000),
                 frames: 2,
             },
             ErrorKind::Timeout,

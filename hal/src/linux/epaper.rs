@@ -12,7 +12,8 @@
 //! `len` counts the whole frame, header to checksum, so an empty command is
 //! 9 bytes; `xor` is the XOR of every byte before it. The module answers a
 //! frame it took with the two ASCII bytes `OK`; a frame with a bad length,
-//! trailer or checksum gets no answer. Data fields (all big-endian):
+//! trailer or checksum gets no answer (our reading, see below). Data fields
+//! (all big-endian):
 //!
 //! | cmd  | meaning                    | data                                  |
 //! |------|----------------------------|---------------------------------------|
