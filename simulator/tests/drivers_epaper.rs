@@ -393,11 +393,26 @@ fn persistent_faults_give_their_kind_and_the_next_screen_recovers() {
 }
 
 #[test]
+fn driver_opens_the_tty_by_name() {
+    let (emu, slave) = PanelEmulator::start(&folder("by-name")).unwrap();
+    let name = emu.port_name().unwrap().to_string();
+    assert!(name.starts_with("/dev/pts/"), "{name}");
+    let mut d = SerialEpaper::open(&name, DEFAULT_BAUD, patient()).unwrap();
+    drop(slave);
+    let list = small_screen(3);
+    d.show(&Screen::Vector(list.clone())).unwrap();
+    check_glass(&emu, &list);
+    let e = SerialEpaper::open("/dev/no-such-tty", DEFAULT_BAUD, patient()).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Disconnected, "{e}");
+}
+
+#[test]
 fn closed_link_is_disconnected() {
     let (emu, mut d) = start("closed", impatient());
     d.show(&Screen::Vector(small_screen(0))).unwrap();
     drop(emu);
     let e = d.show(&Screen::Vector(small_screen(1))).unwrap_err();
+    println!("closed link: {e} / {:?}", e.inner());
     assert_eq!(e.kind(), ErrorKind::Disconnected, "{e}");
 }
 

@@ -160,5 +160,6 @@ fn closed_port_is_disconnected() {
     let mut p = EscPosPrinter::new(port, 384);
     drop(emu);
     let e = p.print(&card(384, 24)).unwrap_err();
+    println!("closed link: {e} / {:?}", e.inner());
     assert_eq!(e.kind(), ErrorKind::Disconnected, "{e}");
 }

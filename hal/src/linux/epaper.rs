@@ -618,6 +618,23 @@ enum Answer {
     Garbage,
 }
 
+impl SerialEpaper<serialport::TTYPort> {
+    /// Opens the serial device at `path` (e.g. `/dev/serial0`) at `baud`,
+    /// 8N1 without flow control, as the module expects ([`DEFAULT_BAUD`]
+    /// after power-up), with `config`.
+    pub fn open(path: &str, baud: u32, config: EpaperConfig) -> Result<Self, EpaperError> {
+        let port = serialport::new(path, baud)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::One)
+            .flow_control(serialport::FlowControl::None)
+            .timeout(config.ack_timeout)
+            .open_native()
+            .map_err(|e| EpaperError::io(None, io::Error::from(e)))?;
+        Ok(Self::with_config(port, config))
+    }
+}
+
 impl<T: Transport> SerialEpaper<T> {
     /// The module on `port` (already opened at the module's baud rate) with
     /// the default timeouts.

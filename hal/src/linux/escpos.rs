@@ -28,6 +28,10 @@
 //! out". Without a status reader, or when the printer does not answer in
 //! time, the status is [`PaperStatus::Unknown`] and the print goes ahead.
 //!
+//! On the board: `EscPosPrinter::new(File::options().write(true).open("/dev/usb/lp0")?, 384)`
+//! for a USB printer (no status: the usblp read side is not used), or a
+//! `serialport` port plus its `try_clone_native()` as the status reader.
+//!
 //! On a serial port, give the port a write timeout long enough for the
 //! printer's flow control to stall it (`serialport`'s timeout governs
 //! writes too and defaults to 100 ms): a missed one fails the print with
