@@ -70,7 +70,8 @@
 //! - `Text` uses the module's own fonts, whose smallest is 32 px: size
 //!   classes 0 and 1 use 32 px, class 2 and above 48 px (see [`font_for`]).
 //!   Only ASCII is sent; other characters become `?`, as in the simulator.
-//!   Text longer than one frame allows is cut.
+//!   Text longer than one frame allows is cut; a negative origin is
+//!   clamped to 0.
 //! - `Screen::Raster` is refused with a `Format` error: run-length encoding
 //!   a dithered 800×600 raster into lines would take minutes at 115200 baud.
 //!
