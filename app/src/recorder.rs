@@ -59,6 +59,16 @@ pub struct Recorder {
 impl Recorder {
     /// Plans every buffer for frames of `input` on `board`.
     pub fn new(board: &BoardConfig, input: FrameFormat) -> Result<Self, BudgetError> {
+        Self::with_params(board, input, &SegmentParams::default())
+    }
+
+    /// As [`Recorder::new`], with streamline parameters other than the
+    /// defaults (for calibration).
+    pub fn with_params(
+        board: &BoardConfig,
+        input: FrameFormat,
+        segment: &SegmentParams,
+    ) -> Result<Self, BudgetError> {
         let down = Downscaler::new(
             input.width as usize,
             input.height as usize,
@@ -71,7 +81,7 @@ impl Recorder {
         let max_frames = usize::try_from(by_time).unwrap_or(usize::MAX);
         let flow = FlowEstimator::new(w, h, FlowParams::default());
         let field = flow.new_field();
-        let streamlines = StreamlineTracker::new(w, h, &SegmentParams::default(), max_frames);
+        let streamlines = StreamlineTracker::new(w, h, segment, max_frames);
         let current = down.new_frame(with_rgb);
         let fixed = 2 * frame_bytes(&current)
             + flow.heap_bytes()

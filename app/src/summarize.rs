@@ -3,7 +3,9 @@
 //! (§2.2.2) and depiction (§2.3). Each field of [`Summary`] is `None` until
 //! its stage exists, so `report.json` leaves it out rather than faking it.
 
-use crate::pipeline::segment::{find_boundaries, segments_from_boundaries, PeakParams};
+use crate::pipeline::segment::{
+    find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
+};
 use crate::recorder::Recorder;
 
 /// A half-open range of frames `[start, end)`.
@@ -31,7 +33,8 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let frames = rec.records().len();
     let mut raw = Vec::with_capacity(frames);
     let mut curve = Vec::with_capacity(frames);
-    rec.streamlines().curve(frames, &mut curve, &mut raw);
+    rec.streamlines()
+        .curve(frames, &CurveParams::default(), &mut curve, &mut raw);
     let mut boundaries = Vec::new();
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);

@@ -18,30 +18,51 @@
 //! filter its local maxima above a threshold that adapts to the clip are the
 //! sub-action boundaries.
 //!
-//! Three choices the paper leaves open:
+//! Choices the paper leaves open:
 //!
 //! - **Stillness.** A still streamline has no direction, so its unit vector
-//!   would be noise. Each streamline is *still* when its speed at its centre
-//!   (the displacement over the two steps around point `L/2`) is below
-//!   [`SegmentParams::still_speed_q8`], else *moving*. Two still streamlines
-//!   are at distance 0, a still and a moving one at the fixed
-//!   [`SegmentParams::still_distance`], two moving ones at their angle. So a
-//!   pause's start and end flip streamlines between the two states exactly
-//!   when the motion at their centre stops or starts, and the curve peaks
-//!   there.
+//!   would be noise. A streamline is *still* when its speed at its centre
+//!   (the displacement over the two steps around point `L/2`) is below an
+//!   absolute floor ([`SegmentParams::still_speed_q8`]), or below 1 % of its
+//!   own fastest step (so every point of a rigid limb flips at the same
+//!   frame, whatever its distance from the joint), or below 25 % of the set's
+//!   fast level (the flow bleeds a limb's motion into the still surroundings,
+//!   weaker with distance; this keeps that halo out). Two still streamlines
+//!   are at distance 0, a still and a moving one at
+//!   [`SegmentParams::still_distance`], two moving ones at their angle.
+//! - **The census.** Min-matching alone hides a stop: the streamlines still
+//!   moving cover the ones that stopped, so the start and end of a pause
+//!   barely show in `d`. The curve therefore adds a census term: the step in
+//!   the fraction of moving streamlines between the
+//!   [`CurveParams::census_window`] sets before and after, worth
+//!   `still_distance` for the whole population (a window, because the
+//!   fraction of a random seeding is noisy).
 //! - **Camera motion.** A hand-held camera moves the whole background. The
 //!   streamline *shape* is built from the field minus its global motion (the
 //!   per-axis median over a fixed grid of samples), while the point itself
 //!   follows the raw field, so the person's motion is measured relative to
 //!   the scene.
 //! - **Alignment.** `F_s` is the set seeded at frame `s`; it is complete once
-//!   the field from frame `s + L − 1` to `s + L` is known. The raw value
+//!   the field from frame `s + L − 1` to `s + L` is known. The shape value
 //!   `r[s] = d(F_{s−1}, F_s)` belongs to frame `s + L/2`, the centre of the
-//!   streamlines, where the stillness test and the turning point of a
-//!   reversal sit; [`SegmentParams::align`] adds a calibrated shift. Frames
-//!   whose value is not defined — the first `L/2 + 1` and the last
+//!   streamlines, where a reversal's turning point sits. A motion that starts
+//!   from rest is seen by the stillness test only a few frames after it
+//!   starts (its speed grows from zero), and one that comes to rest a few
+//!   frames before it ends, so a census rise is placed
+//!   [`CurveParams::onset_shift`] frames before the centre of the first
+//!   moving set and a fall [`CurveParams::offset_shift`] after the first
+//!   still one; both are calibrated on synthetic clips by
+//!   `simulator/examples/calibrate_segmentation.rs` (−4 and +3 at 25 fps).
+//!   Frames whose value is not defined — the first `L/2 + 1` and the last
 //!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
 //!   than `L + 2` frames to be segmented at all.
+//!
+//! Measured (`bench/segmentation.sh`): boundary F1 at 0.1 s on synthetic
+//! clips of the six exercises 0.50–0.88 (mean 0.72; with `--noise 4 --shake
+//! 2` 0.50–0.83, mean 0.66); on the five shared real clips mean 0.40 against
+//! an even-spacing chance level of 0.38. The shifts are constants while the
+//! lag they correct grows as a motion gets slower; that, and spurious peaks
+//! inside fast moves, is what keeps the synthetic F1 below 0.9.
 
 use crate::pipeline::flow::FlowField;
 use crate::pipeline::fx::Px;
@@ -93,8 +114,6 @@ pub struct SegmentParams {
     pub still_set_percent: i32,
     /// Distance between a still and a moving streamline, Q12 radians.
     pub still_distance: u32,
-    /// Shift added to the frame a curve value belongs to (see module doc).
-    pub align: i32,
     /// Seed of the per-frame seed generator.
     pub seed: u64,
 }
@@ -104,14 +123,39 @@ impl Default for SegmentParams {
         Self {
             seeds: 768,
             length: 15,
-            // 0.15 px per frame.
-            still_speed_q8: 38,
+            // 0.3 px per frame.
+            still_speed_q8: 77,
             still_ratio_percent: 1,
             still_set_percent: 25,
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
-            align: 0,
             seed: 0x6b69_6e6f_6772_616d,
+        }
+    }
+}
+
+/// How the per-set record becomes the per-frame curve.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CurveParams {
+    /// Shift added to the frame a shape value belongs to (see module doc).
+    pub align: i32,
+    /// Sets on each side of a census step.
+    pub census_window: usize,
+    /// Frames from the centre of the first moving set to the start of the
+    /// motion (calibrated on synthetic clips).
+    pub onset_shift: i32,
+    /// Frames from the centre of the first still set to the end of the
+    /// motion (calibrated on synthetic clips).
+    pub offset_shift: i32,
+}
+
+impl Default for CurveParams {
+    fn default() -> Self {
+        Self {
+            align: 0,
+            census_window: 4,
+            onset_shift: -4,
+            offset_shift: 3,
         }
     }
 }
@@ -182,8 +226,8 @@ pub struct StreamlineTracker {
     have_previous: bool,
     global_x: Vec<i32>,
     global_y: Vec<i32>,
-    /// `raw[s] = d(F_{s−1}, F_s)` in Q12 radians for `s >= 1`, split into
-    /// the paper's shape term and the still/moving census; `raw[0] = 0`.
+    /// `raw[s] = [d(F_{s−1}, F_s) in Q12 radians, moving fraction of F_s in
+    /// Q16]` for `s >= 1`; `raw[0]` is zero.
     raw: Vec<[u32; 2]>,
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
@@ -266,8 +310,8 @@ impl StreamlineTracker {
         &self.params
     }
 
-    /// The raw distances recorded so far: `raw[s] = d(F_{s−1}, F_s)` as
-    /// `[shape term, census]`.
+    /// The per-set record so far: `raw[s] = [d(F_{s−1}, F_s), moving
+    /// fraction of F_s (Q16)]`.
     pub fn raw(&self) -> &[[u32; 2]] {
         &self.raw
     }
@@ -430,40 +474,65 @@ impl StreamlineTracker {
                     self.params.still_distance,
                     &mut self.scratch,
                 );
-                self.raw.push(d);
+                let n = (self.current.n_moving + self.current.n_still).max(1) as u64;
+                let moving = (self.current.n_moving as u64) << 16;
+                self.raw.push([d, u32::try_from(moving / n).unwrap_or(0)]);
             }
         }
         self.have_previous = true;
     }
 
     /// The segmentation curve: one value per frame of a clip of `frames`
-    /// frames, Q12 radians, 0 where undefined (see module doc). The shape
-    /// term is low-passed with [`low_pass`]; the census, a sharp step where
-    /// streamlines stop or start, only with `[1 2 1] / 4`, so it keeps its
-    /// frame. `scratch` is reused.
-    pub fn curve(&self, frames: usize, out: &mut Vec<u32>, scratch: &mut Vec<u32>) {
-        let shift =
-            i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(self.params.align);
-        let aligned = |part: usize, dst: &mut Vec<u32>| {
-            dst.clear();
-            dst.resize(frames, 0);
-            for (s, v) in self.raw.iter().enumerate().skip(1) {
-                let t = i64::try_from(s).unwrap_or(i64::MAX) + shift;
-                if let Ok(t) = usize::try_from(t) {
-                    if t < frames {
-                        dst[t] = v[part];
-                    }
-                }
-            }
+    /// frames, Q12 radians, 0 where undefined (see module doc): the
+    /// low-passed shape term plus the census of streamlines that stopped or
+    /// started. `scratch` is reused.
+    pub fn curve(
+        &self,
+        frames: usize,
+        p: &CurveParams,
+        out: &mut Vec<u32>,
+        scratch: &mut Vec<u32>,
+    ) {
+        let centre = i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(p.align);
+        let at = |s: usize, shift: i64| -> Option<usize> {
+            let t = i64::try_from(s).ok()? + centre + shift;
+            usize::try_from(t).ok().filter(|&t| t < frames)
         };
-        aligned(0, scratch);
+        scratch.clear();
+        scratch.resize(frames, 0);
+        for (s, v) in self.raw.iter().enumerate().skip(1) {
+            if let Some(t) = at(s, 0) {
+                scratch[t] = v[0];
+            }
+        }
         low_pass(scratch, out);
-        aligned(1, scratch);
-        for t in 0..frames {
-            let prev = scratch[t.saturating_sub(1)];
-            let next = scratch[(t + 1).min(frames - 1)];
-            let c = (u64::from(prev) + 2 * u64::from(scratch[t]) + u64::from(next) + 2) / 4;
-            out[t] = out[t].saturating_add(u32::try_from(c).unwrap_or(u32::MAX));
+        // The census: a step in the moving fraction between the `w` sets
+        // before and the `w` sets after, worth `still_distance` for the whole
+        // population. Min-matching alone hides a stop (the streamlines still
+        // moving cover the ones that stopped), and the fraction of a random
+        // seeding is noisy, hence the window. A start is placed
+        // `onset_shift` frames from the first moving set's centre, a stop
+        // `offset_shift` from the first still one's (see module doc).
+        let w = p.census_window.max(1);
+        scratch.clear();
+        scratch.resize(frames, 0);
+        let n = self.raw.len();
+        for s in w + 1..=n.saturating_sub(w) {
+            let before: u64 = self.raw[s - w..s].iter().map(|v| u64::from(v[1])).sum();
+            let after: u64 = self.raw[s..s + w].iter().map(|v| u64::from(v[1])).sum();
+            let step = after.abs_diff(before) / w as u64;
+            let shift = if after > before {
+                p.onset_shift
+            } else {
+                p.offset_shift
+            };
+            if let Some(t) = at(s, i64::from(shift)) {
+                let c = (u64::from(self.params.still_distance) * step) >> 16;
+                scratch[t] = scratch[t].max(u32::try_from(c).unwrap_or(u32::MAX));
+            }
+        }
+        for (o, &c) in out.iter_mut().zip(scratch.iter()) {
+            *o = o.saturating_add(c);
         }
     }
 }
@@ -536,10 +605,10 @@ fn set_distance(
     dim: usize,
     still: u32,
     g_min: &mut Vec<u32>,
-) -> [u32; 2] {
+) -> u32 {
     let (nf, ng) = (f.n_moving + f.n_still, g.n_moving + g.n_still);
     if nf == 0 || ng == 0 {
-        return [0, 0];
+        return 0;
     }
     // A still streamline's nearest neighbour is a still one (0) if there is
     // one, else any moving one (`still`). A moving one's is its nearest
@@ -568,18 +637,8 @@ fn set_distance(
         sum_f += u64::from(row_min);
     }
     sum_g += g_min.iter().map(|&a| u64::from(a)).sum::<u64>();
-    // The census: streamlines that changed state between the two instants,
-    // at `still` each. Min-matching alone hides a partial stop (the limbs
-    // still moving cover the ones that stopped), so a pause of one limb
-    // would not show.
-    let mf = f.n_moving as u64 * ng as u64;
-    let mg = g.n_moving as u64 * nf as u64;
-    let census = u64::from(still) * mf.abs_diff(mg) / (nf as u64 * ng as u64);
     let shape = sum_f / nf as u64 + sum_g / ng as u64;
-    [
-        u32::try_from(shape).unwrap_or(u32::MAX),
-        u32::try_from(census).unwrap_or(u32::MAX),
-    ]
+    u32::try_from(shape).unwrap_or(u32::MAX)
 }
 
 /// `2·asin(i·32/16384)` in Q12 radians for i = 0..=365 (generated once with
@@ -775,8 +834,10 @@ mod tests {
     /// 30, 50, 80 (the turn from left to up).
     fn script(t: usize) -> (i32, i32) {
         let ease = |k: usize, n: usize| -> i32 {
-            // sin(π k / n) scaled to 3 px/frame peak.
-            (768.0 * (std::f64::consts::PI * (k as f64 + 0.5) / n as f64).sin()) as i32
+            // Minimum-jerk speed 30 u² (1 − u)², 3 px/frame at its peak,
+            // like the synthetic generator the shifts are calibrated on.
+            let u = (k as f64 + 0.5) / n as f64;
+            (768.0 * 16.0 * u * u * (1.0 - u) * (1.0 - u)) as i32
         };
         match t {
             0..30 => (ease(t, 30), 0),
@@ -806,7 +867,12 @@ mod tests {
             rect.2 += vel.0 / 256;
         }
         let mut smooth = Vec::new();
-        tr.curve(frames, &mut smooth, &mut Vec::new());
+        tr.curve(
+            frames,
+            &CurveParams::default(),
+            &mut smooth,
+            &mut Vec::new(),
+        );
         let mut b = Vec::new();
         find_boundaries(
             &smooth,
