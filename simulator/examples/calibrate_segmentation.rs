@@ -1,8 +1,10 @@
-//! Calibrates the census alignment of the streamline segmentation (§2.1) on
-//! synthetic clips, as the module doc of `pipeline::segment` describes:
-//! records every exercise once (default options and `--noise 4 --shake 2`),
-//! then scores each `(onset_shift, offset_shift)` by the mean boundary F1 at
-//! 0.1 s. Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`.
+//! Calibrates the streamline segmentation (§2.1) on synthetic clips, as the
+//! module doc of `pipeline::segment` describes: records every exercise once
+//! per stillness floor (default options and `--noise 4 --shake 2`), then
+//! scores each census window, onset/offset shift and peak threshold by the
+//! mean boundary F1 at 0.1 s. It calibrates on clips of seed 1, so that
+//! `bench/segmentation.sh` (seed 0) measures on clips it has not seen.
+//! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`.
 
 use kinogram::pipeline::segment::{
     find_boundaries, segments_from_boundaries, CurveParams, PeakParams, SegmentParams,
@@ -16,6 +18,13 @@ use kinogram_sim::run::sim_board;
 use kinogram_sim::synth::{Exercise, SynthOptions, SyntheticScene};
 use kinogram_sim::truth::Truth;
 
+/// One way of turning a recording into boundaries.
+#[derive(Debug, Clone)]
+struct Setting {
+    curve: CurveParams,
+    peaks_percent: u32,
+}
+
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
     let truth = scene.truth().clone();
@@ -28,17 +37,16 @@ fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, 
     Ok((rec, truth))
 }
 
-fn f1(rec: &Recorder, truth: &Truth, cp: &CurveParams) -> anyhow::Result<f64> {
+fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
     let frames = rec.records().len();
     let (mut curve, mut scratch, mut b) = (Vec::new(), Vec::new(), Vec::new());
     rec.streamlines()
-        .curve(frames, cp, &mut curve, &mut scratch);
-    find_boundaries(
-        &curve,
-        &PeakParams::for_fps(rec.input().fps.millis()),
-        &mut scratch,
-        &mut b,
-    );
+        .curve(frames, &s.curve, &mut curve, &mut scratch);
+    let peaks = PeakParams {
+        relative_percent: s.peaks_percent,
+        ..PeakParams::for_fps(rec.input().fps.millis())
+    };
+    find_boundaries(&curve, &peaks, &mut scratch, &mut b);
     let summary = Summary {
         frames,
         segments: Some(segments_from_boundaries(&b, frames)),
@@ -59,8 +67,8 @@ fn f1(rec: &Recorder, truth: &Truth, cp: &CurveParams) -> anyhow::Result<f64> {
 }
 
 fn main() -> anyhow::Result<()> {
-    let mut overall = (f64::MIN, 0, CurveParams::default());
-    for still in [38, 77, 128] {
+    let mut overall: Option<(f64, i32, Setting)> = None;
+    for still in [51, 77, 102] {
         let sp = SegmentParams {
             still_speed_q8: still,
             ..SegmentParams::default()
@@ -72,46 +80,50 @@ fn main() -> anyhow::Result<()> {
                     exercises: vec![ex],
                     noise,
                     shake,
+                    // Calibrated on seed 1; `bench/segmentation.sh` measures on seed 0.
+                    seed: 1,
                     ..SynthOptions::default()
                 };
                 clips.push((format!("{ex} n{noise} s{shake}"), record(&opts, &sp)?));
             }
         }
-        let mut best = (f64::MIN, CurveParams::default());
-        for window in [2, 3, 4] {
-            for onset in -6..=0 {
-                for offset in 0..=6 {
-                    let cp = CurveParams {
-                        census_window: window,
-                        onset_shift: onset,
-                        offset_shift: offset,
-                        ..CurveParams::default()
-                    };
-                    let mut sum = 0.0;
-                    for (_, (rec, truth)) in &clips {
-                        sum += f1(rec, truth, &cp)?;
-                    }
-                    let mean = sum / clips.len() as f64;
-                    if mean > best.0 {
-                        best = (mean, cp);
+        let mut best: Option<(f64, Setting)> = None;
+        for peaks_percent in [40, 50, 60, 70, 80] {
+            for census_window in [2, 3, 4] {
+                for onset_shift in -6..=0 {
+                    for offset_shift in 0..=6 {
+                        let s = Setting {
+                            curve: CurveParams {
+                                census_window,
+                                onset_shift,
+                                offset_shift,
+                                ..CurveParams::default()
+                            },
+                            peaks_percent,
+                        };
+                        let mut sum = 0.0;
+                        for (_, (rec, truth)) in &clips {
+                            sum += f1(rec, truth, &s)?;
+                        }
+                        let mean = sum / clips.len() as f64;
+                        if best.as_ref().is_none_or(|b| mean > b.0) {
+                            best = Some((mean, s));
+                        }
                     }
                 }
             }
         }
-        println!(
-            "still_speed_q8 {still}: best {:?} mean F1 {:.3}",
-            best.1, best.0
-        );
+        let (mean, s) = best.expect("the grid is not empty");
+        println!("still_speed_q8 {still}: {s:?} mean F1 {mean:.3}");
         for (name, (rec, truth)) in &clips {
-            println!("  {name:28} F1 {:.3}", f1(rec, truth, &best.1)?);
+            println!("  {name:28} F1 {:.3}", f1(rec, truth, &s)?);
         }
-        if best.0 > overall.0 {
-            overall = (best.0, still, best.1);
+        if overall.as_ref().is_none_or(|o| mean > o.0) {
+            overall = Some((mean, still, s));
         }
     }
-    println!(
-        "best overall: still_speed_q8 {} {:?} mean F1 {:.3}",
-        overall.1, overall.2, overall.0
-    );
+    if let Some((mean, still, s)) = overall {
+        println!("best: still_speed_q8 {still} {s:?} mean F1 {mean:.3}");
+    }
     Ok(())
 }

@@ -153,8 +153,8 @@ impl Default for CurveParams {
     fn default() -> Self {
         Self {
             align: 0,
-            census_window: 4,
-            onset_shift: -4,
+            census_window: 3,
+            onset_shift: -3,
             offset_shift: 3,
         }
     }
@@ -705,7 +705,7 @@ impl PeakParams {
             min_gap: usize::try_from(fps_milli / 4000).unwrap_or(1).max(2),
             // 0.005 rad.
             floor: 20,
-            relative_percent: 30,
+            relative_percent: 60,
         }
     }
 }
