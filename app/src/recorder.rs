@@ -13,9 +13,9 @@
 //! | what | type | bytes |
 //! |---|---|---|
 //! | `FrameRecord::timestamp_us` | `u64` | 8 |
-//! | streamline distance `r[s]`: shape term, census | `[u32; 2]` | 8 |
+//! | streamlines: shape distance, moving fraction, mean speed | `[u32; 3]` | 12 |
 //!
-//! Total: 16 bytes per frame. Fixed part: two working frames (luma + RGB),
+//! Total: 20 bytes per frame. Fixed part: two working frames (luma + RGB),
 //! the flow estimator's pyramids and scratch, one flow field, and the
 //! streamline tracker's `L` seed sets; [`Recorder::fixed_bytes`] sums them.
 
@@ -88,7 +88,7 @@ impl Recorder {
             + field.heap_bytes()
             + streamlines.fixed_bytes();
         let per_frame =
-            (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 2]>()) as u64;
+            (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 3]>()) as u64;
         let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
         Ok(Self {
             input,

@@ -33,11 +33,13 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let frames = rec.records().len();
     let mut raw = Vec::with_capacity(frames);
     let mut curve = Vec::with_capacity(frames);
+    let params = CurveParams::default();
     rec.streamlines()
-        .curve(frames, &CurveParams::default(), &mut curve, &mut raw);
+        .curve(frames, &params, &mut curve, &mut raw);
     let mut boundaries = Vec::new();
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
+    rec.streamlines().refine(frames, &params, &mut boundaries);
     Summary {
         frames,
         segments: Some(segments_from_boundaries(&boundaries, frames)),

@@ -47,6 +47,7 @@ fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
         ..PeakParams::for_fps(rec.input().fps.millis())
     };
     find_boundaries(&curve, &peaks, &mut scratch, &mut b);
+    rec.streamlines().refine(frames, &s.curve, &mut b);
     let summary = Summary {
         frames,
         segments: Some(segments_from_boundaries(&b, frames)),
@@ -68,7 +69,7 @@ fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
 
 fn main() -> anyhow::Result<()> {
     let mut overall: Option<(f64, i32, Setting)> = None;
-    for still in [51, 77, 102] {
+    for still in [77] {
         let sp = SegmentParams {
             still_speed_q8: still,
             ..SegmentParams::default()
@@ -88,15 +89,19 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let mut best: Option<(f64, Setting)> = None;
-        for peaks_percent in [40, 50, 60, 70, 80] {
+        for (peaks_percent, refine) in [50, 60, 70]
+            .into_iter()
+            .flat_map(|p| [0, 10, 20].map(|r| (p, r)))
+        {
             for census_window in [2, 3, 4] {
-                for onset_shift in -6..=0 {
-                    for offset_shift in 0..=6 {
+                for onset_shift in -4..=0 {
+                    for offset_shift in 0..=4 {
                         let s = Setting {
                             curve: CurveParams {
                                 census_window,
                                 onset_shift,
                                 offset_shift,
+                                refine_percent: refine,
                                 ..CurveParams::default()
                             },
                             peaks_percent,

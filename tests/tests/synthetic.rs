@@ -40,6 +40,7 @@ fn options(exercise: &str) -> SynthOptions {
 
 #[test]
 fn every_exercise_runs_and_scores() {
+    let (mut sum_f1, mut sum_chance) = (0.0, 0.0);
     for ex in EXERCISES {
         let (report, truth) = run(&options(ex));
         assert_eq!(report.input.frames, truth.frames, "{ex}");
@@ -49,7 +50,18 @@ fn every_exercise_runs_and_scores() {
             json["pose"]["n_joints_counted"].as_u64().unwrap() > 0,
             "{ex}"
         );
+        let b = &e.boundaries.at_0_1s;
+        let f1 = b.f1.unwrap();
+        eprintln!("{ex}: F1@0.1s {f1:.3}, chance {:.3}", b.chance_f1);
+        sum_f1 += f1;
+        sum_chance += b.chance_f1;
     }
+    // Segmentation (§2.1) must beat evenly spaced boundaries clearly on
+    // average; the gate (F1 ≥ 0.9 on each) is measured by
+    // bench/segmentation.sh and not met yet (front-view curls are weak).
+    let n = EXERCISES.len() as f64;
+    let (f1, chance) = (sum_f1 / n, sum_chance / n);
+    assert!(f1 >= chance + 0.25, "mean F1 {f1:.3} vs chance {chance:.3}");
 }
 
 #[test]

@@ -147,6 +147,11 @@ pub struct CurveParams {
     /// Frames from the centre of the first still set to the end of the
     /// motion (calibrated on synthetic clips).
     pub offset_shift: i32,
+    /// A boundary moves to the nearest frame within this many frames whose
+    /// motion energy is near the window's low (see [`StreamlineTracker::refine`]).
+    pub refine_radius: usize,
+    /// "Near the low": within this percentage of the window's range.
+    pub refine_percent: u32,
 }
 
 impl Default for CurveParams {
@@ -154,8 +159,10 @@ impl Default for CurveParams {
         Self {
             align: 0,
             census_window: 3,
-            onset_shift: -3,
+            onset_shift: -2,
             offset_shift: 3,
+            refine_radius: 4,
+            refine_percent: 10,
         }
     }
 }
@@ -227,8 +234,11 @@ pub struct StreamlineTracker {
     global_x: Vec<i32>,
     global_y: Vec<i32>,
     /// `raw[s] = [d(F_{s−1}, F_s) in Q12 radians, moving fraction of F_s in
-    /// Q16]` for `s >= 1`; `raw[0]` is zero.
-    raw: Vec<[u32; 2]>,
+    /// Q16, mean centre speed of F_s in Q8 px per frame]` for `s >= 1`;
+    /// `raw[0]` is zero.
+    raw: Vec<[u32; 3]>,
+    /// Mean centre speed of the set being scored, Q8 px per frame.
+    energy: u32,
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
     scratch: Vec<u32>,
@@ -277,6 +287,7 @@ impl StreamlineTracker {
             global_x: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
             global_y: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
             raw: Vec::with_capacity(max_frames),
+            energy: 0,
             max_frames,
             scratch: Vec::with_capacity(n),
             speeds: Vec::with_capacity(n),
@@ -311,8 +322,8 @@ impl StreamlineTracker {
     }
 
     /// The per-set record so far: `raw[s] = [d(F_{s−1}, F_s), moving
-    /// fraction of F_s (Q16)]`.
-    pub fn raw(&self) -> &[[u32; 2]] {
+    /// fraction of F_s (Q16), mean centre speed of F_s (Q8 px/frame)]`.
+    pub fn raw(&self) -> &[[u32; 3]] {
         &self.raw
     }
 
@@ -420,6 +431,12 @@ impl StreamlineTracker {
                 .unwrap_or(0);
             self.speeds.push((centre2, fastest2));
         }
+        let total: u64 = self
+            .speeds
+            .iter()
+            .map(|s| isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2)
+            .sum();
+        self.energy = u32::try_from(total / self.speeds.len().max(1) as u64).unwrap_or(u32::MAX);
         // The set's fast level: the 90th percentile of the centre speeds
         // above the absolute threshold.
         self.ranks.clear();
@@ -464,7 +481,7 @@ impl StreamlineTracker {
         }
         if self.have_previous {
             if self.raw.is_empty() {
-                self.raw.push([0, 0]);
+                self.raw.push([0, 0, 0]);
             }
             if self.raw.len() < self.max_frames {
                 let d = set_distance(
@@ -476,7 +493,8 @@ impl StreamlineTracker {
                 );
                 let n = (self.current.n_moving + self.current.n_still).max(1) as u64;
                 let moving = (self.current.n_moving as u64) << 16;
-                self.raw.push([d, u32::try_from(moving / n).unwrap_or(0)]);
+                self.raw
+                    .push([d, u32::try_from(moving / n).unwrap_or(0), self.energy]);
             }
         }
         self.have_previous = true;
@@ -533,6 +551,52 @@ impl StreamlineTracker {
         }
         for (o, &c) in out.iter_mut().zip(scratch.iter()) {
             *o = o.saturating_add(c);
+        }
+    }
+}
+
+impl StreamlineTracker {
+    /// Moves each boundary to where the motion actually rests. Every sub-action
+    /// boundary is a speed minimum (a reversal, or the edge of a pause), but
+    /// the curve's peaks lag or lead it by an amount that depends on how fast
+    /// the motion grows from rest. Within `refine_radius` frames of a
+    /// boundary, the frames whose mean centre speed is within
+    /// `refine_percent` of the window's range above its minimum are at rest;
+    /// the boundary moves to the one of them nearest to it (ties: the
+    /// earlier). Boundaries stay ascending and distinct.
+    pub fn refine(&self, frames: usize, p: &CurveParams, boundaries: &mut [usize]) {
+        let centre = i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(p.align);
+        let energy = |t: usize| -> Option<u32> {
+            let s = usize::try_from(i64::try_from(t).ok()? - centre).ok()?;
+            self.raw.get(s).filter(|_| s >= 1).map(|v| v[2])
+        };
+        let r = p.refine_radius;
+        let mut floor = 0;
+        for i in 0..boundaries.len() {
+            let b = boundaries[i];
+            let lo = b.saturating_sub(r).max(floor);
+            let hi = (b + r).min(frames.saturating_sub(1));
+            let (mut emin, mut emax) = (u32::MAX, 0);
+            for t in lo..=hi {
+                if let Some(e) = energy(t) {
+                    emin = emin.min(e);
+                    emax = emax.max(e);
+                }
+            }
+            if emin > emax {
+                floor = b + 1;
+                continue;
+            }
+            let limit =
+                u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
+            let best = (lo..=hi)
+                .filter(|&t| energy(t).is_some_and(|e| u64::from(e) <= limit))
+                .min_by_key(|&t| (t.abs_diff(b), t));
+            let next = boundaries.get(i + 1).copied().unwrap_or(usize::MAX);
+            if let Some(t) = best.filter(|&t| t < next) {
+                boundaries[i] = t;
+            }
+            floor = boundaries[i] + 1;
         }
     }
 }
