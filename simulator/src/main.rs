@@ -239,14 +239,24 @@ fn demo(out: &Path) -> Result<(), SimError> {
         .map_err(|err| SimError::format(eval_path.display(), err.to_string()))?;
     std::fs::write(&eval_path, text + "\n")
         .map_err(|err| SimError::io(eval_path.display(), &err))?;
+    let segments = report.segments.as_ref().map_or(0, Vec::len);
+    let b = &e.boundaries.at_0_1s;
+    let f1 = b.f1.map_or("-".to_string(), |f| format!("{f:.2}"));
     println!("kinogram demo: wrote {}/", out.display());
     println!(
-        "  clip.y4m     synthetic arm-raise + squat, {} frames",
-        report.input.frames
+        "  clip.y4m     synthetic arm-raise + squat, {} frames at {} fps",
+        report.input.frames, report.input.fps
     );
-    println!("  truth.json   its exact joints and sub-action boundaries");
+    println!(
+        "  truth.json   its exact joints and {} sub-action boundaries",
+        e.boundaries.n_true
+    );
     println!("  mask.y4m     the person's mask");
-    println!("  report.json  what the pipeline found");
-    println!("  eval.json    the report scored against the truth");
+    println!("  report.json  what the pipeline found: {segments} sub-actions");
+    println!(
+        "  eval.json    scored against the truth: boundary F1 {f1} at 0.1 s (even spacing {:.2})",
+        b.chance_f1
+    );
+    println!("Cards are not drawn yet: depiction (paper section 2.3) is still to be built.");
     Ok(())
 }

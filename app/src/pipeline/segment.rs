@@ -57,12 +57,22 @@
 //!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
 //!   than `L + 2` frames to be segmented at all.
 //!
-//! Measured (`bench/segmentation.sh`): boundary F1 at 0.1 s on synthetic
-//! clips of the six exercises 0.50–0.88 (mean 0.72; with `--noise 4 --shake
-//! 2` 0.50–0.83, mean 0.66); on the five shared real clips mean 0.40 against
-//! an even-spacing chance level of 0.38. The shifts are constants while the
-//! lag they correct grows as a motion gets slower; that, and spurious peaks
-//! inside fast moves, is what keeps the synthetic F1 below 0.9.
+//! - **Where a boundary sits.** Every sub-action boundary is a speed minimum
+//!   (a reversal, or the edge of a pause). After peak picking, each boundary
+//!   moves to the nearest frame within [`CurveParams::refine_radius`] whose
+//!   mean centre speed is near the window's low ([`StreamlineTracker::refine`]),
+//!   which removes most of the lag that depends on how fast a motion grows
+//!   from rest.
+//!
+//! Calibrated on synthetic clips of seed 1
+//! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`),
+//! measured on seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s on the
+//! six exercises 0.50–1.00, mean 0.80 (arm-raise 0.96, bicep-curl 0.59,
+//! squat 0.50, jumping-jack 0.80, knee-raise 0.96, side-bend 1.00); with
+//! `--noise 4 --shake 2` mean 0.60; on the five shared real clips mean 0.44
+//! against an even-spacing chance level of 0.38. Front-view curls and squats
+//! are weakest: their motion foreshortens toward the camera, so the image
+//! motion starts later and slower than the movement itself.
 
 use crate::pipeline::flow::FlowField;
 use crate::pipeline::fx::Px;
