@@ -1,0 +1,230 @@
+//! The foreground term of §2.2.2: a chamfer 3-4 distance transform of the
+//! mask followed by a separable binomial blur (the paper's "Gaussian filtered
+//! distance transform of the object foreground map").
+//!
+//! Distances are in chamfer units: 3 per axial step, 4 per diagonal step, so
+//! `d / 3` approximates the Euclidean distance in pixels (error ≤ 8 %).
+
+/// The value of every pixel of `g` when the mask is empty: "infinitely far".
+pub const G_EMPTY: u16 = u16::MAX;
+
+/// Chamfer 3-4 distance to the nearest non-zero pixel of `mask` (`w × h`,
+/// row-major), written to `dist`; 0 on the mask, [`G_EMPTY`] everywhere if
+/// the mask is empty. Two raster passes (forward, backward), saturating.
+pub fn chamfer34(mask: &[u8], w: usize, h: usize, dist: &mut [u16]) {
+    let n = w * h;
+    debug_assert!(mask.len() >= n && dist.len() >= n);
+    let mut any = false;
+    for (d, &m) in dist[..n].iter_mut().zip(&mask[..n]) {
+        *d = if m != 0 {
+            any = true;
+            0
+        } else {
+            G_EMPTY
+        };
+    }
+    if !any || n == 0 {
+        return;
+    }
+    // Forward: neighbours above and to the left.
+    for y in 0..h {
+        let row = y * w;
+        for x in 0..w {
+            let i = row + x;
+            let mut v = dist[i];
+            if v == 0 {
+                continue;
+            }
+            if x > 0 {
+                v = v.min(dist[i - 1].saturating_add(3));
+            }
+            if y > 0 {
+                let up = i - w;
+                v = v.min(dist[up].saturating_add(3));
+                if x > 0 {
+                    v = v.min(dist[up - 1].saturating_add(4));
+                }
+                if x + 1 < w {
+                    v = v.min(dist[up + 1].saturating_add(4));
+                }
+            }
+            dist[i] = v;
+        }
+    }
+    // Backward: neighbours below and to the right.
+    for y in (0..h).rev() {
+        let row = y * w;
+        for x in (0..w).rev() {
+            let i = row + x;
+            let mut v = dist[i];
+            if v == 0 {
+                continue;
+            }
+            if x + 1 < w {
+                v = v.min(dist[i + 1].saturating_add(3));
+            }
+            if y + 1 < h {
+                let dn = i + w;
+                v = v.min(dist[dn].saturating_add(3));
+                if x > 0 {
+                    v = v.min(dist[dn - 1].saturating_add(4));
+                }
+                if x + 1 < w {
+                    v = v.min(dist[dn + 1].saturating_add(4));
+                }
+            }
+            dist[i] = v;
+        }
+    }
+}
+
+/// One pass of the binomial kernel `[1 4 6 4 1] / 16` along a line of `len`
+/// samples `stride` apart starting at `src[0]`, borders replicated, rounded
+/// half up. Variance 1 px² per pass, so `k` passes approximate a Gaussian
+/// of σ = √k px.
+#[inline]
+fn binomial_line(src: &[u16], dst: &mut [u16], len: usize, stride: usize) {
+    if len == 0 {
+        return;
+    }
+    let at = |i: isize| -> u32 {
+        let last = isize::try_from(len).unwrap_or(isize::MAX) - 1;
+        let c = usize::try_from(i.clamp(0, last)).unwrap_or(0);
+        u32::from(src[c * stride])
+    };
+    for i in 0..len {
+        let k = isize::try_from(i).unwrap_or(isize::MAX);
+        let s = at(k - 2) + 4 * at(k - 1) + 6 * at(k) + 4 * at(k + 1) + at(k + 2);
+        dst[i * stride] = u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX);
+    }
+}
+
+/// `passes` separable passes of `[1 4 6 4 1] / 16` over the `w × h` plane
+/// `img`, in place, with `tmp` (at least `w * h`) as scratch. Each pass is a
+/// horizontal then a vertical sweep, each within 0.5 LSB of the exact filter
+/// of its input (see the proptest against an `f64` reference).
+pub fn binomial_blur(img: &mut [u16], tmp: &mut [u16], w: usize, h: usize, passes: u32) {
+    let n = w * h;
+    if n == 0 {
+        return;
+    }
+    for _ in 0..passes {
+        for y in 0..h {
+            let r = y * w;
+            binomial_line(&img[r..r + w], &mut tmp[r..r + w], w, 1);
+        }
+        for x in 0..w {
+            binomial_line(&tmp[x..n], &mut img[x..n], h, w);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chamfer_on_a_7x7_literal() {
+        #[rustfmt::skip]
+        let mask = [
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 1, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+        ];
+        #[rustfmt::skip]
+        let want: [u16; 49] = [
+            12, 11, 10,  9, 10, 11, 12,
+            11,  8,  7,  6,  7,  8, 11,
+            10,  7,  4,  3,  4,  7, 10,
+             9,  6,  3,  0,  3,  6,  9,
+            10,  7,  4,  3,  4,  7, 10,
+            11,  8,  7,  6,  7,  8, 11,
+            12, 11, 10,  9, 10, 11, 12,
+        ];
+        let mut d = [0u16; 49];
+        chamfer34(&mask, 7, 7, &mut d);
+        assert_eq!(d, want);
+    }
+
+    #[test]
+    fn chamfer_is_zero_inside_and_empty_is_far() {
+        #[rustfmt::skip]
+        let mask = [
+            1, 1, 0, 0,
+            1, 1, 0, 0,
+            0, 0, 0, 0,
+        ];
+        let mut d = [9u16; 12];
+        chamfer34(&mask, 4, 3, &mut d);
+        assert_eq!(d, [0, 0, 3, 6, 0, 0, 3, 6, 3, 3, 4, 7]);
+        chamfer34(&[0; 12], 4, 3, &mut d);
+        assert!(d.iter().all(|&v| v == G_EMPTY));
+    }
+
+    #[test]
+    fn blur_keeps_constants_and_spreads_an_impulse() {
+        let mut img = vec![100u16; 20];
+        let mut tmp = vec![0u16; 20];
+        binomial_blur(&mut img, &mut tmp, 5, 4, 3);
+        assert!(img.iter().all(|&v| v == 100));
+        let mut img = vec![0u16; 49];
+        img[24] = 256;
+        binomial_blur(&mut img, &mut tmp_for(49), 7, 7, 1);
+        // Outer product of [1 4 6 4 1]/16 scaled by 256: centre 36·256/256.
+        assert_eq!(img[24], 36);
+        assert_eq!(img[23], 24);
+        assert_eq!(img[22], 6);
+        assert_eq!(img[16], 16);
+    }
+
+    fn tmp_for(n: usize) -> Vec<u16> {
+        vec![0; n]
+    }
+
+    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    mod reference {
+        use super::super::binomial_line;
+        use proptest::prelude::*;
+
+        fn line_f64(src: &[u16]) -> Vec<f64> {
+            let n = src.len() as isize;
+            let at = |i: isize| f64::from(src[i.clamp(0, n - 1) as usize]);
+            (0..n)
+                .map(|i| {
+                    (at(i - 2) + 4.0 * at(i - 1) + 6.0 * at(i) + 4.0 * at(i + 1) + at(i + 2))
+                        / 16.0
+                })
+                .collect()
+        }
+
+        proptest! {
+            #[test]
+            fn binomial_line_within_one_lsb_of_f64(src in proptest::collection::vec(any::<u16>(), 1..64)) {
+                let mut dst = vec![0u16; src.len()];
+                binomial_line(&src, &mut dst, src.len(), 1);
+                for (got, want) in dst.iter().zip(line_f64(&src)) {
+                    prop_assert!((f64::from(*got) - want).abs() <= 1.0, "{got} vs {want}");
+                }
+            }
+
+            #[test]
+            fn strided_line_matches_contiguous(src in proptest::collection::vec(0u16..5000, 1..40)) {
+                let n = src.len();
+                let mut wide = vec![0u16; 3 * n];
+                for (i, v) in src.iter().enumerate() {
+                    wide[3 * i] = *v;
+                }
+                let mut out = vec![0u16; 3 * n];
+                binomial_line(&wide, &mut out, n, 3);
+                let want = line_f64(&src);
+                for i in 0..n {
+                    prop_assert!((f64::from(out[3 * i]) - want[i]).abs() <= 1.0);
+                }
+            }
+        }
+    }
+}

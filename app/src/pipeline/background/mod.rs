@@ -1,0 +1,683 @@
+//! DOCPLACEHOLDER
+
+mod distance;
+mod regularise;
+
+pub use distance::{binomial_blur, chamfer34, G_EMPTY};
+pub use regularise::{fill_holes, keep_components, morph, Component, Labeller};
+
+use super::image::WorkingFrame;
+
+/// Bits per channel of the colour histograms (4 → 16 levels, 4096 bins).
+const QBITS: u32 = 4;
+/// Bins of one colour histogram.
+const BINS: usize = 1 << (3 * QBITS);
+
+/// Tuning of [`Foreground`]. Distances are L1 over R, G, B in grey levels;
+/// ratios are Q8 (256 = 1.0) unless named otherwise.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ForegroundParams {
+    /// A learned background pixel matches when the L1 RGB distance is at
+    /// most this (default 40).
+    pub match_distance: u16,
+    /// Darker than the background by a brightness ratio of at least this
+    /// (Q8, default 115 ≈ 0.45) with the same chromaticity counts as shadow.
+    pub shadow_min_q8: u16,
+    /// Chromaticity tolerance of a shadow (Q8 of the L1 chromaticity
+    /// distance, default 16 ≈ 0.06).
+    pub shadow_chroma_q8: u16,
+    /// L1 distance under which a pixel "keeps its colour" (default 30).
+    pub stable_distance: u16,
+    /// Frames a colour must hold outside the foreground before it becomes the
+    /// learned background of that pixel (default 8).
+    pub stable_frames: u8,
+    /// Horizontal bands of the background colour model (default 8; ≥ 1).
+    pub bands: usize,
+    /// Width of the side strips seeding the background colours on the first
+    /// frame, in 1/256 of the width (default 26 ≈ 10 %); the top strip is
+    /// half as tall, in the same unit of the height.
+    pub seed_strip_q8: u16,
+    /// A pixel of unknown background is foreground when its colour is more
+    /// likely under the foreground model than this ratio (Q4, 16 = 1.0)
+    /// times the background model of its band (default 16).
+    pub colour_ratio_q4: u32,
+    /// Opening radius in pixels (removes speckles; default 1).
+    pub open_radius: usize,
+    /// Closing radius in pixels (bridges gaps; default 2).
+    pub close_radius: usize,
+    /// Components smaller than this share of the frame are dropped (per
+    /// mille, default 3).
+    pub min_area_permille: u32,
+    /// Components smaller than this share of the largest are dropped (Q8,
+    /// default 64 = 1/4).
+    pub keep_share_q8: u32,
+    /// Holes up to this share of the frame are filled (per mille, default 20).
+    pub max_hole_permille: u32,
+    /// Frames after a (re)start during which components without motion are
+    /// kept (default 75, 3 s at 25 fps); later, a component must have moved
+    /// within [`Self::motion_memory`] frames.
+    pub boot_frames: u32,
+    /// Frames a pixel's motion evidence stays valid (default 250, ≤ 255).
+    pub motion_memory: u8,
+    /// Margin around the foreground where nothing is learned (default 2 px).
+    pub guard_radius: usize,
+    /// Mean luma at or below this: "too dark", empty mask (default 12).
+    pub dark_luma: u8,
+    /// Mean luma at or above this: "washed out", empty mask (default 243).
+    pub bright_luma: u8,
+    /// When more than this share (Q8) of the learned background differs
+    /// after gain compensation, the scene changed and the model restarts
+    /// (default 140 ≈ 55 %).
+    pub restart_share_q8: u32,
+    /// Passes of the `[1 4 6 4 1]/16` blur on the distance transform
+    /// (σ = √passes px; default 4).
+    pub blur_passes: u32,
+}
+
+impl Default for ForegroundParams {
+    fn default() -> Self {
+        Self {
+            match_distance: 40,
+            shadow_min_q8: 115,
+            shadow_chroma_q8: 16,
+            stable_distance: 30,
+            stable_frames: 8,
+            bands: 8,
+            seed_strip_q8: 26,
+            colour_ratio_q4: 16,
+            open_radius: 1,
+            close_radius: 2,
+            min_area_permille: 3,
+            keep_share_q8: 64,
+            max_hole_permille: 20,
+            boot_frames: 75,
+            motion_memory: 250,
+            guard_radius: 2,
+            dark_luma: 12,
+            bright_luma: 243,
+            restart_share_q8: 140,
+            blur_passes: 4,
+        }
+    }
+}
+
+/// How a frame was handled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameStatus {
+    /// Segmented normally.
+    #[default]
+    Ok,
+    /// Mean luma at or below [`ForegroundParams::dark_luma`]: empty mask,
+    /// model untouched.
+    TooDark,
+    /// Mean luma at or above [`ForegroundParams::bright_luma`]: empty mask,
+    /// model untouched.
+    TooBright,
+    /// Most of the learned background changed at once (camera moved, lights
+    /// switched): the model restarted from this frame.
+    Restarted,
+}
+
+/// Axis-aligned box, `x0..x1 × y0..y1` (end exclusive), working pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BBox {
+    /// First column.
+    pub x0: u16,
+    /// First row.
+    pub y0: u16,
+    /// One past the last column.
+    pub x1: u16,
+    /// One past the last row.
+    pub y1: u16,
+}
+
+/// The foreground of one frame, at working resolution.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ForegroundFrame {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// 1 on the person, 0 elsewhere, row-major.
+    pub mask: Vec<u8>,
+    /// §2.2.2's `g`: the chamfer 3-4 distance to the nearest foreground pixel
+    /// (3 per pixel step, 0 inside), blurred; [`G_EMPTY`] everywhere when the
+    /// mask is empty.
+    pub g: Vec<u16>,
+    /// Bounding box of the mask, `None` when empty.
+    pub bbox: Option<BBox>,
+    /// Pixels in the mask.
+    pub area: u32,
+    /// How the frame was handled.
+    pub status: FrameStatus,
+}
+
+impl ForegroundFrame {
+    /// An empty result for `width × height` frames.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        Self {
+            width,
+            height,
+            mask: vec![0; n],
+            g: vec![G_EMPTY; n],
+            bbox: None,
+            area: 0,
+            status: FrameStatus::Ok,
+        }
+    }
+
+    /// Bytes of [`Self::pack_half`] for `width × height` frames: one bit per
+    /// 2×2 block, rows of `ceil(width/2)` bits packed back to back.
+    pub fn packed_len(width: usize, height: usize) -> usize {
+        (width.div_ceil(2) * height.div_ceil(2)).div_ceil(8)
+    }
+
+    /// The mask at half resolution (a block is set when any of its pixels
+    /// is), bit-packed LSB first into `out` (at least [`Self::packed_len`]
+    /// bytes): the per-frame record's low-resolution mask.
+    pub fn pack_half(&self, out: &mut [u8]) {
+        let (w, h) = (self.width, self.height);
+        let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+        out[..Self::packed_len(w, h)].fill(0);
+        for by in 0..hh {
+            for bx in 0..hw {
+                let mut set = false;
+                for y in 2 * by..(2 * by + 2).min(h) {
+                    for x in 2 * bx..(2 * bx + 2).min(w) {
+                        set |= self.mask[y * w + x] != 0;
+                    }
+                }
+                if set {
+                    let bit = by * hw + bx;
+                    out[bit / 8] |= 1 << (bit % 8);
+                }
+            }
+        }
+    }
+
+    fn clear(&mut self, status: FrameStatus) {
+        self.mask.fill(0);
+        self.g.fill(G_EMPTY);
+        self.bbox = None;
+        self.area = 0;
+        self.status = status;
+    }
+}
+
+/// The background / foreground model of a fixed camera; see the module doc.
+#[derive(Debug, Clone)]
+pub struct Foreground {
+    p: ForegroundParams,
+    w: usize,
+    h: usize,
+    /// Learned background colour, RGB per pixel.
+    bg: Vec<u8>,
+    /// Current stable colour, RGB per pixel.
+    cand: Vec<u8>,
+    /// Frames `cand` has held (saturating).
+    run: Vec<u8>,
+    /// 1 where `bg` is learned.
+    known: Vec<u8>,
+    /// Frames since the pixel last showed motion evidence (saturating).
+    motion_age: Vec<u8>,
+    /// Background colour histograms, one per band.
+    hist_bg: Vec<u32>,
+    band_total: Vec<u64>,
+    /// Foreground colour histogram.
+    hist_fg: Vec<u32>,
+    fg_total: u64,
+    /// Scratch planes.
+    rgb: Vec<u8>,
+    raw: Vec<u8>,
+    evidence: Vec<u8>,
+    recent: Vec<u8>,
+    guard: Vec<u8>,
+    tmp: Vec<u8>,
+    zeros: Vec<u8>,
+    dist_tmp: Vec<u16>,
+    lab: Labeller,
+    /// Frames since the model (re)started.
+    frames: u32,
+    started: bool,
+    idle_learned: bool,
+    /// The current frame came without colour.
+    grey: bool,
+}
+
+#[inline]
+fn quant(r: u8, g: u8, b: u8) -> usize {
+    let s = 8 - QBITS;
+    (usize::from(r >> s) << (2 * QBITS)) | (usize::from(g >> s) << QBITS) | usize::from(b >> s)
+}
+
+#[inline]
+fn l1(a: &[u8], b: &[u8]) -> u32 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| u32::from(x.abs_diff(y)))
+        .sum()
+}
+
+/// One approximate-median step of `m` toward `v`.
+#[inline]
+fn step_toward(m: &mut u8, v: u8) {
+    if v > *m {
+        *m += 1;
+    } else if v < *m {
+        *m -= 1;
+    }
+}
+
+impl Foreground {
+    /// A model for `width × height` working frames; every buffer is
+    /// allocated here, none in [`Self::step`] or [`Self::learn_idle`].
+    pub fn new(width: usize, height: usize, params: ForegroundParams) -> Self {
+        let n = width * height;
+        let bands = params.bands.max(1);
+        Self {
+            p: ForegroundParams { bands, ..params },
+            w: width,
+            h: height,
+            bg: vec![0; 3 * n],
+            cand: vec![0; 3 * n],
+            run: vec![0; n],
+            known: vec![0; n],
+            motion_age: vec![u8::MAX; n],
+            hist_bg: vec![0; bands * BINS],
+            band_total: vec![0; bands],
+            hist_fg: vec![0; BINS],
+            fg_total: 0,
+            rgb: vec![0; 3 * n],
+            raw: vec![0; n],
+            evidence: vec![0; n],
+            recent: vec![0; n],
+            guard: vec![0; n],
+            tmp: vec![0; n],
+            zeros: vec![0; n],
+            dist_tmp: vec![0; n],
+            lab: Labeller::new(width, height),
+            frames: 0,
+            started: false,
+            idle_learned: false,
+            grey: false,
+        }
+    }
+
+    /// Working `(width, height)`.
+    pub fn size(&self) -> (usize, usize) {
+        (self.w, self.h)
+    }
+
+    /// Bytes of model state kept between frames (not per recorded frame).
+    pub fn model_bytes(&self) -> usize {
+        let n = self.w * self.h;
+        // bg + cand (3 each), run, known, motion_age; histograms of u32.
+        9 * n + 4 * (self.hist_bg.len() + self.hist_fg.len()) + 8 * self.band_total.len()
+    }
+
+    /// Whether the background at pixel `(x, y)` has been learned.
+    pub fn is_known(&self, x: usize, y: usize) -> bool {
+        self.known[y * self.w + x] != 0
+    }
+
+    fn band_of(&self, y: usize) -> usize {
+        y * self.p.bands / self.h.max(1)
+    }
+
+    /// Copies the frame's colour (or its luma as grey) into `self.rgb` and
+    /// returns its mean luma.
+    fn load(&mut self, frame: &WorkingFrame) -> u32 {
+        let n = self.w * self.h;
+        let luma = &frame.luma.data()[..n];
+        self.grey = frame.rgb.is_none();
+        match frame.rgb.as_ref() {
+            Some(rgb) => self.rgb.copy_from_slice(&rgb.data()[..3 * n]),
+            None => {
+                for (px, &y) in self.rgb.chunks_exact_mut(3).zip(luma) {
+                    px.fill(y);
+                }
+            }
+        }
+        let sum: u64 = luma.iter().map(|&v| u64::from(v)).sum();
+        u32::try_from(sum / u64::try_from(n.max(1)).unwrap_or(1)).unwrap_or(u32::MAX)
+    }
+
+    fn add_bg_sample(&mut self, y: usize, q: usize, weight: u32) {
+        let b = self.band_of(y);
+        for bb in b.saturating_sub(1)..=(b + 1).min(self.p.bands - 1) {
+            self.hist_bg[bb * BINS + q] += weight;
+            self.band_total[bb] += u64::from(weight);
+        }
+    }
+
+    /// Halves histograms that hold more than a few frames' worth of samples,
+    /// so the colour models follow slow changes.
+    fn decay(&mut self) {
+        let n = u64::try_from(self.w * self.h).unwrap_or(u64::MAX);
+        let band_cap = 48 * n / u64::try_from(self.p.bands).unwrap_or(1) + 1024;
+        for b in 0..self.p.bands {
+            if self.band_total[b] > band_cap {
+                let mut t = 0u64;
+                for v in &mut self.hist_bg[b * BINS..(b + 1) * BINS] {
+                    *v >>= 1;
+                    t += u64::from(*v);
+                }
+                self.band_total[b] = t;
+            }
+        }
+        if self.fg_total > 16 * n + 1024 {
+            let mut t = 0u64;
+            for v in &mut self.hist_fg {
+                *v >>= 1;
+                t += u64::from(*v);
+            }
+            self.fg_total = t;
+        }
+    }
+
+    /// (Re)starts the clip-only model on the current frame: nothing learned,
+    /// background colours seeded from the side and top strips.
+    fn restart(&mut self) {
+        let (w, h) = (self.w, self.h);
+        self.bg.copy_from_slice(&self.rgb);
+        self.cand.copy_from_slice(&self.rgb);
+        self.run.fill(0);
+        self.known.fill(0);
+        self.motion_age.fill(u8::MAX);
+        self.hist_bg.fill(0);
+        self.band_total.fill(0);
+        self.hist_fg.fill(0);
+        self.fg_total = 0;
+        self.frames = 0;
+        self.started = true;
+        self.idle_learned = false;
+        let sx = (w * usize::from(self.p.seed_strip_q8) / 256).max(1);
+        let sy = (h * usize::from(self.p.seed_strip_q8) / 512).max(1);
+        for y in 0..h {
+            for x in 0..w {
+                if x < sx || x + sx >= w || y < sy {
+                    let i = 3 * (y * w + x);
+                    let q = quant(self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]);
+                    self.add_bg_sample(y, q, 4);
+                }
+            }
+        }
+    }
+
+    /// Learns from a frame known to show no person (the device is idle):
+    /// every pixel's background moves toward it, and the colour models take
+    /// it as background. Frames that are too dark or washed out are ignored.
+    pub fn learn_idle(&mut self, frame: &WorkingFrame) {
+        let mean = self.load(frame);
+        if mean <= u32::from(self.p.dark_luma) || mean >= u32::from(self.p.bright_luma) {
+            return;
+        }
+        if !self.idle_learned {
+            self.restart();
+            self.idle_learned = true;
+        }
+        let w = self.w;
+        for i in 0..w * self.h {
+            let px = 3 * i;
+            if self.known[i] == 0 {
+                self.bg[px..px + 3].copy_from_slice(&self.rgb[px..px + 3]);
+                self.known[i] = 1;
+            } else {
+                for c in 0..3 {
+                    step_toward(&mut self.bg[px + c], self.rgb[px + c]);
+                }
+            }
+            self.cand[px..px + 3].copy_from_slice(&self.rgb[px..px + 3]);
+            self.run[i] = self.p.stable_frames;
+            let q = quant(self.rgb[px], self.rgb[px + 1], self.rgb[px + 2]);
+            self.add_bg_sample(i / w, q, 1);
+        }
+        self.decay();
+    }
+
+    /// Whether colour `i` differs from background `b` (already scaled by the
+    /// global gain) by more than noise and a soft shadow explain.
+    #[inline]
+    fn differs(&self, i: [u32; 3], b: [u32; 3]) -> bool {
+        let d: u32 = i.iter().zip(&b).map(|(&x, &y)| x.abs_diff(y)).sum();
+        if d <= u32::from(self.p.match_distance) {
+            return false;
+        }
+        let si = u64::from(i[0] + i[1] + i[2]);
+        let sb = u64::from(b[0] + b[1] + b[2]);
+        // Without colour a darker object looks like a shadow: only soft
+        // shadows (≥ 75 % of the brightness) are discounted.
+        let floor = if self.grey {
+            self.p.shadow_min_q8.max(192)
+        } else {
+            self.p.shadow_min_q8
+        };
+        if si < sb && si * 256 >= u64::from(floor) * sb {
+            // Chromaticity distance Σ|I_c/sI − B_c/sB|, times sI·sB.
+            let lhs: u64 = i
+                .iter()
+                .zip(&b)
+                .map(|(&x, &y)| (u64::from(x) * sb).abs_diff(u64::from(y) * si))
+                .sum();
+            let slack = u64::from(self.p.match_distance) / 3 * sb;
+            let rhs = (u64::from(self.p.shadow_chroma_q8) * si * sb >> 8) + slack;
+            if lhs <= rhs {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Per-pixel evidence into `raw` / `evidence`; returns `(known, known
+    /// and differing)` counts.
+    fn classify(&mut self, gain_q8: u32) -> (u32, u32) {
+        let (w, h) = (self.w, self.h);
+        let ff = self.fg_total;
+        let af = ff / u64::try_from(BINS).unwrap_or(1) + 1;
+        let df = ff + af * u64::try_from(BINS).unwrap_or(1);
+        let ratio = u64::from(self.p.colour_ratio_q4);
+        let stable = u32::from(self.p.stable_distance);
+        let (mut known, mut differ) = (0u32, 0u32);
+        for y in 0..h {
+            let band = self.band_of(y);
+            let db = self.band_total[band] + u64::try_from(BINS).unwrap_or(1);
+            let hb = &self.hist_bg[band * BINS..(band + 1) * BINS];
+            for x in 0..w {
+                let i = y * w + x;
+                let px = 3 * i;
+                let c = [self.rgb[px], self.rgb[px + 1], self.rgb[px + 2]];
+                let moved = l1(&c, &self.cand[px..px + 3]) > stable;
+                let fg = if self.known[i] != 0 {
+                    known += 1;
+                    let iv = c.map(u32::from);
+                    let bv = [0, 1, 2].map(|k| (u32::from(self.bg[px + k]) * gain_q8) >> 8);
+                    let f = self.differs(iv, bv);
+                    differ += u32::from(f);
+                    self.evidence[i] = u8::from(f);
+                    f
+                } else {
+                    let q = quant(c[0], c[1], c[2]);
+                    let lhs = (u64::from(self.hist_fg[q]) + af) * db * 16;
+                    let rhs = ratio * (u64::from(hb[q]) + 1) * df;
+                    let f = lhs > rhs;
+                    self.evidence[i] = u8::from(f && moved && self.frames > 0);
+                    f
+                };
+                self.raw[i] = u8::from(fg);
+            }
+        }
+        (known, differ)
+    }
+
+    /// Segments one working frame into `out` (made with
+    /// [`ForegroundFrame::new`] for this size) and refines the model from
+    /// it. Allocation-free.
+    pub fn step(&mut self, frame: &WorkingFrame, out: &mut ForegroundFrame) {
+        let (w, h) = (self.w, self.h);
+        let n = w * h;
+        let mean = self.load(frame);
+        if mean <= u32::from(self.p.dark_luma) {
+            out.clear(FrameStatus::TooDark);
+            return;
+        }
+        if mean >= u32::from(self.p.bright_luma) {
+            out.clear(FrameStatus::TooBright);
+            return;
+        }
+        let mut status = FrameStatus::Ok;
+        if !self.started {
+            self.restart();
+        }
+        let gain_q8 = self.gain_q8(&out.mask);
+        let (known, differ) = self.classify(gain_q8);
+        if known > u32::try_from(n / 8).unwrap_or(u32::MAX)
+            && u64::from(differ) * 256 > u64::from(self.p.restart_share_q8) * u64::from(known)
+        {
+            self.restart();
+            status = FrameStatus::Restarted;
+            self.classify(256);
+        }
+        // Motion memory.
+        let mem = self.p.motion_memory;
+        for i in 0..n {
+            let a = &mut self.motion_age[i];
+            *a = if self.evidence[i] != 0 {
+                0
+            } else {
+                a.saturating_add(1)
+            };
+            self.recent[i] = u8::from(*a < mem);
+        }
+        self.regularise(&mut out.mask);
+        self.learn(&out.mask);
+        self.frames = self.frames.saturating_add(1);
+        self.finish(out, status);
+    }
+
+    /// Global brightness gain (Q8) of the frame against the learned
+    /// background, over learned pixels outside the previous mask.
+    fn gain_q8(&self, prev_mask: &[u8]) -> u32 {
+        let (mut si, mut sb, mut cnt) = (0u64, 0u64, 0usize);
+        for i in 0..self.w * self.h {
+            if self.known[i] != 0 && prev_mask[i] == 0 {
+                let px = 3 * i;
+                si += self.rgb[px..px + 3].iter().map(|&v| u64::from(v)).sum::<u64>();
+                sb += self.bg[px..px + 3].iter().map(|&v| u64::from(v)).sum::<u64>();
+                cnt += 1;
+            }
+        }
+        if cnt < self.w * self.h / 8 || sb == 0 {
+            return 256;
+        }
+        u32::try_from((si * 256 / sb).clamp(64, 1024)).unwrap_or(256)
+    }
+
+    /// Morphology, component selection and hole filling of `raw` into
+    /// `mask`.
+    fn regularise(&mut self, mask: &mut [u8]) {
+        let (w, h) = (self.w, self.h);
+        let n = w * h;
+        let nn = u32::try_from(n).unwrap_or(u32::MAX);
+        mask.copy_from_slice(&self.raw);
+        morph(mask, &mut self.tmp, w, h, self.p.open_radius, false);
+        morph(mask, &mut self.tmp, w, h, self.p.open_radius, true);
+        morph(mask, &mut self.tmp, w, h, self.p.close_radius, true);
+        morph(mask, &mut self.tmp, w, h, self.p.close_radius, false);
+        self.lab.label(mask, 1, &self.recent);
+        let boot = !self.idle_learned && self.frames < self.p.boot_frames;
+        let eligible = |c: &Component| c.flagged || boot;
+        let largest = self
+            .lab
+            .comps
+            .iter()
+            .filter(|c| eligible(c))
+            .map(|c| c.area)
+            .max()
+            .unwrap_or(0);
+        let min_area = (nn / 1000 * self.p.min_area_permille)
+            .max(largest * self.p.keep_share_q8 / 256)
+            .max(1);
+        keep_components(mask, &self.lab, |c| eligible(c) && c.area >= min_area);
+        let max_hole = nn / 1000 * self.p.max_hole_permille;
+        fill_holes(mask, &mut self.lab, &self.zeros, max_hole);
+    }
+
+    /// Refines the per-pixel background and the colour models from the
+    /// segmented frame.
+    fn learn(&mut self, mask: &[u8]) {
+        let (w, h) = (self.w, self.h);
+        self.guard.copy_from_slice(mask);
+        morph(&mut self.guard, &mut self.tmp, w, h, self.p.guard_radius, true);
+        let stable = u32::from(self.p.stable_distance);
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let px = 3 * i;
+                let c = [self.rgb[px], self.rgb[px + 1], self.rgb[px + 2]];
+                if l1(&c, &self.cand[px..px + 3]) > stable {
+                    self.cand[px..px + 3].copy_from_slice(&c);
+                    self.run[i] = 0;
+                } else {
+                    self.run[i] = self.run[i].saturating_add(1);
+                    for k in 0..3 {
+                        step_toward(&mut self.cand[px + k], c[k]);
+                    }
+                }
+                let q = quant(c[0], c[1], c[2]);
+                if self.guard[i] == 0 {
+                    let settled = self.run[i] >= self.p.stable_frames;
+                    if self.known[i] != 0 && self.raw[i] == 0 {
+                        for k in 0..3 {
+                            step_toward(&mut self.bg[px + k], c[k]);
+                        }
+                    } else if settled {
+                        // Newly revealed, or a lasting change of a learned
+                        // pixel outside the person: take the stable colour.
+                        let (bg, cand) = (&mut self.bg[px..px + 3], &self.cand[px..px + 3]);
+                        bg.copy_from_slice(cand);
+                        self.known[i] = 1;
+                    }
+                    self.add_bg_sample(y, q, 1);
+                } else if mask[i] != 0 {
+                    let wgt = 1 + 3 * u32::from(self.evidence[i]);
+                    self.hist_fg[q] += wgt;
+                    self.fg_total += u64::from(wgt);
+                }
+            }
+        }
+        self.decay();
+    }
+
+    /// Area, box, distance transform and blur of the final mask.
+    fn finish(&mut self, out: &mut ForegroundFrame, status: FrameStatus) {
+        let (w, h) = (self.w, self.h);
+        let (mut x0, mut y0, mut x1, mut y1, mut area) = (w, h, 0, 0, 0u32);
+        for y in 0..h {
+            for x in 0..w {
+                if out.mask[y * w + x] != 0 {
+                    area += 1;
+                    x0 = x0.min(x);
+                    y0 = y0.min(y);
+                    x1 = x1.max(x + 1);
+                    y1 = y1.max(y + 1);
+                }
+            }
+        }
+        out.area = area;
+        out.status = status;
+        out.bbox = (area > 0).then(|| BBox {
+            x0: u16::try_from(x0).unwrap_or(u16::MAX),
+            y0: u16::try_from(y0).unwrap_or(u16::MAX),
+            x1: u16::try_from(x1).unwrap_or(u16::MAX),
+            y1: u16::try_from(y1).unwrap_or(u16::MAX),
+        });
+        chamfer34(&out.mask, w, h, &mut out.g);
+        if area > 0 {
+            binomial_blur(&mut out.g, &mut self.dist_tmp, w, h, self.p.blur_passes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

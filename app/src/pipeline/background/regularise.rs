@@ -1,0 +1,237 @@
+//! Spatial regularisation of a binary mask (values 0 / 1): square
+//! morphology, connected components and hole filling, all on caller-owned
+//! scratch buffers.
+
+/// Square dilation (`max`) or erosion (`min`) of radius `r` (a
+/// `(2r+1) × (2r+1)` window), separable, in place with `tmp` as scratch.
+/// Outside the image counts as 0 for dilation and as 1 for erosion, so the
+/// frame border neither grows nor eats the mask.
+pub fn morph(mask: &mut [u8], tmp: &mut [u8], w: usize, h: usize, r: usize, dilate: bool) {
+    if r == 0 || w == 0 || h == 0 {
+        return;
+    }
+    let pick = |a: u8, b: u8| if dilate { a.max(b) } else { a.min(b) };
+    for y in 0..h {
+        let row = &mask[y * w..(y + 1) * w];
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for x in 0..w {
+            let lo = x.saturating_sub(r);
+            let hi = (x + r).min(w - 1);
+            out[x] = row[lo..=hi].iter().copied().fold(row[x], pick);
+        }
+    }
+    for y in 0..h {
+        let lo = y.saturating_sub(r);
+        let hi = (y + r).min(h - 1);
+        for x in 0..w {
+            let mut v = tmp[y * w + x];
+            for yy in lo..=hi {
+                v = pick(v, tmp[yy * w + x]);
+            }
+            mask[y * w + x] = v;
+        }
+    }
+}
+
+/// One connected component found by [`Labeller`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Component {
+    /// Pixels in the component.
+    pub area: u32,
+    /// Whether it touches the frame border.
+    pub touches_border: bool,
+    /// Whether any of its pixels is set in the `flag` plane passed to
+    /// [`Labeller::label`].
+    pub flagged: bool,
+}
+
+/// 4-connected component labelling by flood fill with an explicit stack;
+/// every buffer is sized once for `w × h`.
+#[derive(Debug, Clone)]
+pub struct Labeller {
+    w: usize,
+    h: usize,
+    /// Label + 1 per pixel, 0 for pixels of the other value.
+    pub labels: Vec<u32>,
+    /// The components of the last call, indexed by label.
+    pub comps: Vec<Component>,
+    stack: Vec<u32>,
+}
+
+impl Labeller {
+    /// Buffers for `w × h` masks.
+    pub fn new(w: usize, h: usize) -> Self {
+        let n = w * h;
+        Self {
+            w,
+            h,
+            labels: vec![0; n],
+            comps: Vec::with_capacity(n / 2 + 1),
+            stack: Vec::with_capacity(n + 1),
+        }
+    }
+
+    /// Labels the 4-connected components of pixels equal to `value`.
+    /// `flag` (same size, 0 / non-zero) marks pixels whose components are
+    /// reported as [`Component::flagged`].
+    pub fn label(&mut self, mask: &[u8], value: u8, flag: &[u8]) {
+        let (w, h) = (self.w, self.h);
+        let n = w * h;
+        self.labels[..n].fill(0);
+        self.comps.clear();
+        for start in 0..n {
+            if mask[start] != value || self.labels[start] != 0 {
+                continue;
+            }
+            let id = u32::try_from(self.comps.len() + 1).unwrap_or(u32::MAX);
+            let mut comp = Component::default();
+            self.labels[start] = id;
+            self.stack.clear();
+            self.stack.push(u32::try_from(start).unwrap_or(0));
+            while let Some(i) = self.stack.pop() {
+                let i = i as usize;
+                comp.area += 1;
+                comp.flagged |= flag[i] != 0;
+                let (x, y) = (i % w, i / w);
+                if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+                    comp.touches_border = true;
+                }
+                let mut visit = |j: usize, labels: &mut [u32], stack: &mut Vec<u32>| {
+                    if mask[j] == value && labels[j] == 0 {
+                        labels[j] = id;
+                        stack.push(u32::try_from(j).unwrap_or(0));
+                    }
+                };
+                if x > 0 {
+                    visit(i - 1, &mut self.labels, &mut self.stack);
+                }
+                if x + 1 < w {
+                    visit(i + 1, &mut self.labels, &mut self.stack);
+                }
+                if y > 0 {
+                    visit(i - w, &mut self.labels, &mut self.stack);
+                }
+                if y + 1 < h {
+                    visit(i + w, &mut self.labels, &mut self.stack);
+                }
+            }
+            // Never grows past the capacity: 4-connected components of one
+            // value number at most n / 2 + 1.
+            self.comps.push(comp);
+        }
+    }
+}
+
+/// Keeps the components of `mask` (value 1) that `keep` accepts, clearing
+/// the others; returns the kept area.
+pub fn keep_components(
+    mask: &mut [u8],
+    lab: &Labeller,
+    mut keep: impl FnMut(&Component) -> bool,
+) -> u32 {
+    let mut area = 0;
+    for (m, &l) in mask.iter_mut().zip(&lab.labels) {
+        if *m != 0 {
+            let c = &lab.comps[(l - 1) as usize];
+            if keep(c) {
+                area += 1;
+            } else {
+                *m = 0;
+            }
+        }
+    }
+    area
+}
+
+/// Fills the holes of `mask`: 4-connected background components that do
+/// not touch the border and have at most `max_area` pixels.
+pub fn fill_holes(mask: &mut [u8], lab: &mut Labeller, zeros: &[u8], max_area: u32) {
+    lab.label(mask, 0, zeros);
+    for (m, &l) in mask.iter_mut().zip(&lab.labels) {
+        if *m == 0 && l != 0 {
+            let c = &lab.comps[(l - 1) as usize];
+            if !c.touches_border && c.area <= max_area {
+                *m = 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[rustfmt::skip]
+    const SPECKLE: [u8; 49] = [
+        0, 0, 0, 0, 0, 0, 1,
+        0, 1, 1, 1, 1, 0, 0,
+        0, 1, 1, 1, 1, 0, 0,
+        0, 1, 1, 0, 1, 0, 0,
+        0, 1, 1, 1, 1, 0, 0,
+        0, 0, 0, 0, 0, 0, 0,
+        1, 0, 0, 0, 0, 0, 0,
+    ];
+
+    #[test]
+    fn opening_removes_speckles_and_keeps_the_block() {
+        let mut m = SPECKLE;
+        let mut tmp = [0u8; 49];
+        morph(&mut m, &mut tmp, 7, 7, 1, false);
+        #[rustfmt::skip]
+        let eroded = [
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 0,
+        ];
+        // The hole at (3,3) makes every 3×3 window of the block touch a 0.
+        assert_eq!(m, eroded);
+        let mut m = SPECKLE;
+        m[3 * 7 + 3] = 1;
+        morph(&mut m, &mut tmp, 7, 7, 1, false);
+        morph(&mut m, &mut tmp, 7, 7, 1, true);
+        let mut want = [0u8; 49];
+        for y in 1..5 {
+            for x in 1..5 {
+                want[y * 7 + x] = 1;
+            }
+        }
+        assert_eq!(m, want);
+    }
+
+    #[test]
+    fn erosion_treats_the_border_as_set() {
+        let mut m = [1u8; 9];
+        let mut tmp = [0u8; 9];
+        morph(&mut m, &mut tmp, 3, 3, 1, false);
+        assert_eq!(m, [1; 9]);
+        let mut m = [0, 0, 0, 0, 1, 0, 0, 0, 0];
+        morph(&mut m, &mut tmp, 3, 3, 1, true);
+        assert_eq!(m, [1; 9]);
+    }
+
+    #[test]
+    fn labels_components_and_fills_holes() {
+        let mut lab = Labeller::new(7, 7);
+        let zeros = [0u8; 49];
+        lab.label(&SPECKLE, 1, &zeros);
+        let mut areas: Vec<u32> = lab.comps.iter().map(|c| c.area).collect();
+        areas.sort_unstable();
+        assert_eq!(areas, vec![1, 1, 15]);
+        let mut m = SPECKLE;
+        let biggest = lab.comps.iter().map(|c| c.area).max().unwrap_or(0);
+        let area = keep_components(&mut m, &lab, |c| c.area == biggest);
+        assert_eq!(area, 15);
+        assert_eq!(m[6], 0);
+        assert_eq!(m[42], 0);
+        fill_holes(&mut m, &mut lab, &zeros, 4);
+        assert_eq!(m[3 * 7 + 3], 1);
+        // A hole larger than the limit stays open.
+        let mut m = SPECKLE;
+        fill_holes(&mut m, &mut lab, &zeros, 0);
+        assert_eq!(m[3 * 7 + 3], 0);
+    }
+}
