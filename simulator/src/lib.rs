@@ -13,6 +13,7 @@ pub mod heap;
 pub mod imagedir;
 pub mod printer;
 pub mod run;
+pub mod synth;
 pub mod truth;
 pub mod y4m;
 
