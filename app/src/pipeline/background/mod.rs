@@ -49,7 +49,8 @@ pub struct ForegroundParams {
     /// mille, default 3).
     pub min_area_permille: u32,
     /// Components smaller than this share of the largest are dropped (Q8,
-    /// default 64 = 1/4).
+    /// default 256: only the largest stays, so a therapist standing by or a
+    /// poster with colours unlike the rest of the wall does not).
     pub keep_share_q8: u32,
     /// Holes up to this share of the frame are filled (per mille, default 20).
     pub max_hole_permille: u32,
@@ -88,7 +89,7 @@ impl Default for ForegroundParams {
             open_radius: 1,
             close_radius: 2,
             min_area_permille: 3,
-            keep_share_q8: 64,
+            keep_share_q8: 256,
             max_hole_permille: 20,
             boot_frames: 75,
             motion_memory: 250,
