@@ -195,8 +195,7 @@ mod tests {
             let at = |i: isize| f64::from(src[i.clamp(0, n - 1) as usize]);
             (0..n)
                 .map(|i| {
-                    (at(i - 2) + 4.0 * at(i - 1) + 6.0 * at(i) + 4.0 * at(i + 1) + at(i + 2))
-                        / 16.0
+                    (at(i - 2) + 4.0 * at(i - 1) + 6.0 * at(i) + 4.0 * at(i + 1) + at(i + 2)) / 16.0
                 })
                 .collect()
         }

@@ -21,7 +21,7 @@ pub struct ForegroundParams {
     /// most this (default 40).
     pub match_distance: u16,
     /// Darker than the background by a brightness ratio of at least this
-    /// (Q8, default 115 ≈ 0.45) with the same chromaticity counts as shadow.
+    /// (Q8, default 160 ≈ 0.63) with the same chromaticity counts as shadow.
     pub shadow_min_q8: u16,
     /// Chromaticity tolerance of a shadow (Q8 of the L1 chromaticity
     /// distance, default 16 ≈ 0.06).
@@ -41,9 +41,13 @@ pub struct ForegroundParams {
     /// likely under the foreground model than this ratio (Q4, 16 = 1.0)
     /// times the background model of its band (default 16).
     pub colour_ratio_q4: u32,
+    /// A pixel of unknown background whose colour matches (shadow allowed)
+    /// the learned background at most this many pixels to its left or right
+    /// is background (default 8).
+    pub explain_reach: usize,
     /// Opening radius in pixels (removes speckles; default 1).
     pub open_radius: usize,
-    /// Closing radius in pixels (bridges gaps; default 2).
+    /// Closing radius in pixels (bridges gaps; default 1).
     pub close_radius: usize,
     /// Components smaller than this share of the frame are dropped (per
     /// mille, default 3).
@@ -79,15 +83,16 @@ impl Default for ForegroundParams {
     fn default() -> Self {
         Self {
             match_distance: 40,
-            shadow_min_q8: 115,
+            shadow_min_q8: 160,
             shadow_chroma_q8: 16,
             stable_distance: 30,
             stable_frames: 8,
             bands: 8,
             seed_strip_q8: 26,
             colour_ratio_q4: 16,
+            explain_reach: 8,
             open_radius: 1,
-            close_radius: 2,
+            close_radius: 1,
             min_area_permille: 3,
             keep_share_q8: 256,
             max_hole_permille: 20,
@@ -231,12 +236,16 @@ pub struct Foreground {
     /// Scratch planes.
     rgb: Vec<u8>,
     raw: Vec<u8>,
+    /// 1 where the colour models alone say foreground.
+    colour_fg: Vec<u8>,
     evidence: Vec<u8>,
     recent: Vec<u8>,
     guard: Vec<u8>,
     tmp: Vec<u8>,
     zeros: Vec<u8>,
     dist_tmp: Vec<u16>,
+    /// Column of the nearest learned pixel to the right, per pixel.
+    right_known: Vec<u16>,
     lab: Labeller,
     /// Frames since the model (re)started.
     frames: u32,
@@ -291,12 +300,14 @@ impl Foreground {
             fg_total: 0,
             rgb: vec![0; 3 * n],
             raw: vec![0; n],
+            colour_fg: vec![0; n],
             evidence: vec![0; n],
             recent: vec![0; n],
             guard: vec![0; n],
             tmp: vec![0; n],
             zeros: vec![0; n],
             dist_tmp: vec![0; n],
+            right_known: vec![u16::MAX; n],
             lab: Labeller::new(width, height),
             frames: 0,
             started: false,
@@ -470,6 +481,13 @@ impl Foreground {
         true
     }
 
+    /// The learned background of pixel `i` times the gain (Q8).
+    #[inline]
+    fn scaled_bg(&self, i: usize, gain_q8: u32) -> [u32; 3] {
+        let px = 3 * i;
+        [0, 1, 2].map(|k| (u32::from(self.bg[px + k]) * gain_q8) >> 8)
+    }
+
     /// Per-pixel evidence into `raw` / `evidence`; returns `(known, known
     /// and differing)` counts.
     fn classify(&mut self, gain_q8: u32) -> (u32, u32) {
@@ -479,29 +497,49 @@ impl Foreground {
         let df = ff + af * u64::try_from(BINS).unwrap_or(1);
         let ratio = u64::from(self.p.colour_ratio_q4);
         let stable = u32::from(self.p.stable_distance);
+        let reach = self.p.explain_reach;
         let (mut known, mut differ) = (0u32, 0u32);
         for y in 0..h {
             let band = self.band_of(y);
             let db = self.band_total[band] + u64::try_from(BINS).unwrap_or(1);
-            let hb = &self.hist_bg[band * BINS..(band + 1) * BINS];
+            let row = y * w;
+            let mut next = u16::MAX;
+            for x in (0..w).rev() {
+                self.right_known[row + x] = next;
+                if self.known[row + x] != 0 {
+                    next = u16::try_from(x).unwrap_or(u16::MAX);
+                }
+            }
+            let mut left: Option<usize> = None;
             for x in 0..w {
-                let i = y * w + x;
+                let i = row + x;
                 let px = 3 * i;
                 let c = [self.rgb[px], self.rgb[px + 1], self.rgb[px + 2]];
+                let iv = c.map(u32::from);
                 let moved = l1(&c, &self.cand[px..px + 3]) > stable;
+                let q = quant(c[0], c[1], c[2]);
+                let hb = u64::from(self.hist_bg[band * BINS + q]);
+                let lhs = (u64::from(self.hist_fg[q]) + af) * db * 16;
+                let rhs = ratio * (hb + 1) * df;
+                let colour_fg = lhs > rhs;
+                self.colour_fg[i] = u8::from(colour_fg);
                 let fg = if self.known[i] != 0 {
                     known += 1;
-                    let iv = c.map(u32::from);
-                    let bv = [0, 1, 2].map(|k| (u32::from(self.bg[px + k]) * gain_q8) >> 8);
-                    let f = self.differs(iv, bv);
+                    left = Some(i);
+                    let f = self.differs(iv, self.scaled_bg(i, gain_q8));
                     differ += u32::from(f);
                     self.evidence[i] = u8::from(f);
                     f
                 } else {
-                    let q = quant(c[0], c[1], c[2]);
-                    let lhs = (u64::from(self.hist_fg[q]) + af) * db * 16;
-                    let rhs = ratio * (u64::from(hb[q]) + 1) * df;
-                    let f = lhs > rhs;
+                    // A colour that the learned background beside it (same
+                    // row, either side) explains is background too.
+                    let right = usize::from(self.right_known[i]);
+                    let explained = left.is_some_and(|j| {
+                        i - j <= reach && !self.differs(iv, self.scaled_bg(j, gain_q8))
+                    }) || (right != usize::from(u16::MAX)
+                        && right - x <= reach
+                        && !self.differs(iv, self.scaled_bg(row + right, gain_q8)));
+                    let f = colour_fg && !explained;
                     self.evidence[i] = u8::from(f && moved && self.frames > 0);
                     f
                 };
@@ -563,8 +601,14 @@ impl Foreground {
         for i in 0..self.w * self.h {
             if self.known[i] != 0 && prev_mask[i] == 0 {
                 let px = 3 * i;
-                si += self.rgb[px..px + 3].iter().map(|&v| u64::from(v)).sum::<u64>();
-                sb += self.bg[px..px + 3].iter().map(|&v| u64::from(v)).sum::<u64>();
+                si += self.rgb[px..px + 3]
+                    .iter()
+                    .map(|&v| u64::from(v))
+                    .sum::<u64>();
+                sb += self.bg[px..px + 3]
+                    .iter()
+                    .map(|&v| u64::from(v))
+                    .sum::<u64>();
                 cnt += 1;
             }
         }
@@ -609,7 +653,14 @@ impl Foreground {
     fn learn(&mut self, mask: &[u8]) {
         let (w, h) = (self.w, self.h);
         self.guard.copy_from_slice(mask);
-        morph(&mut self.guard, &mut self.tmp, w, h, self.p.guard_radius, true);
+        morph(
+            &mut self.guard,
+            &mut self.tmp,
+            w,
+            h,
+            self.p.guard_radius,
+            true,
+        );
         let stable = u32::from(self.p.stable_distance);
         for y in 0..h {
             for x in 0..w {
@@ -632,7 +683,7 @@ impl Foreground {
                         for k in 0..3 {
                             step_toward(&mut self.bg[px + k], c[k]);
                         }
-                    } else if settled {
+                    } else if settled && self.colour_fg[i] == 0 {
                         // Newly revealed, or a lasting change of a learned
                         // pixel outside the person: take the stable colour.
                         let (bg, cand) = (&mut self.bg[px..px + 3], &self.cand[px..px + 3]);

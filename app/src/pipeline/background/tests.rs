@@ -88,7 +88,11 @@ fn clip_only_model_finds_the_person_in_frame_zero_and_follows_it() {
     for k in 0..30 {
         let person = (8 + k / 2, 10, 12);
         fg.step(&scene(Some(person), 256), &mut out);
-        assert!(iou(&out.mask, person) > 0.9, "frame {k}: {}", iou(&out.mask, person));
+        assert!(
+            iou(&out.mask, person) > 0.9,
+            "frame {k}: {}",
+            iou(&out.mask, person)
+        );
     }
 }
 
