@@ -100,9 +100,10 @@ fn binomial_line(src: &[u16], dst: &mut [u16], len: usize, stride: usize) {
 }
 
 /// `passes` separable passes of `[1 4 6 4 1] / 16` over the `w × h` plane
-/// `img`, in place, with `tmp` (at least `w * h`) as scratch. Each pass is a
-/// horizontal then a vertical sweep, each within 0.5 LSB of the exact filter
-/// of its input (see the proptest against an `f64` reference).
+/// `img`, in place, with `tmp` (at least `w * h`) as scratch; borders
+/// replicated. Each sweep (horizontal, then vertical) equals
+/// [`binomial_line`] along its lines, within 0.5 LSB of the exact filter of
+/// its input (see the proptest against an `f64` reference).
 pub fn binomial_blur(img: &mut [u16], tmp: &mut [u16], w: usize, h: usize, passes: u32) {
     let n = w * h;
     if n == 0 {
@@ -111,12 +112,52 @@ pub fn binomial_blur(img: &mut [u16], tmp: &mut [u16], w: usize, h: usize, passe
     for _ in 0..passes {
         for y in 0..h {
             let r = y * w;
-            binomial_line(&img[r..r + w], &mut tmp[r..r + w], w, 1);
+            let (src, dst) = (&img[r..r + w], &mut tmp[r..r + w]);
+            if w < 5 {
+                binomial_line(src, dst, w, 1);
+                continue;
+            }
+            for x in 2..w - 2 {
+                let s = u32::from(src[x - 2])
+                    + 4 * u32::from(src[x - 1])
+                    + 6 * u32::from(src[x])
+                    + 4 * u32::from(src[x + 1])
+                    + u32::from(src[x + 2]);
+                dst[x] = u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX);
+            }
+            for x in [0, 1, w - 2, w - 1] {
+                dst[x] = tap5(src, w, x);
+            }
         }
-        for x in 0..w {
-            binomial_line(&tmp[x..n], &mut img[x..n], h, w);
+        for y in 0..h {
+            let row = |d: isize| {
+                let yy = isize::try_from(y).unwrap_or(0) + d;
+                let last = isize::try_from(h).unwrap_or(1) - 1;
+                usize::try_from(yy.clamp(0, last)).unwrap_or(0) * w
+            };
+            let (a, b, c, d, e) = (row(-2), row(-1), row(0), row(1), row(2));
+            let dst = &mut img[c..c + w];
+            for x in 0..w {
+                let s = u32::from(tmp[a + x])
+                    + 4 * u32::from(tmp[b + x])
+                    + 6 * u32::from(tmp[c + x])
+                    + 4 * u32::from(tmp[d + x])
+                    + u32::from(tmp[e + x]);
+                dst[x] = u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX);
+            }
         }
     }
+}
+
+/// The `[1 4 6 4 1] / 16` tap at `x` of a line of `len`, borders replicated.
+fn tap5(src: &[u16], len: usize, x: usize) -> u16 {
+    let at = |d: isize| {
+        let i = isize::try_from(x).unwrap_or(0) + d;
+        let last = isize::try_from(len).unwrap_or(1) - 1;
+        u32::from(src[usize::try_from(i.clamp(0, last)).unwrap_or(0)])
+    };
+    let s = at(-2) + 4 * at(-1) + 6 * at(0) + 4 * at(1) + at(2);
+    u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX)
 }
 
 #[cfg(test)]
@@ -207,6 +248,38 @@ mod tests {
                 binomial_line(&src, &mut dst, src.len(), 1);
                 for (got, want) in dst.iter().zip(line_f64(&src)) {
                     prop_assert!((f64::from(*got) - want).abs() <= 1.0, "{got} vs {want}");
+                }
+            }
+
+            #[test]
+            fn blur_2d_within_one_lsb_per_sweep_of_f64(
+                w in 1usize..12, h in 1usize..12, seed in any::<u64>()
+            ) {
+                let mut v = seed | 1;
+                let img: Vec<u16> = (0..w * h).map(|_| {
+                    v ^= v << 13; v ^= v >> 7; v ^= v << 17;
+                    (v % 4000) as u16
+                }).collect();
+                // Exact separable filter in f64.
+                let mut rows = vec![0f64; w * h];
+                for y in 0..h {
+                    let r: Vec<u16> = img[y * w..(y + 1) * w].to_vec();
+                    for (x, v) in line_f64(&r).into_iter().enumerate() { rows[y * w + x] = v; }
+                }
+                let mut want = vec![0f64; w * h];
+                for x in 0..w {
+                    let n = h as isize;
+                    let at = |i: isize| rows[(i.clamp(0, n - 1) as usize) * w + x];
+                    for y in 0..h as isize {
+                        want[y as usize * w + x] = (at(y - 2) + 4.0 * at(y - 1) + 6.0 * at(y)
+                            + 4.0 * at(y + 1) + at(y + 2)) / 16.0;
+                    }
+                }
+                let mut got = img.clone();
+                let mut tmp = vec![0u16; w * h];
+                super::super::binomial_blur(&mut got, &mut tmp, w, h, 1);
+                for (g, e) in got.iter().zip(&want) {
+                    prop_assert!((f64::from(*g) - e).abs() <= 1.0, "{g} vs {e}");
                 }
             }
 

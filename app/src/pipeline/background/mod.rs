@@ -242,6 +242,7 @@ pub struct Foreground {
     recent: Vec<u8>,
     guard: Vec<u8>,
     tmp: Vec<u8>,
+    cols: Vec<u16>,
     zeros: Vec<u8>,
     dist_tmp: Vec<u16>,
     /// Column of the nearest learned pixel to the right, per pixel.
@@ -305,6 +306,7 @@ impl Foreground {
             recent: vec![0; n],
             guard: vec![0; n],
             tmp: vec![0; n],
+            cols: vec![0; width],
             zeros: vec![0; n],
             dist_tmp: vec![0; n],
             right_known: vec![u16::MAX; n],
@@ -357,17 +359,15 @@ impl Foreground {
 
     fn add_bg_sample(&mut self, y: usize, q: usize, weight: u32) {
         let b = self.band_of(y);
-        for bb in b.saturating_sub(1)..=(b + 1).min(self.p.bands - 1) {
-            self.hist_bg[bb * BINS + q] += weight;
-            self.band_total[bb] += u64::from(weight);
-        }
+        self.hist_bg[b * BINS + q] += weight;
+        self.band_total[b] += u64::from(weight);
     }
 
     /// Halves histograms that hold more than a few frames' worth of samples,
     /// so the colour models follow slow changes.
     fn decay(&mut self) {
         let n = u64::try_from(self.w * self.h).unwrap_or(u64::MAX);
-        let band_cap = 48 * n / u64::try_from(self.p.bands).unwrap_or(1) + 1024;
+        let band_cap = 16 * n / u64::try_from(self.p.bands).unwrap_or(1) + 1024;
         for b in 0..self.p.bands {
             if self.band_total[b] > band_cap {
                 let mut t = 0u64;
@@ -500,8 +500,11 @@ impl Foreground {
         let reach = self.p.explain_reach;
         let (mut known, mut differ) = (0u32, 0u32);
         for y in 0..h {
+            // The band and its neighbours form the background model here.
             let band = self.band_of(y);
-            let db = self.band_total[band] + u64::try_from(BINS).unwrap_or(1);
+            let (b0, b1) = (band.saturating_sub(1), (band + 1).min(self.p.bands - 1));
+            let db =
+                self.band_total[b0..=b1].iter().sum::<u64>() + u64::try_from(BINS).unwrap_or(1);
             let row = y * w;
             let mut next = u16::MAX;
             for x in (0..w).rev() {
@@ -518,7 +521,9 @@ impl Foreground {
                 let iv = c.map(u32::from);
                 let moved = l1(&c, &self.cand[px..px + 3]) > stable;
                 let q = quant(c[0], c[1], c[2]);
-                let hb = u64::from(self.hist_bg[band * BINS + q]);
+                let hb: u64 = (b0..=b1)
+                    .map(|b| u64::from(self.hist_bg[b * BINS + q]))
+                    .sum();
                 let lhs = (u64::from(self.hist_fg[q]) + af) * db * 16;
                 let rhs = ratio * (hb + 1) * df;
                 let colour_fg = lhs > rhs;
@@ -625,10 +630,42 @@ impl Foreground {
         let n = w * h;
         let nn = u32::try_from(n).unwrap_or(u32::MAX);
         mask.copy_from_slice(&self.raw);
-        morph(mask, &mut self.tmp, w, h, self.p.open_radius, false);
-        morph(mask, &mut self.tmp, w, h, self.p.open_radius, true);
-        morph(mask, &mut self.tmp, w, h, self.p.close_radius, true);
-        morph(mask, &mut self.tmp, w, h, self.p.close_radius, false);
+        morph(
+            mask,
+            &mut self.tmp,
+            &mut self.cols,
+            w,
+            h,
+            self.p.open_radius,
+            false,
+        );
+        morph(
+            mask,
+            &mut self.tmp,
+            &mut self.cols,
+            w,
+            h,
+            self.p.open_radius,
+            true,
+        );
+        morph(
+            mask,
+            &mut self.tmp,
+            &mut self.cols,
+            w,
+            h,
+            self.p.close_radius,
+            true,
+        );
+        morph(
+            mask,
+            &mut self.tmp,
+            &mut self.cols,
+            w,
+            h,
+            self.p.close_radius,
+            false,
+        );
         self.lab.label(mask, 1, &self.recent);
         let boot = !self.idle_learned && self.frames < self.p.boot_frames;
         let eligible = |c: &Component| c.flagged || boot;
@@ -656,6 +693,7 @@ impl Foreground {
         morph(
             &mut self.guard,
             &mut self.tmp,
+            &mut self.cols,
             w,
             h,
             self.p.guard_radius,
@@ -663,6 +701,8 @@ impl Foreground {
         );
         let stable = u32::from(self.p.stable_distance);
         for y in 0..h {
+            let band = self.band_of(y) * BINS;
+            let mut band_added = 0u64;
             for x in 0..w {
                 let i = y * w + x;
                 let px = 3 * i;
@@ -690,13 +730,15 @@ impl Foreground {
                         bg.copy_from_slice(cand);
                         self.known[i] = 1;
                     }
-                    self.add_bg_sample(y, q, 1);
+                    self.hist_bg[band + q] += 1;
+                    band_added += 1;
                 } else if mask[i] != 0 {
                     let wgt = 1 + 3 * u32::from(self.evidence[i]);
                     self.hist_fg[q] += wgt;
                     self.fg_total += u64::from(wgt);
                 }
             }
+            self.band_total[band / BINS] += band_added;
         }
         self.decay();
     }

@@ -2,33 +2,65 @@
 //! morphology, connected components and hole filling, all on caller-owned
 //! scratch buffers.
 
-/// Square dilation (`max`) or erosion (`min`) of radius `r` (a
-/// `(2r+1) × (2r+1)` window), separable, in place with `tmp` as scratch.
+/// Square dilation or erosion of radius `r` (a `(2r+1) × (2r+1)` window) of
+/// a 0 / 1 mask, in place, with `tmp` (`w * h`) and `cols` (`w`) as scratch.
 /// Outside the image counts as 0 for dilation and as 1 for erosion, so the
-/// frame border neither grows nor eats the mask.
-pub fn morph(mask: &mut [u8], tmp: &mut [u8], w: usize, h: usize, r: usize, dilate: bool) {
+/// frame border neither grows nor eats the mask. Separable, with running
+/// counts: O(1) per pixel whatever the radius.
+pub fn morph(
+    mask: &mut [u8],
+    tmp: &mut [u8],
+    cols: &mut [u16],
+    w: usize,
+    h: usize,
+    r: usize,
+    dilate: bool,
+) {
     if r == 0 || w == 0 || h == 0 {
         return;
     }
-    let pick = |a: u8, b: u8| if dilate { a.max(b) } else { a.min(b) };
+    // The value that spreads: 1 for dilation, 0 for erosion.
+    let grow = u8::from(dilate);
+    let other = 1 - grow;
     for y in 0..h {
         let row = &mask[y * w..(y + 1) * w];
         let out = &mut tmp[y * w..(y + 1) * w];
+        let mut c: u32 = row[..=r.min(w - 1)]
+            .iter()
+            .map(|&v| u32::from(v == grow))
+            .sum();
         for x in 0..w {
-            let lo = x.saturating_sub(r);
-            let hi = (x + r).min(w - 1);
-            out[x] = row[lo..=hi].iter().copied().fold(row[x], pick);
+            out[x] = if c > 0 { grow } else { other };
+            if x + r + 1 < w {
+                c += u32::from(row[x + r + 1] == grow);
+            }
+            if x >= r {
+                c -= u32::from(row[x - r] == grow);
+            }
+        }
+    }
+    let cols = &mut cols[..w];
+    cols.fill(0);
+    for y in 0..=r.min(h - 1) {
+        for (c, &v) in cols.iter_mut().zip(&tmp[y * w..(y + 1) * w]) {
+            *c += u16::from(v == grow);
         }
     }
     for y in 0..h {
-        let lo = y.saturating_sub(r);
-        let hi = (y + r).min(h - 1);
-        for x in 0..w {
-            let mut v = tmp[y * w + x];
-            for yy in lo..=hi {
-                v = pick(v, tmp[yy * w + x]);
+        for (m, &c) in mask[y * w..(y + 1) * w].iter_mut().zip(cols.iter()) {
+            *m = if c > 0 { grow } else { other };
+        }
+        if y + r + 1 < h {
+            let add = &tmp[(y + r + 1) * w..(y + r + 2) * w];
+            for (c, &v) in cols.iter_mut().zip(add) {
+                *c += u16::from(v == grow);
             }
-            mask[y * w + x] = v;
+        }
+        if y >= r {
+            let sub = &tmp[(y - r) * w..(y - r + 1) * w];
+            for (c, &v) in cols.iter_mut().zip(sub) {
+                *c -= u16::from(v == grow);
+            }
         }
     }
 }
@@ -96,7 +128,7 @@ impl Labeller {
                 if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
                     comp.touches_border = true;
                 }
-                let mut visit = |j: usize, labels: &mut [u32], stack: &mut Vec<u32>| {
+                let visit = |j: usize, labels: &mut [u32], stack: &mut Vec<u32>| {
                     if mask[j] == value && labels[j] == 0 {
                         labels[j] = id;
                         stack.push(u32::try_from(j).unwrap_or(0));
@@ -176,7 +208,7 @@ mod tests {
     fn opening_removes_speckles_and_keeps_the_block() {
         let mut m = SPECKLE;
         let mut tmp = [0u8; 49];
-        morph(&mut m, &mut tmp, 7, 7, 1, false);
+        morph(&mut m, &mut tmp, &mut [0; 7], 7, 7, 1, false);
         #[rustfmt::skip]
         let eroded = [
             0, 0, 0, 0, 0, 0, 0,
@@ -191,8 +223,8 @@ mod tests {
         assert_eq!(m, eroded);
         let mut m = SPECKLE;
         m[3 * 7 + 3] = 1;
-        morph(&mut m, &mut tmp, 7, 7, 1, false);
-        morph(&mut m, &mut tmp, 7, 7, 1, true);
+        morph(&mut m, &mut tmp, &mut [0; 7], 7, 7, 1, false);
+        morph(&mut m, &mut tmp, &mut [0; 7], 7, 7, 1, true);
         let mut want = [0u8; 49];
         for y in 1..5 {
             for x in 1..5 {
@@ -206,10 +238,10 @@ mod tests {
     fn erosion_treats_the_border_as_set() {
         let mut m = [1u8; 9];
         let mut tmp = [0u8; 9];
-        morph(&mut m, &mut tmp, 3, 3, 1, false);
+        morph(&mut m, &mut tmp, &mut [0; 3], 3, 3, 1, false);
         assert_eq!(m, [1; 9]);
         let mut m = [0, 0, 0, 0, 1, 0, 0, 0, 0];
-        morph(&mut m, &mut tmp, 3, 3, 1, true);
+        morph(&mut m, &mut tmp, &mut [0; 3], 3, 3, 1, true);
         assert_eq!(m, [1; 9]);
     }
 
