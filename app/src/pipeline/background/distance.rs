@@ -27,53 +27,52 @@ pub fn chamfer34(mask: &[u8], w: usize, h: usize, dist: &mut [u16]) {
         return;
     }
     // Forward: neighbours above and to the left.
-    for y in 0..h {
-        let row = y * w;
-        for x in 0..w {
-            let i = row + x;
-            let mut v = dist[i];
-            if v == 0 {
-                continue;
+    for x in 1..w {
+        dist[x] = dist[x].min(dist[x - 1].saturating_add(3));
+    }
+    for y in 1..h {
+        let (above, rest) = dist.split_at_mut(y * w);
+        let up = &above[(y - 1) * w..];
+        let cur = &mut rest[..w];
+        let mut v = cur[0].min(up[0].saturating_add(3));
+        if w > 1 {
+            v = v.min(up[1].saturating_add(4));
+        }
+        cur[0] = v;
+        for x in 1..w {
+            let mut v = cur[x]
+                .min(cur[x - 1].saturating_add(3))
+                .min(up[x].saturating_add(3))
+                .min(up[x - 1].saturating_add(4));
+            if x + 1 < w {
+                v = v.min(up[x + 1].saturating_add(4));
             }
-            if x > 0 {
-                v = v.min(dist[i - 1].saturating_add(3));
-            }
-            if y > 0 {
-                let up = i - w;
-                v = v.min(dist[up].saturating_add(3));
-                if x > 0 {
-                    v = v.min(dist[up - 1].saturating_add(4));
-                }
-                if x + 1 < w {
-                    v = v.min(dist[up + 1].saturating_add(4));
-                }
-            }
-            dist[i] = v;
+            cur[x] = v;
         }
     }
     // Backward: neighbours below and to the right.
-    for y in (0..h).rev() {
-        let row = y * w;
-        for x in (0..w).rev() {
-            let i = row + x;
-            let mut v = dist[i];
-            if v == 0 {
-                continue;
+    let last = (h - 1) * w;
+    for x in (0..w - 1).rev() {
+        dist[last + x] = dist[last + x].min(dist[last + x + 1].saturating_add(3));
+    }
+    for y in (0..h - 1).rev() {
+        let (head, below) = dist.split_at_mut((y + 1) * w);
+        let dn = &below[..w];
+        let cur = &mut head[y * w..];
+        let mut v = cur[w - 1].min(dn[w - 1].saturating_add(3));
+        if w > 1 {
+            v = v.min(dn[w - 2].saturating_add(4));
+        }
+        cur[w - 1] = v;
+        for x in (0..w - 1).rev() {
+            let mut v = cur[x]
+                .min(cur[x + 1].saturating_add(3))
+                .min(dn[x].saturating_add(3))
+                .min(dn[x + 1].saturating_add(4));
+            if x > 0 {
+                v = v.min(dn[x - 1].saturating_add(4));
             }
-            if x + 1 < w {
-                v = v.min(dist[i + 1].saturating_add(3));
-            }
-            if y + 1 < h {
-                let dn = i + w;
-                v = v.min(dist[dn].saturating_add(3));
-                if x > 0 {
-                    v = v.min(dist[dn - 1].saturating_add(4));
-                }
-                if x + 1 < w {
-                    v = v.min(dist[dn + 1].saturating_add(4));
-                }
-            }
-            dist[i] = v;
+            cur[x] = v;
         }
     }
 }
@@ -226,7 +225,11 @@ mod tests {
         vec![0; n]
     }
 
-    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    #[allow(
+        clippy::float_arithmetic,
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss
+    )]
     mod reference {
         use super::super::binomial_line;
         use proptest::prelude::*;

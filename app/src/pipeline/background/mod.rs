@@ -273,11 +273,8 @@ fn l1(a: &[u8], b: &[u8]) -> u32 {
 /// One approximate-median step of `m` toward `v`.
 #[inline]
 fn step_toward(m: &mut u8, v: u8) {
-    if v > *m {
-        *m += 1;
-    } else if v < *m {
-        *m -= 1;
-    }
+    // Branch-free: +1 when below, −1 when above; never overflows.
+    *m = (*m + u8::from(v > *m)) - u8::from(v < *m);
 }
 
 impl Foreground {
@@ -473,7 +470,7 @@ impl Foreground {
                 .map(|(&x, &y)| (u64::from(x) * sb).abs_diff(u64::from(y) * si))
                 .sum();
             let slack = u64::from(self.p.match_distance) / 3 * sb;
-            let rhs = (u64::from(self.p.shadow_chroma_q8) * si * sb >> 8) + slack;
+            let rhs = ((u64::from(self.p.shadow_chroma_q8) * si * sb) >> 8) + slack;
             if lhs <= rhs {
                 return false;
             }
@@ -521,21 +518,23 @@ impl Foreground {
                 let iv = c.map(u32::from);
                 let moved = l1(&c, &self.cand[px..px + 3]) > stable;
                 let q = quant(c[0], c[1], c[2]);
-                let hb: u64 = (b0..=b1)
-                    .map(|b| u64::from(self.hist_bg[b * BINS + q]))
-                    .sum();
-                let lhs = (u64::from(self.hist_fg[q]) + af) * db * 16;
-                let rhs = ratio * (hb + 1) * df;
-                let colour_fg = lhs > rhs;
-                self.colour_fg[i] = u8::from(colour_fg);
+                let colour_fg = |hist_fg: &[u32], hist_bg: &[u32]| {
+                    let hb: u64 = (b0..=b1).map(|b| u64::from(hist_bg[b * BINS + q])).sum();
+                    (u64::from(hist_fg[q]) + af) * db * 16 > ratio * (hb + 1) * df
+                };
                 let fg = if self.known[i] != 0 {
                     known += 1;
                     left = Some(i);
                     let f = self.differs(iv, self.scaled_bg(i, gain_q8));
                     differ += u32::from(f);
                     self.evidence[i] = u8::from(f);
+                    // Only a differing learned pixel may need the colour
+                    // verdict (to relearn a lasting change).
+                    self.colour_fg[i] = u8::from(f && colour_fg(&self.hist_fg, &self.hist_bg));
                     f
                 } else {
+                    let colour_fg = colour_fg(&self.hist_fg, &self.hist_bg);
+                    self.colour_fg[i] = u8::from(colour_fg);
                     // A colour that the learned background beside it (same
                     // row, either side) explains is background too.
                     let right = usize::from(self.right_known[i]);
@@ -603,17 +602,11 @@ impl Foreground {
     /// background, over learned pixels outside the previous mask.
     fn gain_q8(&self, prev_mask: &[u8]) -> u32 {
         let (mut si, mut sb, mut cnt) = (0u64, 0u64, 0usize);
-        for i in 0..self.w * self.h {
-            if self.known[i] != 0 && prev_mask[i] == 0 {
-                let px = 3 * i;
-                si += self.rgb[px..px + 3]
-                    .iter()
-                    .map(|&v| u64::from(v))
-                    .sum::<u64>();
-                sb += self.bg[px..px + 3]
-                    .iter()
-                    .map(|&v| u64::from(v))
-                    .sum::<u64>();
+        let pixels = self.rgb.chunks_exact(3).zip(self.bg.chunks_exact(3));
+        for ((k, m), (c, b)) in self.known.iter().zip(prev_mask).zip(pixels) {
+            if *k != 0 && *m == 0 {
+                si += c.iter().map(|&v| u64::from(v)).sum::<u64>();
+                sb += b.iter().map(|&v| u64::from(v)).sum::<u64>();
                 cnt += 1;
             }
         }
@@ -682,7 +675,18 @@ impl Foreground {
             .max(1);
         keep_components(mask, &self.lab, |c| eligible(c) && c.area >= min_area);
         let max_hole = nn / 1000 * self.p.max_hole_permille;
-        fill_holes(mask, &mut self.lab, &self.zeros, max_hole);
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        for y in 0..h {
+            let row = &mask[y * w..(y + 1) * w];
+            if let Some(first) = row.iter().position(|&m| m != 0) {
+                let last = row.iter().rposition(|&m| m != 0).unwrap_or(first);
+                x0 = x0.min(first);
+                x1 = x1.max(last + 1);
+                y0 = y0.min(y);
+                y1 = y + 1;
+            }
+        }
+        fill_holes(mask, &mut self.lab, &self.zeros, max_hole, (x0, y0, x1, y1));
     }
 
     /// Refines the per-pixel background and the colour models from the
@@ -700,6 +704,7 @@ impl Foreground {
             true,
         );
         let stable = u32::from(self.p.stable_distance);
+        let parity = usize::from(self.frames & 1 == 1);
         for y in 0..h {
             let band = self.band_of(y) * BINS;
             let mut band_added = 0u64;
@@ -712,16 +717,13 @@ impl Foreground {
                     self.run[i] = 0;
                 } else {
                     self.run[i] = self.run[i].saturating_add(1);
-                    for k in 0..3 {
-                        step_toward(&mut self.cand[px + k], c[k]);
-                    }
                 }
                 let q = quant(c[0], c[1], c[2]);
                 if self.guard[i] == 0 {
                     let settled = self.run[i] >= self.p.stable_frames;
                     if self.known[i] != 0 && self.raw[i] == 0 {
-                        for k in 0..3 {
-                            step_toward(&mut self.bg[px + k], c[k]);
+                        for (m, &v) in self.bg[px..px + 3].iter_mut().zip(&c) {
+                            step_toward(m, v);
                         }
                     } else if settled && self.colour_fg[i] == 0 {
                         // Newly revealed, or a lasting change of a learned
@@ -730,8 +732,12 @@ impl Foreground {
                         bg.copy_from_slice(cand);
                         self.known[i] = 1;
                     }
-                    self.hist_bg[band + q] += 1;
-                    band_added += 1;
+                    // Every other pixel (alternating per frame) is sample
+                    // enough for the colour model.
+                    if (x + y + parity) & 1 == 0 {
+                        self.hist_bg[band + q] += 1;
+                        band_added += 1;
+                    }
                 } else if mask[i] != 0 {
                     let wgt = 1 + 3 * u32::from(self.evidence[i]);
                     self.hist_fg[q] += wgt;

@@ -107,49 +107,70 @@ impl Labeller {
     /// `flag` (same size, 0 / non-zero) marks pixels whose components are
     /// reported as [`Component::flagged`].
     pub fn label(&mut self, mask: &[u8], value: u8, flag: &[u8]) {
-        let (w, h) = (self.w, self.h);
-        let n = w * h;
-        self.labels[..n].fill(0);
+        self.label_in(mask, value, flag, (0, 0, self.w, self.h));
+    }
+
+    /// [`Self::label`] within the rectangle `(x0, y0, x1, y1)` (end
+    /// exclusive) only: its edge counts as the border, labels outside it are
+    /// left as they were.
+    pub fn label_in(
+        &mut self,
+        mask: &[u8],
+        value: u8,
+        flag: &[u8],
+        (x0, y0, x1, y1): (usize, usize, usize, usize),
+    ) {
+        let w = self.w;
+        let (x1, y1) = (x1.min(w), y1.min(self.h));
         self.comps.clear();
-        for start in 0..n {
-            if mask[start] != value || self.labels[start] != 0 {
-                continue;
-            }
-            let id = u32::try_from(self.comps.len() + 1).unwrap_or(u32::MAX);
-            let mut comp = Component::default();
-            self.labels[start] = id;
-            self.stack.clear();
-            self.stack.push(u32::try_from(start).unwrap_or(0));
-            while let Some(i) = self.stack.pop() {
-                let i = i as usize;
-                comp.area += 1;
-                comp.flagged |= flag[i] != 0;
-                let (x, y) = (i % w, i / w);
-                if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
-                    comp.touches_border = true;
+        if x0 >= x1 || y0 >= y1 {
+            return;
+        }
+        for y in y0..y1 {
+            self.labels[y * w + x0..y * w + x1].fill(0);
+        }
+        for sy in y0..y1 {
+            for sx in x0..x1 {
+                let start = sy * w + sx;
+                if mask[start] != value || self.labels[start] != 0 {
+                    continue;
                 }
-                let visit = |j: usize, labels: &mut [u32], stack: &mut Vec<u32>| {
-                    if mask[j] == value && labels[j] == 0 {
-                        labels[j] = id;
-                        stack.push(u32::try_from(j).unwrap_or(0));
+                let id = u32::try_from(self.comps.len() + 1).unwrap_or(u32::MAX);
+                let mut comp = Component::default();
+                self.labels[start] = id;
+                self.stack.clear();
+                self.stack.push(u32::try_from(start).unwrap_or(0));
+                while let Some(i) = self.stack.pop() {
+                    let i = i as usize;
+                    comp.area += 1;
+                    comp.flagged |= flag[i] != 0;
+                    let (x, y) = (i % w, i / w);
+                    if x == x0 || y == y0 || x + 1 == x1 || y + 1 == y1 {
+                        comp.touches_border = true;
                     }
-                };
-                if x > 0 {
-                    visit(i - 1, &mut self.labels, &mut self.stack);
+                    let visit = |j: usize, labels: &mut [u32], stack: &mut Vec<u32>| {
+                        if mask[j] == value && labels[j] == 0 {
+                            labels[j] = id;
+                            stack.push(u32::try_from(j).unwrap_or(0));
+                        }
+                    };
+                    if x > x0 {
+                        visit(i - 1, &mut self.labels, &mut self.stack);
+                    }
+                    if x + 1 < x1 {
+                        visit(i + 1, &mut self.labels, &mut self.stack);
+                    }
+                    if y > y0 {
+                        visit(i - w, &mut self.labels, &mut self.stack);
+                    }
+                    if y + 1 < y1 {
+                        visit(i + w, &mut self.labels, &mut self.stack);
+                    }
                 }
-                if x + 1 < w {
-                    visit(i + 1, &mut self.labels, &mut self.stack);
-                }
-                if y > 0 {
-                    visit(i - w, &mut self.labels, &mut self.stack);
-                }
-                if y + 1 < h {
-                    visit(i + w, &mut self.labels, &mut self.stack);
-                }
+                // Never grows past the capacity: 4-connected components of
+                // one value number at most n / 2 + 1.
+                self.comps.push(comp);
             }
-            // Never grows past the capacity: 4-connected components of one
-            // value number at most n / 2 + 1.
-            self.comps.push(comp);
         }
     }
 }
@@ -176,14 +197,28 @@ pub fn keep_components(
 }
 
 /// Fills the holes of `mask`: 4-connected background components that do
-/// not touch the border and have at most `max_area` pixels.
-pub fn fill_holes(mask: &mut [u8], lab: &mut Labeller, zeros: &[u8], max_area: u32) {
-    lab.label(mask, 0, zeros);
-    for (m, &l) in mask.iter_mut().zip(&lab.labels) {
-        if *m == 0 && l != 0 {
-            let c = &lab.comps[(l - 1) as usize];
-            if !c.touches_border && c.area <= max_area {
-                *m = 1;
+/// not touch the border and have at most `max_area` pixels. Only the
+/// bounding rectangle `rect` of the mask (end exclusive) is searched: a hole
+/// lies inside it by definition.
+pub fn fill_holes(
+    mask: &mut [u8],
+    lab: &mut Labeller,
+    zeros: &[u8],
+    max_area: u32,
+    rect: (usize, usize, usize, usize),
+) {
+    lab.label_in(mask, 0, zeros, rect);
+    let (x0, y0, x1, y1) = rect;
+    let w = lab.w;
+    for y in y0..y1.min(lab.h) {
+        for x in x0..x1.min(w) {
+            let i = y * w + x;
+            let l = lab.labels[i];
+            if mask[i] == 0 && l != 0 {
+                let c = &lab.comps[(l - 1) as usize];
+                if !c.touches_border && c.area <= max_area {
+                    mask[i] = 1;
+                }
             }
         }
     }
@@ -259,11 +294,11 @@ mod tests {
         assert_eq!(area, 15);
         assert_eq!(m[6], 0);
         assert_eq!(m[42], 0);
-        fill_holes(&mut m, &mut lab, &zeros, 4);
+        fill_holes(&mut m, &mut lab, &zeros, 4, (0, 0, 7, 7));
         assert_eq!(m[3 * 7 + 3], 1);
         // A hole larger than the limit stays open.
         let mut m = SPECKLE;
-        fill_holes(&mut m, &mut lab, &zeros, 0);
+        fill_holes(&mut m, &mut lab, &zeros, 0, (1, 1, 5, 5));
         assert_eq!(m[3 * 7 + 3], 0);
     }
 }

@@ -40,6 +40,7 @@ fn flat(v: u8) -> WorkingFrame {
     }
 }
 
+#[allow(clippy::float_arithmetic)]
 fn iou(mask: &[u8], person: (usize, usize, usize)) -> f64 {
     let (px, py, s) = person;
     let (mut inter, mut uni) = (0u32, 0u32);
