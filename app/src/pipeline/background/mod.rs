@@ -52,10 +52,13 @@ pub struct ForegroundParams {
     /// Components smaller than this share of the frame are dropped (per
     /// mille, default 3).
     pub min_area_permille: u32,
-    /// Components smaller than this share of the largest are dropped (Q8,
-    /// default 256: only the largest stays, so a therapist standing by or a
-    /// poster with colours unlike the rest of the wall does not).
-    pub keep_share_q8: u32,
+    /// Other components are kept as parts of the body when at least this
+    /// share of the largest (Q8, default 32 = 1/8), at least half inside its
+    /// columns, and within [`Self::part_gap_q8`] above or below it.
+    pub part_share_q8: u32,
+    /// Vertical gap allowed between a part and the largest component, in
+    /// 1/256 of the height (default 16 ≈ 6 %).
+    pub part_gap_q8: u16,
     /// Holes up to this share of the frame are filled (per mille, default 20).
     pub max_hole_permille: u32,
     /// Frames after a (re)start during which components without motion are
@@ -94,7 +97,8 @@ impl Default for ForegroundParams {
             open_radius: 1,
             close_radius: 1,
             min_area_permille: 3,
-            keep_share_q8: 256,
+            part_share_q8: 32,
+            part_gap_q8: 16,
             max_hole_permille: 20,
             boot_frames: 75,
             motion_memory: 250,
@@ -662,18 +666,33 @@ impl Foreground {
         self.lab.label(mask, 1, &self.recent);
         let boot = !self.idle_learned && self.frames < self.p.boot_frames;
         let eligible = |c: &Component| c.flagged || boot;
-        let largest = self
+        let Some(main) = self
             .lab
             .comps
             .iter()
             .filter(|c| eligible(c))
-            .map(|c| c.area)
-            .max()
-            .unwrap_or(0);
-        let min_area = (nn / 1000 * self.p.min_area_permille)
-            .max(largest * self.p.keep_share_q8 / 256)
-            .max(1);
-        keep_components(mask, &self.lab, |c| eligible(c) && c.area >= min_area);
+            .max_by_key(|c| c.area)
+            .copied()
+        else {
+            mask.fill(0);
+            return;
+        };
+        let min_area = (nn / 1000 * self.p.min_area_permille).max(1);
+        let part_area = main.area * self.p.part_share_q8 / 256;
+        let gap = u16::try_from(h * usize::from(self.p.part_gap_q8) / 256).unwrap_or(u16::MAX);
+        let (mx0, my0, mx1, my1) = main.bbox;
+        // The largest component, and big parts of the same body above or
+        // below it (a torso cut from the legs by a belt of wall-like colour).
+        let keep = |c: &Component| {
+            if *c == main {
+                return c.area >= min_area;
+            }
+            let (x0, y0, x1, y1) = c.bbox;
+            let overlap = x1.min(mx1).saturating_sub(x0.max(mx0));
+            let near = y0 <= my1.saturating_add(gap) && my0 <= y1.saturating_add(gap);
+            eligible(c) && c.area >= min_area.max(part_area) && 2 * overlap >= x1 - x0 && near
+        };
+        keep_components(mask, &self.lab, keep);
         let max_hole = nn / 1000 * self.p.max_hole_permille;
         let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
         for y in 0..h {

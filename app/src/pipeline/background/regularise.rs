@@ -75,6 +75,8 @@ pub struct Component {
     /// Whether any of its pixels is set in the `flag` plane passed to
     /// [`Labeller::label`].
     pub flagged: bool,
+    /// Bounding box `(x0, y0, x1, y1)`, end exclusive.
+    pub bbox: (u16, u16, u16, u16),
 }
 
 /// 4-connected component labelling by flood fill with an explicit stack;
@@ -136,7 +138,10 @@ impl Labeller {
                     continue;
                 }
                 let id = u32::try_from(self.comps.len() + 1).unwrap_or(u32::MAX);
-                let mut comp = Component::default();
+                let mut comp = Component {
+                    bbox: (u16::MAX, u16::MAX, 0, 0),
+                    ..Component::default()
+                };
                 self.labels[start] = id;
                 self.stack.clear();
                 self.stack.push(u32::try_from(start).unwrap_or(0));
@@ -145,6 +150,14 @@ impl Labeller {
                     comp.area += 1;
                     comp.flagged |= flag[i] != 0;
                     let (x, y) = (i % w, i / w);
+                    let (bx, by) = (
+                        u16::try_from(x).unwrap_or(u16::MAX),
+                        u16::try_from(y).unwrap_or(u16::MAX),
+                    );
+                    comp.bbox.0 = comp.bbox.0.min(bx);
+                    comp.bbox.1 = comp.bbox.1.min(by);
+                    comp.bbox.2 = comp.bbox.2.max(bx.saturating_add(1));
+                    comp.bbox.3 = comp.bbox.3.max(by.saturating_add(1));
                     if x == x0 || y == y0 || x + 1 == x1 || y + 1 == y1 {
                         comp.touches_border = true;
                     }
