@@ -101,7 +101,7 @@ fn binomial_line(src: &[u16], dst: &mut [u16], len: usize, stride: usize) {
 /// `passes` separable passes of `[1 4 6 4 1] / 16` over the `w × h` plane
 /// `img`, in place, with `tmp` (at least `w * h`) as scratch; borders
 /// replicated. Each sweep (horizontal, then vertical) equals
-/// [`binomial_line`] along its lines, within 0.5 LSB of the exact filter of
+/// `binomial_line` along its lines, within 0.5 LSB of the exact filter of
 /// its input (see the proptest against an `f64` reference).
 pub fn binomial_blur(img: &mut [u16], tmp: &mut [u16], w: usize, h: usize, passes: u32) {
     let n = w * h;

@@ -1,4 +1,108 @@
-//! DOCPLACEHOLDER
+//! Foreground: the object foreground map of Lu & Jiang and the term `g` of
+//! the trajectory energy (eq. in §2.2.2: "g is the Gaussian filtered
+//! distance transform of the object foreground map"), for a fixed camera at
+//! a physio station.
+//!
+//! # What it does
+//!
+//! [`Foreground::step`] takes one [`WorkingFrame`] and writes a
+//! [`ForegroundFrame`]: a 0 / 1 mask at working resolution, its bounding box
+//! and area, and `g` (chamfer 3-4 distance to the nearest foreground pixel,
+//! 0 inside, then `blur_passes` separable `[1 4 6 4 1]/16` passes, σ = √passes
+//! px). It works in **one pass, causally**: every frame is segmented from the
+//! model learned so far and then refines it; nothing of the clip is kept.
+//!
+//! # Method
+//!
+//! Two models, per pixel and per colour:
+//!
+//! 1. **Per-pixel background** (`bg`, RGB) with a *learned* flag. Learned
+//!    either while the device is idle ([`Foreground::learn_idle`]: every
+//!    pixel at once) or from the clip itself: a pixel becomes learned when
+//!    its colour has held for `stable_frames` frames, it lies outside the
+//!    foreground grown by `guard_radius`, and the colour models do not call
+//!    it foreground (so the still torso is never learned as wall). A learned
+//!    pixel then follows slow light changes by an approximate running median
+//!    (±1 per channel per frame) while it is background, and a global gain
+//!    (Q8, frame over model on learned background) absorbs fast dimming. It
+//!    is foreground when its L1 RGB distance to `gain · bg` exceeds
+//!    `match_distance`, unless it is a *shadow*: darker by a ratio of at
+//!    least `shadow_min_q8` with the same chromaticity (L1 of `c / Σc`, a
+//!    chroma-normalised distance that discounts pure brightness drops).
+//! 2. **Colour models**, GrabCut-style but causal: 4096-bin RGB histograms
+//!    (4 bits per channel) for the background, one per horizontal band
+//!    (`bands`, because a room's colours change mostly with height: wall,
+//!    dado, floor), and one for the foreground. On the first frame the
+//!    background bands are seeded from the side and top strips (every
+//!    shared clip has the person in frame 0, so there is no idle frame to
+//!    learn from); afterwards they take every pixel outside the guarded
+//!    mask, and the foreground histogram takes the mask, with 4× weight on
+//!    pixels with motion evidence. They decay by halving. A pixel whose
+//!    background is not learned is foreground when its colour is more
+//!    likely under the foreground model (mixed half and half with a uniform
+//!    one, so colours new to the room count as foreground) than under its
+//!    band and the two neighbouring bands, **and** no learned background
+//!    within `explain_reach` pixels left or right in its row matches it
+//!    (shadow allowed) — this removes contact shadows and the wall between
+//!    the legs without a per-pixel model there.
+//!
+//! Then spatial regularisation: opening (radius `open_radius`) and closing
+//! (`close_radius`) with O(1)-per-pixel running counts, 4-connected
+//! components, keeping the largest *moving* component (motion evidence in
+//! the last `motion_memory` frames; any component during the first
+//! `boot_frames`) and the big parts of the same body above or below it, and
+//! filling holes up to `max_hole_permille` of the frame inside its box.
+//! Motion evidence is a learned pixel that differs, or an unlearned
+//! foreground pixel whose colour just changed. Only the largest body is
+//! kept, so a therapist standing by (who barely moves) or a poster is
+//! dropped when smaller.
+//!
+//! Bad input: a frame whose mean luma is at most `dark_luma` or at least
+//! `bright_luma` gives an empty mask ([`FrameStatus::TooDark`] /
+//! [`FrameStatus::TooBright`]) and leaves the model untouched; when more
+//! than `restart_share_q8` of the learned background differs after the
+//! gain (lights switched, camera bumped), the model restarts from that
+//! frame ([`FrameStatus::Restarted`]). An empty scene gives an empty mask
+//! once the boot phase is over (nothing moves), and at once after
+//! [`Foreground::learn_idle`]. A grey source (no RGB plane) uses luma for
+//! all three channels and discounts only soft shadows (≥ 75 % brightness).
+//!
+//! # State and bytes
+//!
+//! Per recorded frame (what the recorder keeps, DESIGN.md "Per-frame
+//! state"): the [`BBox`] (4 × u16 = 8 B), the area (u32, 4 B) and the mask
+//! at half resolution bit-packed by [`ForegroundFrame::pack_half`]
+//! (`ceil(w/2) · ceil(h/2) / 8` B): **2 412 B at 320×240**, 1 812 B at
+//! 320×180. `g` is recomputed from that mask when needed (chamfer + blur,
+//! well under a millisecond); it is not stored.
+//!
+//! Model state between frames (once, not per frame; [`Foreground::model_bytes`]):
+//! `bg` and the stable colour `cand` (3 B / px each), the run length, the
+//! learned flag and the motion age (1 B / px each) = 9 B / px, plus the
+//! histograms ((bands + 1) · 4096 · 4 B = 144 KiB for 8 bands): 819 KiB at
+//! 320×240. Scratch, also allocated once in [`Foreground::new`]: about
+//! 30 B / px (planes, labels, flood-fill stack and component list), 2.2 MiB
+//! at 320×240; the [`ForegroundFrame`] holds 3 B / px. Nothing is allocated
+//! in [`Foreground::step`] or [`Foreground::learn_idle`].
+//!
+//! # Measured (branch `fg`, synthetic clips from branch `synth` 283a7ff)
+//!
+//! `cargo test --release -p kinogram-sim --test foreground -- --nocapture`:
+//! mean per-frame IoU against the exact masks **0.912** on the default
+//! synthetic clip (arm-raise ×3, 320×240, 317 frames; worst frame 0.76, the
+//! first, before the model has learned anything) and **0.915** with
+//! `noise: 4.0`; **0.09** on DAVIS `dance-twirl` (the camera pans, so no
+//! pixel keeps its background, the model restarts, and the colour models
+//! alone pick a spectator as often as the dancer). `cargo bench -p kinogram
+//! --bench background`: 3.7 ms per 320×240 frame on the shared 2-core
+//! development machine under a load of about 5 (≈ 3.2 ms of CPU).
+//!
+//! Weak spots: a static object next to the person with colours found
+//! nowhere else in its band (a poster behind the shoulder) stays
+//! foreground until something reveals it; a body part coloured like the
+//! wall beside it (skin on a beige wall, black trousers on a dark floor) is
+//! lost; fast motion blur (jumping-jack arms) is missed; a panning camera
+//! defeats the per-pixel model.
 
 mod distance;
 mod regularise;
