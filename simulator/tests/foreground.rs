@@ -7,6 +7,7 @@
 //! are skipped when `/work/shared/data/real` is absent.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use kinogram::pipeline::image::Downscaler;
@@ -15,6 +16,16 @@ use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::synth::{SynthOptions, SyntheticScene};
 
 const REAL: &str = "/work/shared/data/real";
+
+/// Serialises the tests of this file, so the allocation count of
+/// [`step_does_not_allocate`] sees no other test's allocations.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 #[derive(Debug, Default)]
 struct Score {
@@ -165,6 +176,7 @@ fn overlay_dir(name: &str) -> Option<PathBuf> {
 
 #[test]
 fn synthetic_default_iou_at_least_0_9() {
+    let _serial = serial();
     let (s, per) = synthetic(0.0, "synth_default");
     println!(
         "synthetic default: mean IoU {:.3}, worst {:.3}, {} frames; every 10th: {:?}",
@@ -181,6 +193,7 @@ fn synthetic_default_iou_at_least_0_9() {
 
 #[test]
 fn synthetic_noise_4_iou_at_least_0_9() {
+    let _serial = serial();
     let (s, _) = synthetic(4.0, "synth_noise4");
     println!(
         "synthetic noise 4: mean IoU {:.3}, worst {:.3}, {} frames",
@@ -193,6 +206,7 @@ fn synthetic_noise_4_iou_at_least_0_9() {
 
 #[test]
 fn davis_dance_twirl_iou_is_measured() {
+    let _serial = serial();
     let dir = Path::new(REAL).join("davis_dance-twirl");
     if !dir.is_dir() {
         eprintln!("skipped: {} is absent", dir.display());
@@ -229,6 +243,7 @@ fn davis_dance_twirl_iou_is_measured() {
 
 #[test]
 fn real_clips_run_and_write_overlays() {
+    let _serial = serial();
     for name in ["jumping_jacks_a", "taiji_hybrik", "bicep_curl"] {
         let dir = Path::new(REAL).join(name).join("frames");
         if !dir.is_dir() {
@@ -240,4 +255,38 @@ fn real_clips_run_and_write_overlays() {
         assert_eq!(s.frames, 0);
         println!("{name}: ran");
     }
+}
+
+#[test]
+fn step_does_not_allocate() {
+    let _serial = serial();
+    let opts = SynthOptions {
+        noise: 4.0,
+        ..SynthOptions::default()
+    };
+    let mut scene = SyntheticScene::new(&opts).expect("scene");
+    let fmt = scene.format();
+    let (w, h) = (fmt.width as usize, fmt.height as usize);
+    let down = Downscaler::new(w, h, w, h);
+    let mut buf = FrameBuf::new(fmt);
+    let mut frames = Vec::new();
+    for _ in 0..40 {
+        scene.read_frame(&mut buf).expect("frame").expect("a frame");
+        let mut work = down.new_frame(true);
+        down.downscale_mut(&buf, &mut work);
+        frames.push(work);
+    }
+    let mut fg = Foreground::new(w, h, ForegroundParams::default());
+    let mut out = ForegroundFrame::new(w, h);
+    fg.learn_idle(&frames[0]);
+    let before = kinogram_sim::heap::total_allocated_bytes();
+    for f in &frames {
+        fg.step(f, &mut out);
+    }
+    fg.learn_idle(&frames[1]);
+    let allocated = kinogram_sim::heap::total_allocated_bytes() - before;
+    assert_eq!(
+        allocated, 0,
+        "step / learn_idle allocated {allocated} bytes"
+    );
 }
