@@ -290,3 +290,72 @@ fn step_does_not_allocate() {
         "step / learn_idle allocated {allocated} bytes"
     );
 }
+
+/// Not gated: IoU on other synthetic variants, for the record.
+/// `cargo test --release -p kinogram-sim --test foreground -- --ignored --nocapture`
+#[test]
+#[ignore = "informative, slow"]
+fn synthetic_variants_are_measured() {
+    let _serial = serial();
+    let variants: [(&str, SynthOptions); 6] = [
+        (
+            "seed 1",
+            SynthOptions {
+                seed: 1,
+                ..SynthOptions::default()
+            },
+        ),
+        (
+            "seed 2",
+            SynthOptions {
+                seed: 2,
+                ..SynthOptions::default()
+            },
+        ),
+        (
+            "lead_in 2 s",
+            SynthOptions {
+                lead_in: 2.0,
+                ..SynthOptions::default()
+            },
+        ),
+        (
+            "two people",
+            SynthOptions {
+                people: 2,
+                ..SynthOptions::default()
+            },
+        ),
+        (
+            "clutter",
+            SynthOptions {
+                clutter: true,
+                ..SynthOptions::default()
+            },
+        ),
+        (
+            "shake 2",
+            SynthOptions {
+                shake: 2.0,
+                ..SynthOptions::default()
+            },
+        ),
+    ];
+    for (name, opts) in variants {
+        let scene = SyntheticScene::new(&opts).expect("scene");
+        let truth_scene = SyntheticScene::new(&opts).expect("scene");
+        let (s, _) = run(
+            scene,
+            |i, m| {
+                truth_scene.render_mask(i, m);
+                true
+            },
+            None,
+        );
+        println!(
+            "synthetic {name}: mean IoU {:.3}, worst {:.3}",
+            s.mean(),
+            s.worst
+        );
+    }
+}
