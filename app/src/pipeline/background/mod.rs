@@ -731,42 +731,13 @@ impl Foreground {
         let n = w * h;
         let nn = u32::try_from(n).unwrap_or(u32::MAX);
         mask.copy_from_slice(&self.raw);
-        morph(
-            mask,
-            &mut self.tmp,
-            &mut self.cols,
-            w,
-            h,
-            self.p.open_radius,
-            false,
-        );
-        morph(
-            mask,
-            &mut self.tmp,
-            &mut self.cols,
-            w,
-            h,
-            self.p.open_radius,
-            true,
-        );
-        morph(
-            mask,
-            &mut self.tmp,
-            &mut self.cols,
-            w,
-            h,
-            self.p.close_radius,
-            true,
-        );
-        morph(
-            mask,
-            &mut self.tmp,
-            &mut self.cols,
-            w,
-            h,
-            self.p.close_radius,
-            false,
-        );
+        // Opening then closing, E(o)·D(o)·D(c)·E(c), with the two dilations
+        // merged into one of radius o + c (square windows add exactly).
+        let (o, c) = (self.p.open_radius, self.p.close_radius);
+        let (tmp, cols) = (&mut self.tmp, &mut self.cols);
+        morph(mask, tmp, cols, w, h, o, false);
+        morph(mask, tmp, cols, w, h, o + c, true);
+        morph(mask, tmp, cols, w, h, c, false);
         self.lab.label(mask, 1, &self.recent);
         let boot = !self.idle_learned && self.frames < self.p.boot_frames;
         let eligible = |c: &Component| c.flagged || boot;

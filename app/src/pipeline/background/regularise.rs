@@ -283,6 +283,17 @@ mod tests {
     }
 
     #[test]
+    fn two_dilations_equal_one_of_the_summed_radius() {
+        let mut a = SPECKLE;
+        let mut b = SPECKLE;
+        let (mut tmp, mut cols) = ([0u8; 49], [0u16; 7]);
+        morph(&mut a, &mut tmp, &mut cols, 7, 7, 1, true);
+        morph(&mut a, &mut tmp, &mut cols, 7, 7, 1, true);
+        morph(&mut b, &mut tmp, &mut cols, 7, 7, 2, true);
+        assert_eq!(a, b);
+    }
+
+    #[test]
     fn erosion_treats_the_border_as_set() {
         let mut m = [1u8; 9];
         let mut tmp = [0u8; 9];
