@@ -132,8 +132,9 @@ pub struct ForegroundParams {
     pub shadow_chroma_q8: u16,
     /// L1 distance under which a pixel "keeps its colour" (default 30).
     pub stable_distance: u16,
-    /// Frames a colour must hold outside the foreground before it becomes the
-    /// learned background of that pixel (default 8).
+    /// Updates (every second frame: each frame learns on alternate rows) a
+    /// colour must hold outside the foreground before it becomes the
+    /// learned background of that pixel (default 4, i.e. 8 frames).
     pub stable_frames: u8,
     /// Horizontal bands of the background colour model (default 8; ≥ 1).
     pub bands: usize,
@@ -193,7 +194,7 @@ impl Default for ForegroundParams {
             shadow_min_q8: 160,
             shadow_chroma_q8: 16,
             stable_distance: 30,
-            stable_frames: 8,
+            stable_frames: 4,
             bands: 8,
             seed_strip_q8: 26,
             colour_ratio_q4: 16,
@@ -800,6 +801,11 @@ impl Foreground {
         let stable = u32::from(self.p.stable_distance);
         let parity = usize::from(self.frames & 1 == 1);
         for y in 0..h {
+            // Half the rows per frame, alternating: the model changes slowly
+            // anyway, and this halves the cost of learning.
+            if (y + parity) & 1 == 1 {
+                continue;
+            }
             let band = self.band_of(y) * BINS;
             let mut band_added = 0u64;
             for x in 0..w {
@@ -828,10 +834,8 @@ impl Foreground {
                     }
                     // Every other pixel (alternating per frame) is sample
                     // enough for the colour model.
-                    if (x + y + parity) & 1 == 0 {
-                        self.hist_bg[band + q] += 1;
-                        band_added += 1;
-                    }
+                    self.hist_bg[band + q] += 1;
+                    band_added += 1;
                 } else if mask[i] != 0 {
                     let wgt = 1 + 3 * u32::from(self.evidence[i]);
                     self.hist_fg[q] += wgt;
