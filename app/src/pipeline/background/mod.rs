@@ -19,7 +19,8 @@
 //! 1. **Per-pixel background** (`bg`, RGB) with a *learned* flag. Learned
 //!    either while the device is idle ([`Foreground::learn_idle`]: every
 //!    pixel at once) or from the clip itself: a pixel becomes learned when
-//!    its colour has held for `stable_frames` frames, it lies outside the
+//!    its colour has held for `stable_frames` updates (each frame updates
+//!    alternate rows, so 8 frames by default), it lies outside the
 //!    foreground grown by `guard_radius`, and the colour models do not call
 //!    it foreground (so the still torso is never learned as wall). A learned
 //!    pixel then follows slow light changes by an approximate running median
@@ -94,8 +95,12 @@
 //! `noise: 4.0`; **0.09** on DAVIS `dance-twirl` (the camera pans, so no
 //! pixel keeps its background, the model restarts, and the colour models
 //! alone pick a spectator as often as the dancer). `cargo bench -p kinogram
-//! --bench background`: 3.7 ms per 320×240 frame on the shared 2-core
-//! development machine under a load of about 5 (≈ 3.2 ms of CPU).
+//! --bench background`: 3.3–4.0 ms per 320×240 frame on the shared 2-core
+//! development machine (`perf stat`: 0.9 CPUs used, so ≈ 3.3 ms of CPU),
+//! over the 1 ms aim: per-pixel classification 23 %, model update 23 %,
+//! morphology 19 %, chamfer 12 %, blur 10 %, labelling 7 %. The way down is
+//! bit-packed morphology, `g` at half resolution, and labelling and
+//! colour tests only inside the box of the unlearned and differing pixels.
 //!
 //! Weak spots: a static object next to the person with colours found
 //! nowhere else in its band (a poster behind the shoulder) stays
