@@ -24,7 +24,7 @@
 //!    foreground grown by `guard_radius`, and the colour models do not call
 //!    it foreground (so the still torso is never learned as wall). A learned
 //!    pixel then follows slow light changes by an approximate running median
-//!    (±1 per channel per frame) while it is background, and a global gain
+//!    (±1 per channel per update) while it is background, and a global gain
 //!    (Q8, frame over model on learned background) absorbs fast dimming. It
 //!    is foreground when its L1 RGB distance to `gain · bg` exceeds
 //!    `match_distance`, unless it is a *shadow*: darker by a ratio of at
