@@ -159,6 +159,72 @@ fn tap5(src: &[u16], len: usize, x: usize) -> u16 {
     u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX)
 }
 
+/// `g` from a full-resolution mask, computed at half resolution: the mask
+/// is reduced by 2×2 OR into `hmask` (`ceil(w/2) · ceil(h/2)`), its chamfer
+/// distance (doubled, so still 3 per *full* pixel) blurred by `half_passes`
+/// passes there (σ = 2·√half_passes full pixels), and bilinearly enlarged
+/// into `g` (`w · h`). `hdist` and `htmp` are half-size scratch. A quarter
+/// of the work of the full-resolution transform; within one pixel of it at
+/// the mask edge.
+#[allow(clippy::too_many_arguments)]
+pub fn g_half(
+    mask: &[u8],
+    w: usize,
+    h: usize,
+    half_passes: u32,
+    hmask: &mut [u8],
+    hdist: &mut [u16],
+    htmp: &mut [u16],
+    g: &mut [u16],
+) {
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    if hw == 0 || hh == 0 {
+        return;
+    }
+    hmask[..hw * hh].fill(0);
+    for y in 0..h {
+        let hrow = (y / 2) * hw;
+        for (x, &m) in mask[y * w..(y + 1) * w].iter().enumerate() {
+            hmask[hrow + x / 2] |= m;
+        }
+    }
+    chamfer34(&hmask[..hw * hh], hw, hh, &mut hdist[..hw * hh]);
+    if hdist[0] == G_EMPTY && hdist.iter().take(hw * hh).all(|&d| d == G_EMPTY) {
+        g[..w * h].fill(G_EMPTY);
+        return;
+    }
+    for d in &mut hdist[..hw * hh] {
+        *d = d.saturating_mul(2);
+    }
+    binomial_blur(&mut hdist[..hw * hh], htmp, hw, hh, half_passes);
+    // Bilinear ×2: full pixel x sits at half coordinate x/2 − 1/4, so it
+    // takes 3/4 of its own half pixel and 1/4 of the neighbour on its side.
+    let side = |x: usize, n: usize| -> (usize, usize) {
+        let k = x / 2;
+        let other = if x % 2 == 0 {
+            k.saturating_sub(1)
+        } else {
+            (k + 1).min(n - 1)
+        };
+        (k, other)
+    };
+    for y in 0..h {
+        let (ya, yb) = side(y, hh);
+        let (ra, rb) = (
+            &hdist[ya * hw..(ya + 1) * hw],
+            &hdist[yb * hw..(yb + 1) * hw],
+        );
+        for x in 0..w {
+            let (xa, xb) = side(x, hw);
+            let v = 9 * u32::from(ra[xa])
+                + 3 * u32::from(ra[xb])
+                + 3 * u32::from(rb[xa])
+                + u32::from(rb[xb]);
+            g[y * w + x] = u16::try_from((v + 8) >> 4).unwrap_or(u16::MAX);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +285,29 @@ mod tests {
         assert_eq!(img[23], 24);
         assert_eq!(img[22], 6);
         assert_eq!(img[16], 16);
+    }
+
+    #[test]
+    fn half_resolution_g_is_zero_inside_and_close_to_the_full_one() {
+        let (w, h) = (16, 12);
+        let mut mask = vec![0u8; w * h];
+        for y in 4..8 {
+            for x in 6..10 {
+                mask[y * w + x] = 1;
+            }
+        }
+        let mut full = vec![0u16; w * h];
+        chamfer34(&mask, w, h, &mut full);
+        let (mut hm, mut hd, mut ht) = (vec![0u8; 48], vec![0u16; 48], vec![0u16; 48]);
+        let mut g = vec![0u16; w * h];
+        g_half(&mask, w, h, 0, &mut hm, &mut hd, &mut ht, &mut g);
+        assert_eq!(g[5 * w + 7], 0);
+        for (a, b) in g.iter().zip(&full) {
+            assert!(a.abs_diff(*b) <= 6, "{a} vs {b}");
+        }
+        let mut g2 = vec![0u16; w * h];
+        g_half(&[0; 192], w, h, 1, &mut hm, &mut hd, &mut ht, &mut g2);
+        assert!(g2.iter().all(|&v| v == G_EMPTY));
     }
 
     fn tmp_for(n: usize) -> Vec<u16> {

@@ -8,8 +8,10 @@
 //! [`Foreground::step`] takes one [`WorkingFrame`] and writes a
 //! [`ForegroundFrame`]: a 0 / 1 mask at working resolution, its bounding box
 //! and area, and `g` (chamfer 3-4 distance to the nearest foreground pixel,
-//! 0 inside, then `blur_passes` separable `[1 4 6 4 1]/16` passes, σ = √passes
-//! px). It works in **one pass, causally**: every frame is segmented from the
+//! 0 inside, smoothed by separable `[1 4 6 4 1]/16` passes to σ ≈
+//! √`blur_passes` px; computed at half resolution and bilinearly enlarged,
+//! which is a quarter of the work and within a pixel of the full-resolution
+//! transform — `g` is smooth by construction). It works in **one pass, causally**: every frame is segmented from the
 //! model learned so far and then refines it; nothing of the clip is kept.
 //!
 //! # Method
@@ -112,7 +114,7 @@
 mod distance;
 mod regularise;
 
-pub use distance::{binomial_blur, chamfer34, G_EMPTY};
+pub use distance::{binomial_blur, chamfer34, g_half, G_EMPTY};
 pub use regularise::{fill_holes, keep_components, morph, Component, Labeller};
 
 use super::image::WorkingFrame;
@@ -187,8 +189,9 @@ pub struct ForegroundParams {
     /// after gain compensation, the scene changed and the model restarts
     /// (default 140 ≈ 55 %).
     pub restart_share_q8: u32,
-    /// Passes of the `[1 4 6 4 1]/16` blur on the distance transform
-    /// (σ = √passes px; default 4).
+    /// Smoothing of the distance transform as full-resolution passes of the
+    /// `[1 4 6 4 1]/16` blur (σ = √passes px; default 4). It runs at half
+    /// resolution, as `ceil(passes / 4)` passes there.
     pub blur_passes: u32,
 }
 
@@ -261,8 +264,8 @@ pub struct ForegroundFrame {
     /// 1 on the person, 0 elsewhere, row-major.
     pub mask: Vec<u8>,
     /// §2.2.2's `g`: the chamfer 3-4 distance to the nearest foreground pixel
-    /// (3 per pixel step, 0 inside), blurred; [`G_EMPTY`] everywhere when the
-    /// mask is empty.
+    /// (3 per pixel step, 0 inside), blurred (see [`g_half`]); [`G_EMPTY`]
+    /// everywhere when the mask is empty.
     pub g: Vec<u16>,
     /// Bounding box of the mask, `None` when empty.
     pub bbox: Option<BBox>,
@@ -359,6 +362,9 @@ pub struct Foreground {
     cols: Vec<u16>,
     zeros: Vec<u8>,
     dist_tmp: Vec<u16>,
+    /// Half-resolution mask for `g`.
+    hmask: Vec<u8>,
+    hdist: Vec<u16>,
     /// Column of the nearest learned pixel to the right, per pixel.
     right_known: Vec<u16>,
     lab: Labeller,
@@ -419,7 +425,9 @@ impl Foreground {
             tmp: vec![0; n],
             cols: vec![0; width],
             zeros: vec![0; n],
-            dist_tmp: vec![0; n],
+            dist_tmp: vec![0; width.div_ceil(2) * height.div_ceil(2)],
+            hmask: vec![0; width.div_ceil(2) * height.div_ceil(2)],
+            hdist: vec![0; width.div_ceil(2) * height.div_ceil(2)],
             right_known: vec![u16::MAX; n],
             lab: Labeller::new(width, height),
             frames: 0,
@@ -875,10 +883,23 @@ impl Foreground {
             x1: u16::try_from(x1).unwrap_or(u16::MAX),
             y1: u16::try_from(y1).unwrap_or(u16::MAX),
         });
-        chamfer34(&out.mask, w, h, &mut out.g);
-        if area > 0 {
-            binomial_blur(&mut out.g, &mut self.dist_tmp, w, h, self.p.blur_passes);
+        if area == 0 {
+            out.g.fill(G_EMPTY);
+            return;
         }
+        // σ² of the full-resolution blur is `blur_passes` px²; one pass at
+        // half resolution is 4 px².
+        let half_passes = self.p.blur_passes.div_ceil(4);
+        g_half(
+            &out.mask,
+            w,
+            h,
+            half_passes,
+            &mut self.hmask,
+            &mut self.hdist,
+            &mut self.dist_tmp,
+            &mut out.g,
+        );
     }
 }
 
