@@ -201,7 +201,7 @@ pub fn g_half(
     // takes 3/4 of its own half pixel and 1/4 of the neighbour on its side.
     let side = |x: usize, n: usize| -> (usize, usize) {
         let k = x / 2;
-        let other = if x % 2 == 0 {
+        let other = if x.is_multiple_of(2) {
             k.saturating_sub(1)
         } else {
             (k + 1).min(n - 1)
