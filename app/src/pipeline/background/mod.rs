@@ -92,17 +92,22 @@
 //!
 //! `cargo test --release -p kinogram-sim --test foreground -- --nocapture`:
 //! mean per-frame IoU against the exact masks **0.912** on the default
-//! synthetic clip (arm-raise ×3, 320×240, 317 frames; worst frame 0.76, the
-//! first, before the model has learned anything) and **0.915** with
-//! `noise: 4.0`; **0.09** on DAVIS `dance-twirl` (the camera pans, so no
-//! pixel keeps its background, the model restarts, and the colour models
-//! alone pick a spectator as often as the dancer). `cargo bench -p kinogram
-//! --bench background`: 3.3–4.0 ms per 320×240 frame on the shared 2-core
-//! development machine (`perf stat`: 0.9 CPUs used, so ≈ 3.3 ms of CPU),
-//! over the 1 ms aim: per-pixel classification 23 %, model update 23 %,
-//! morphology 19 %, chamfer 12 %, blur 10 %, labelling 7 %. The way down is
-//! bit-packed morphology, `g` at half resolution, and labelling and
-//! colour tests only inside the box of the unlearned and differing pixels.
+//! synthetic clip (arm-raise ×3, 320×240, 317 frames, clip-only: no idle
+//! frame; worst frame 0.76, the first, before anything is learned) and
+//! **0.915** with `noise: 4.0`; **0.09** on DAVIS `dance-twirl` (the camera
+//! pans, so no pixel keeps its background: learned pixels keep differing,
+//! the model restarts once, and the colour models alone first pick a
+//! spectator, later only the dancer's dark lower body). Not gated (`--
+//! --ignored`): seed 1 0.906, seed 2 0.859, two people 0.918, clutter
+//! 0.881, shake 2 px 0.907, 2 s lead-in 0.791 (without `learn_idle` the
+//! empty room's posters are taken for a person until the boot phase ends).
+//!
+//! `cargo bench -p kinogram --bench background`: 2.8 ms per 320×240 frame
+//! on the shared 2-core development machine (`perf stat`: 0.94 CPUs used),
+//! over the 1 ms aim: per-pixel classification 26 %, model update 25 %,
+//! morphology 21 %, labelling 9 %, `g` 12 %. The way down is bit-packed
+//! morphology and labelling, and the colour tests only inside the box of
+//! the unlearned and differing pixels.
 //!
 //! Weak spots: a static object next to the person with colours found
 //! nowhere else in its band (a poster behind the shoulder) stays
