@@ -5,13 +5,13 @@
 # ratio. The machine is shared: the rounds interleave so load hits both.
 #
 # usage: bench/flow_vs_opencv.sh [N_PER_ROUND=300] [ROUNDS=5]
-# env:   FLOW_DATA (default /work/shared/data/flow), FLOW_PAIR (translate_small),
+# env:   FLOW_DATA (default ../shared/data/flow), FLOW_PAIR (translate_small),
 #        FLOW_VENV (default target/flow-venv), FLOW_CORE (default 1)
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 N=${1:-300}
 ROUNDS=${2:-5}
-DATA=${FLOW_DATA:-/work/shared/data/flow}
+DATA=${FLOW_DATA:-$ROOT/../shared/data/flow}
 PAIR=${FLOW_PAIR:-translate_small}
 VENV=${FLOW_VENV:-$ROOT/target/flow-venv}
 CORE=${FLOW_CORE:-1}

@@ -1119,7 +1119,7 @@ mod tests {
 
     #[test]
     fn real_clips_truth_as_report_scores_one() {
-        let root = Path::new("/work/shared/data/real");
+        let root = crate::shared_dir().join("data/real");
         if !root.is_dir() {
             eprintln!("skipping: {} is absent", root.display());
             return;

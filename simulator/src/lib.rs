@@ -21,3 +21,11 @@ pub mod truth;
 pub mod y4m;
 
 pub use error::SimError;
+
+/// The shared data folder beside the repository (`../shared`), which tests
+/// and benchmarks read in place; `KINOGRAM_SHARED` overrides it.
+pub fn shared_dir() -> std::path::PathBuf {
+    std::env::var_os("KINOGRAM_SHARED")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
+}

@@ -203,12 +203,12 @@ fn undecodable_file() {
 /// The shared real clip (read-only; skipped where the data is absent).
 #[test]
 fn real_bicep_curl_frames() {
-    let dir = Path::new("/work/shared/data/real/bicep_curl/frames");
+    let dir = kinogram_sim::shared_dir().join("data/real/bicep_curl/frames");
     if !dir.is_dir() {
         eprintln!("skipped: {} is not present", dir.display());
         return;
     }
-    let mut src = ImageDirSource::open(dir, fps30()).unwrap();
+    let mut src = ImageDirSource::open(&dir, fps30()).unwrap();
     let fmt = src.format();
     assert_eq!(
         (fmt.width, fmt.height, fmt.pixel),

@@ -549,7 +549,7 @@ fn encode_limited_420mpeg2(w: usize, h: usize, rgb: &[u8], out: &mut Vec<u8>) {
 /// `ffmpeg -f yuv4mpegpipe`, read back close to the originals.
 #[test]
 fn real_frames_through_limited_range_420mpeg2() {
-    let dir = Path::new("/work/shared/data/real/bicep_curl/frames");
+    let dir = kinogram_sim::shared_dir().join("data/real/bicep_curl/frames");
     if !dir.is_dir() {
         eprintln!("skipped: {} is not present", dir.display());
         return;

@@ -1,19 +1,21 @@
 //! Accuracy gates of the optical flow on the shared pairs with analytic
-//! ground truth (`/work/shared/data/flow`, read in place, never copied):
+//! ground truth (`../shared/data/flow`, read in place, never copied):
 //! mean end-point error over valid pixels. Skipped when the data is absent.
 //! Run in release: `cargo test --release -p kinogram-sim --test flow_accuracy -- --nocapture`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use kinogram::pipeline::flow::FlowParams;
 use kinogram_sim::flowcmd::{dense_flow, load_luma, load_pair, read_flo};
 
-const DATA: &str = "/work/shared/data/flow";
+fn data() -> PathBuf {
+    kinogram_sim::shared_dir().join("data/flow")
+}
 
 /// `(all, foreground, background)` mean EPE; foreground = valid pixels with
 /// non-zero true flow.
 fn epe(name: &str) -> Option<(f64, f64, f64)> {
-    let dir = PathBuf::from(DATA);
+    let dir = data();
     if !dir.is_dir() {
         return None;
     }
@@ -43,7 +45,8 @@ fn epe(name: &str) -> Option<(f64, f64, f64)> {
 
 fn gate(name: &str, max: f64) {
     let Some((all, _, _)) = epe(name) else {
-        eprintln!("{DATA} absent: skipping {name}");
+        eprintln!("{} absent", data().display());
+        eprintln!(": skipping {name}");
         return;
     };
     println!("{name}: mean EPE {all:.3} px (gate {max})");
@@ -68,7 +71,8 @@ fn affine() {
 #[test]
 fn layer() {
     let Some((all, fg, bg)) = epe("layer") else {
-        eprintln!("{DATA} absent: skipping layer");
+        eprintln!("{} absent", data().display());
+        eprintln!(": skipping layer");
         return;
     };
     println!("layer: mean EPE {all:.3} px, foreground {fg:.3} (gate 0.31), background {bg:.3} (gate 0.11)");
@@ -79,5 +83,5 @@ fn layer() {
 #[test]
 fn data_is_where_the_test_expects_it_or_skipped() {
     // Documents the skip: nothing to assert without the data.
-    let _ = Path::new(DATA).is_dir();
+    let _ = data().is_dir();
 }

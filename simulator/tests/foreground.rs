@@ -4,7 +4,7 @@
 //! Run in release: `cargo test --release -p kinogram-sim --test foreground
 //! -- --nocapture`. Set `KINOGRAM_FG_OVERLAY=/tmp/fg` to also write mask
 //! overlays of the real clips (every 20th frame) as PNG there. Real clips
-//! are skipped when `/work/shared/data/real` is absent.
+//! are skipped when `../shared/data/real` is absent.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -15,7 +15,9 @@ use kinogram_hal::{Fps, FrameBuf, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::synth::{SynthOptions, SyntheticScene};
 
-const REAL: &str = "/work/shared/data/real";
+fn real() -> std::path::PathBuf {
+    kinogram_sim::shared_dir().join("data/real")
+}
 
 /// Serialises the tests of this file, so the allocation count of
 /// [`step_does_not_allocate`] sees no other test's allocations.
@@ -207,7 +209,7 @@ fn synthetic_noise_4_iou_at_least_0_9() {
 #[test]
 fn davis_dance_twirl_iou_is_measured() {
     let _serial = serial();
-    let dir = Path::new(REAL).join("davis_dance-twirl");
+    let dir = real().join("davis_dance-twirl");
     if !dir.is_dir() {
         eprintln!("skipped: {} is absent", dir.display());
         return;
@@ -245,7 +247,7 @@ fn davis_dance_twirl_iou_is_measured() {
 fn real_clips_run_and_write_overlays() {
     let _serial = serial();
     for name in ["jumping_jacks_a", "taiji_hybrik", "bicep_curl"] {
-        let dir = Path::new(REAL).join(name).join("frames");
+        let dir = real().join(name).join("frames");
         if !dir.is_dir() {
             eprintln!("skipped: {} is absent", dir.display());
             continue;
