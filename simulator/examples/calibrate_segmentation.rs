@@ -89,10 +89,11 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let mut best: Option<(f64, Setting)> = None;
-        for (peaks_percent, refine) in [50, 60, 70]
-            .into_iter()
-            .flat_map(|p| [0, 10, 20].map(|r| (p, r)))
-        {
+        for (peaks_percent, refine, radius) in [50, 60, 70].into_iter().flat_map(|p| {
+            [0, 10, 20]
+                .into_iter()
+                .flat_map(move |r| [4, 6, 8].map(move |d| (p, r, d)))
+        }) {
             for census_window in [2, 3, 4] {
                 for onset_shift in -4..=0 {
                     for offset_shift in 0..=4 {
@@ -102,6 +103,7 @@ fn main() -> anyhow::Result<()> {
                                 onset_shift,
                                 offset_shift,
                                 refine_percent: refine,
+                                refine_radius: radius,
                                 ..CurveParams::default()
                             },
                             peaks_percent,

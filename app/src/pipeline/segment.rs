@@ -67,9 +67,9 @@
 //! Calibrated on synthetic clips of seed 1
 //! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`),
 //! measured on seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s on the
-//! six exercises 0.50–1.00, mean 0.80 (arm-raise 0.96, bicep-curl 0.59,
-//! squat 0.50, jumping-jack 0.80, knee-raise 0.96, side-bend 1.00); with
-//! `--noise 4 --shake 2` mean 0.60; on the five shared real clips mean 0.44
+//! six exercises 0.50–0.96, mean 0.79 (arm-raise 0.96, bicep-curl 0.59,
+//! squat 0.50, jumping-jack 0.80, knee-raise 0.96, side-bend 0.92); with
+//! `--noise 4 --shake 2` mean 0.65; on the five shared real clips mean 0.43
 //! against an even-spacing chance level of 0.38. Front-view curls and squats
 //! are weakest: their motion foreshortens toward the camera, so the image
 //! motion starts later and slower than the movement itself.
@@ -171,7 +171,7 @@ impl Default for CurveParams {
             census_window: 3,
             onset_shift: -2,
             offset_shift: 3,
-            refine_radius: 4,
+            refine_radius: 6,
             refine_percent: 10,
         }
     }
