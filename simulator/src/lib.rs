@@ -18,6 +18,7 @@ pub mod printer_emulator;
 pub mod run;
 pub mod synth;
 pub mod truth;
+mod watch;
 pub mod y4m;
 
 pub use error::SimError;

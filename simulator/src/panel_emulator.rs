@@ -29,6 +29,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
+
+use crate::watch::wait_until;
 use std::time::{Duration, Instant};
 
 use embedded_graphics::mono_font::ascii::FONT_10X20;
@@ -277,23 +279,10 @@ impl PanelEmulator {
     /// Waits until no byte has arrived for `quiet` and nothing is buffered
     /// (late answers included), at most `timeout`; returns whether it did.
     pub fn wait_quiet(&self, quiet: Duration, timeout: Duration) -> bool {
-        let deadline = Instant::now() + timeout;
-        let mut st = self.shared.lock();
-        loop {
-            let now = Instant::now();
-            if st.buffered == 0 && !st.answering && now.duration_since(st.last_rx) >= quiet {
-                return true;
-            }
-            if now >= deadline {
-                return false;
-            }
-            st = self
-                .shared
-                .changed
-                .wait_timeout(st, POLL)
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
-        }
+        let sh = &self.shared;
+        wait_until(&sh.state, &sh.changed, timeout, |st, now| {
+            st.buffered == 0 && !st.answering && now.duration_since(st.last_rx) >= quiet
+        })
     }
 }
 

@@ -25,6 +25,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
+
+use crate::watch::wait_until;
 use std::time::{Duration, Instant};
 
 use kinogram_hal::linux::Transport;
@@ -174,42 +176,18 @@ impl PrinterEmulator {
 
     /// Waits until `n` prints came out, at most `timeout`.
     pub fn wait_prints(&self, n: usize, timeout: Duration) -> bool {
-        let deadline = Instant::now() + timeout;
-        let mut st = self.shared.lock();
-        while st.prints.len() < n {
-            let now = Instant::now();
-            if now >= deadline {
-                return false;
-            }
-            st = self
-                .shared
-                .changed
-                .wait_timeout(st, deadline - now)
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
-        }
-        true
+        let sh = &self.shared;
+        wait_until(&sh.state, &sh.changed, timeout, |st, _| {
+            st.prints.len() >= n
+        })
     }
 
     /// Waits until no byte has arrived for `quiet`, at most `timeout`.
     pub fn wait_quiet(&self, quiet: Duration, timeout: Duration) -> bool {
-        let deadline = Instant::now() + timeout;
-        let mut st = self.shared.lock();
-        loop {
-            let now = Instant::now();
-            if now.duration_since(st.last_rx) >= quiet {
-                return true;
-            }
-            if now >= deadline {
-                return false;
-            }
-            st = self
-                .shared
-                .changed
-                .wait_timeout(st, POLL)
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
-        }
+        let sh = &self.shared;
+        wait_until(&sh.state, &sh.changed, timeout, |st, now| {
+            now.duration_since(st.last_rx) >= quiet
+        })
     }
 }
 
