@@ -11,4 +11,5 @@ pub mod budget;
 pub mod flow;
 pub mod fx;
 pub mod image;
+pub mod parts;
 pub mod segment;
