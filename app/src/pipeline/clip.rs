@@ -1,0 +1,31 @@
+//! What the whole-clip stages after stop (association §2.2.1,
+//! trajectories §2.2.2, depiction §2.3) read of a recorded clip: the
+//! per-frame motion field and foreground, behind one small trait so that
+//! the recorder's compact per-frame store and a test's synthetic field look
+//! the same.
+
+use super::parts::Pt;
+
+/// Per-frame motion and foreground of a recorded clip, in working pixels.
+pub trait ClipMotion {
+    /// Number of frames.
+    fn frames(&self) -> usize;
+
+    /// Working `(width, height)`.
+    fn size(&self) -> (usize, usize);
+
+    /// Where the point at `p` in frame `t` moves to in frame `t + 1`, as a
+    /// displacement in Q4 pixels (bilinear in the stored grid). Zero for the
+    /// last frame and outside the clip.
+    fn flow(&self, t: usize, p: Pt) -> Pt;
+
+    /// Writes §2.2.2's `g` of frame `t` into `out` (`width × height`,
+    /// row-major): the Gaussian-filtered chamfer 3-4 distance to the nearest
+    /// foreground pixel (3 per pixel step, 0 inside), as
+    /// [`super::background::ForegroundFrame::g`]; `G_EMPTY` everywhere when
+    /// frame `t` has no foreground. `out` is the caller's buffer.
+    fn g_plane(&self, t: usize, out: &mut [u16]);
+
+    /// Whether working pixel `(x, y)` of frame `t` is on the person.
+    fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool;
+}
