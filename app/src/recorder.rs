@@ -1,38 +1,39 @@
 //! The per-frame step that runs while recording.
 //!
 //! [`Recorder::push`] takes one camera frame, reduces it to working
-//! resolution, estimates the optical flow from the previous working frame
-//! ([`crate::pipeline::flow`]), advances the streamlines of §2.1
-//! ([`crate::pipeline::segment`]) and appends a fixed-size [`FrameRecord`];
-//! every buffer was planned from the memory budget in [`Recorder::new`], and
-//! `push` does not allocate. The raw clip is not kept: the whole-clip stages
-//! ([`crate::summarize`]) read only the per-frame state.
+//! resolution, separates the person from the background
+//! ([`crate::pipeline::background`]), estimates the optical flow from the
+//! previous working frame ([`crate::pipeline::flow`]), advances the
+//! streamlines of §2.1 ([`crate::pipeline::segment`]), runs the body-part
+//! detector when one is fitted ([`crate::pipeline::parts`]) and appends the
+//! frame's record to the [`FrameStore`]. Every buffer was planned from the
+//! memory budget in [`Recorder::with_stages`], and `push` does not allocate.
+//! The raw clip is not kept: the whole-clip stages ([`crate::summarize`])
+//! read only the per-frame state.
 //!
 //! # Per-frame state
 //!
-//! | what | type | bytes |
-//! |---|---|---|
-//! | `FrameRecord::timestamp_us` | `u64` | 8 |
-//! | streamlines: shape distance, moving fraction, mean speed | `[u32; 3]` | 12 |
-//!
-//! Total: 20 bytes per frame. Fixed part: two working frames (luma + RGB),
-//! the flow estimator's pyramids and scratch, one flow field, and the
-//! streamline tracker's `L` seed sets; [`Recorder::fixed_bytes`] sums them.
+//! The store's record ([`crate::pipeline::store`] lists its fields: capture
+//! time, the flow on an 8-px grid, the foreground box and packed
+//! half-resolution mask, the part candidates) plus the streamline
+//! bookkeeping (shape distance, moving fraction, mean speed: `[u32; 3]`,
+//! 12 B). At 320×240 that is 7 736 B per frame
+//! ([`Recorder::capacity`]`.per_frame_bytes` is the exact figure). Fixed
+//! part: two working frames (luma + RGB), the flow estimator's pyramids and
+//! scratch, one flow field, the streamline tracker's `L` seed sets, the
+//! foreground model and its scratch, the detector's buffers and the store's
+//! scratch; [`Recorder::fixed_bytes`] sums them.
 
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, PixelFormat};
 
 use crate::config::BoardConfig;
+use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
 use crate::pipeline::image::{Downscaler, WorkingFrame};
+use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
 use crate::pipeline::segment::{SegmentParams, StreamlineTracker};
-
-/// What one frame leaves behind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FrameRecord {
-    /// Capture time from the source, in microseconds.
-    pub timestamp_us: u64,
-}
+use crate::pipeline::store::{FrameInput, FrameStore, StoreLayout};
 
 /// The store is full: the recording must stop here.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -42,24 +43,42 @@ pub struct Full {
     pub max_frames: usize,
 }
 
+/// A body-part detector the recorder can own.
+pub type BoxedDetector = Box<dyn PartDetector + Send>;
+
 /// Streams frames into per-frame records.
-#[derive(Debug)]
 pub struct Recorder {
     input: FrameFormat,
     down: Downscaler,
     current: WorkingFrame,
     previous: WorkingFrame,
-    records: Vec<FrameRecord>,
     flow: FlowEstimator,
     field: FlowField,
     streamlines: StreamlineTracker,
+    foreground: Foreground,
+    fg_frame: ForegroundFrame,
+    detector: Option<BoxedDetector>,
+    parts: FrameParts,
+    store: FrameStore,
     capacity: Capacity,
 }
 
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("input", &self.input)
+            .field("frames", &self.store.len())
+            .field("detector", &self.detector.as_ref().map(|d| d.name()))
+            .field("capacity", &self.capacity)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Recorder {
-    /// Plans every buffer for frames of `input` on `board`.
+    /// Plans every buffer for frames of `input` on `board`, with default
+    /// parameters and no part detector.
     pub fn new(board: &BoardConfig, input: FrameFormat) -> Result<Self, BudgetError> {
-        Self::with_params(board, input, &SegmentParams::default())
+        Self::with_stages(board, input, &SegmentParams::default(), None)
     }
 
     /// As [`Recorder::new`], with streamline parameters other than the
@@ -68,6 +87,18 @@ impl Recorder {
         board: &BoardConfig,
         input: FrameFormat,
         segment: &SegmentParams,
+    ) -> Result<Self, BudgetError> {
+        Self::with_stages(board, input, segment, None)
+    }
+
+    /// Plans every buffer for frames of `input` on `board`, running
+    /// `detector` on every frame when given. The detector's buffers count
+    /// against the budget.
+    pub fn with_stages(
+        board: &BoardConfig,
+        input: FrameFormat,
+        segment: &SegmentParams,
+        detector: Option<BoxedDetector>,
     ) -> Result<Self, BudgetError> {
         let down = Downscaler::new(
             input.width as usize,
@@ -83,22 +114,42 @@ impl Recorder {
         let field = flow.new_field();
         let streamlines = StreamlineTracker::new(w, h, segment, max_frames);
         let current = down.new_frame(with_rgb);
+        let fg_params = ForegroundParams::default();
+        let layout = StoreLayout::new(
+            w,
+            h,
+            field.cols(),
+            field.rows(),
+            field.spacing(),
+            fg_params.blur_passes.div_ceil(4),
+        );
+        let foreground = Foreground::new(w, h, fg_params);
+        let fg_frame = ForegroundFrame::new(w, h);
+        let scratch_store = FrameStore::new(layout, 0);
         let fixed = 2 * frame_bytes(&current)
             + flow.heap_bytes()
             + field.heap_bytes()
-            + streamlines.fixed_bytes();
-        let per_frame =
-            (std::mem::size_of::<FrameRecord>() + std::mem::size_of::<[u32; 3]>()) as u64;
+            + streamlines.fixed_bytes()
+            + foreground.heap_bytes()
+            + fg_frame.mask.len()
+            + 2 * fg_frame.g.len()
+            + scratch_store.scratch_bytes()
+            + detector.as_ref().map_or(0, |d| d.heap_bytes());
+        let per_frame = (layout.frame_bytes() + std::mem::size_of::<[u32; 3]>()) as u64;
         let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
         Ok(Self {
             input,
             down,
             previous: current.clone(),
             current,
-            records: Vec::with_capacity(capacity.max_frames),
             flow,
             field,
             streamlines,
+            foreground,
+            fg_frame,
+            detector,
+            parts: FrameParts::default(),
+            store: FrameStore::new(layout, capacity.max_frames),
             capacity,
         })
     }
@@ -113,14 +164,24 @@ impl Recorder {
         self.down.working_size()
     }
 
+    /// Input pixels per working pixel (the downscaler's integer factor).
+    pub fn scale(&self) -> usize {
+        self.down.factor()
+    }
+
     /// What the budget allows.
     pub fn capacity(&self) -> Capacity {
         self.capacity
     }
 
-    /// The records so far, one per pushed frame.
-    pub fn records(&self) -> &[FrameRecord] {
-        &self.records
+    /// Frames recorded so far.
+    pub fn frames(&self) -> usize {
+        self.store.len()
+    }
+
+    /// The per-frame records so far.
+    pub fn store(&self) -> &FrameStore {
+        &self.store
     }
 
     /// The streamline bookkeeping of §2.1.
@@ -128,23 +189,43 @@ impl Recorder {
         &self.streamlines
     }
 
+    /// The fitted detector's name, if any.
+    pub fn detector_name(&self) -> Option<&'static str> {
+        self.detector.as_ref().map(|d| d.name())
+    }
+
     /// Bytes of the buffers that do not grow with the clip.
     pub fn fixed_bytes(&self) -> u64 {
         self.capacity.fixed_bytes
+    }
+
+    /// The foreground of the last pushed frame.
+    pub fn last_foreground(&self) -> &ForegroundFrame {
+        &self.fg_frame
+    }
+
+    /// Learns the empty room from `frame` while the device is idle (before
+    /// a recording starts). `frame` must have the size of [`Self::input`].
+    pub fn learn_idle(&mut self, frame: &FrameBuf) {
+        self.down.downscale_mut(frame, &mut self.current);
+        self.foreground.learn_idle(&self.current);
     }
 
     /// Runs the per-frame stages on `frame`. `frame` must have the size of
     /// [`Self::input`]. Returns [`Full`] once the planned capacity is used
     /// up; the frame is then not recorded.
     pub fn push(&mut self, frame: &FrameBuf, info: FrameInfo) -> Result<(), Full> {
-        if self.records.len() >= self.capacity.max_frames {
+        if self.store.is_full() {
             return Err(Full {
                 max_frames: self.capacity.max_frames,
             });
         }
+        let index = self.store.len();
         std::mem::swap(&mut self.current, &mut self.previous);
         self.down.downscale_mut(frame, &mut self.current);
-        if !self.records.is_empty() {
+        self.foreground.step(&self.current, &mut self.fg_frame);
+        let flowed = index > 0;
+        if flowed {
             self.flow
                 .estimate_mut(
                     self.previous.luma.view(),
@@ -154,8 +235,20 @@ impl Recorder {
                 .expect("both working frames come from the same downscaler");
             self.streamlines.push_field(&self.field);
         }
-        self.records.push(FrameRecord {
+        self.parts.clear();
+        if let Some(d) = self.detector.as_mut() {
+            let input = DetectorInput {
+                frame: &self.current,
+                foreground: &self.fg_frame,
+                index,
+            };
+            d.detect(&input, &mut self.parts);
+        }
+        self.store.push(&FrameInput {
             timestamp_us: info.timestamp_us,
+            flow_from_previous: flowed.then_some(&self.field),
+            foreground: &self.fg_frame,
+            parts: &self.parts,
         });
         Ok(())
     }
@@ -169,6 +262,7 @@ fn frame_bytes(f: &WorkingFrame) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pipeline::parts::{Candidate, PartType, Pt, SideHint};
     use kinogram_hal::Fps;
 
     fn board(budget: u64, seconds: u32) -> BoardConfig {
@@ -177,6 +271,87 @@ mod tests {
         b.memory_budget_bytes = budget;
         b.max_recording_s = seconds;
         b
+    }
+
+    /// Puts one head candidate at the foreground box's top centre.
+    struct BoxTop;
+
+    impl PartDetector for BoxTop {
+        fn detect(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
+            out.clear();
+            if let Some(b) = input.foreground.bbox {
+                let x = (i32::from(b.x0) + i32::from(b.x1)) / 2;
+                let top = Pt::px(x, i32::from(b.y0));
+                out.list_mut(PartType::Head).insert(Candidate {
+                    proximal: top,
+                    distal: top,
+                    score: 1,
+                    side: SideHint::Unknown,
+                });
+            }
+        }
+
+        fn heap_bytes(&self) -> usize {
+            0
+        }
+
+        fn name(&self) -> &'static str {
+            "box-top"
+        }
+    }
+
+    #[test]
+    fn a_detector_sees_the_foreground_and_its_parts_are_stored() {
+        let fmt = FrameFormat {
+            width: 64,
+            height: 48,
+            pixel: PixelFormat::LumaRgb8,
+            fps: Fps::new(10, 1).unwrap(),
+        };
+        let mut rec = Recorder::with_stages(
+            &board(32 << 20, 2),
+            fmt,
+            &SegmentParams::default(),
+            Some(Box::new(BoxTop)),
+        )
+        .unwrap();
+        let mut f = FrameBuf::new(fmt);
+        for i in 0..12u64 {
+            // A bright square moving right over a textured wall.
+            let (luma, rgb) = (&mut f.luma, &mut f.rgb);
+            for y in 0..48 {
+                for x in 0..64 {
+                    let wall = u8::try_from(60 + (x * 7 + y * 13) % 40).unwrap();
+                    let on =
+                        (20..36).contains(&y) && (10 + 2 * i..26 + 2 * i).contains(&(x as u64));
+                    let v = if on { 230 } else { wall };
+                    luma[y * 64 + x] = v;
+                    rgb[3 * (y * 64 + x)..3 * (y * 64 + x) + 3].copy_from_slice(&[v, v / 2, 40]);
+                }
+            }
+            rec.push(
+                &f,
+                FrameInfo {
+                    index: i,
+                    timestamp_us: i * 100_000,
+                },
+            )
+            .unwrap();
+        }
+        let store = rec.store();
+        assert_eq!(store.len(), 12);
+        let found = store
+            .parts()
+            .iter()
+            .filter(|p| !p.of(PartType::Head).is_empty())
+            .count();
+        assert!(found >= 8, "head found in {found} of 12 frames");
+        let s = crate::summarize::summarize(&rec);
+        let parts = s.parts.unwrap();
+        assert_eq!(parts.len(), 12);
+        assert!(s.parts_source.unwrap().starts_with("box-top"));
+        let last = parts[11][0].unwrap();
+        assert_eq!(last.0.y, 20 * 16, "top of the square");
     }
 
     #[test]
@@ -201,6 +376,6 @@ mod tests {
             timestamp_us: 1_000_000,
         };
         assert_eq!(rec.push(&f, info), Err(Full { max_frames: 10 }));
-        assert_eq!(rec.records().len(), 10);
+        assert_eq!(rec.frames(), 10);
     }
 }

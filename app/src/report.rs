@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::parts::{FrameTrack, Part, COORD_ONE};
 use crate::pipeline::segment::ANGLE_ONE;
 use crate::summarize::Summary;
 
@@ -70,6 +71,9 @@ pub struct Report {
     /// Per part name, one `[x1, y1, x2, y2]` (proximal, distal) or `null` per frame.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parts: Option<BTreeMap<String, Vec<Option<[f64; 4]>>>>,
+    /// Which stage produced `parts` (detector and whether associated).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parts_source: Option<String>,
     /// The cards.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cards: Option<Vec<CardJson>>,
@@ -98,12 +102,43 @@ impl Report {
                     .map(|&v| f64::from(v) / f64::from(ANGLE_ONE))
                     .collect()
             }),
-            parts: None,
+            parts: summary.parts.as_ref().map(|p| parts_json(p, summary.scale)),
+            parts_source: summary.parts_source.clone(),
             cards: None,
             timing_ms: BTreeMap::new(),
             memory,
         }
     }
+}
+
+/// Working-pixel Q4 coordinate → input pixels: working pixel `i` averages
+/// input pixels `k·i .. k·i + k`, whose centre is `k·i + (k − 1)/2`.
+fn to_input(q4: i32, scale: usize) -> f64 {
+    let k = scale.max(1) as f64;
+    k * f64::from(q4) / f64::from(COORD_ONE) + (k - 1.0) / 2.0
+}
+
+/// `parts` of the report from per-frame tracks.
+fn parts_json(tracks: &[FrameTrack], scale: usize) -> BTreeMap<String, Vec<Option<[f64; 4]>>> {
+    Part::ALL
+        .iter()
+        .map(|p| {
+            let per_frame = tracks
+                .iter()
+                .map(|f| {
+                    f[p.index()].map(|(a, b)| {
+                        [
+                            to_input(a.x, scale),
+                            to_input(a.y, scale),
+                            to_input(b.x, scale),
+                            to_input(b.y, scale),
+                        ]
+                    })
+                })
+                .collect();
+            (p.name().to_string(), per_frame)
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -121,8 +156,8 @@ mod tests {
             },
             &Summary {
                 frames: 3,
-                segments: None,
-                segmentation_curve: None,
+                scale: 1,
+                ..Summary::default()
             },
             MemoryJson {
                 peak_heap_bytes: 1,

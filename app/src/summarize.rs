@@ -3,6 +3,7 @@
 //! (§2.2.2) and depiction (§2.3). Each field of [`Summary`] is `None` until
 //! its stage exists, so `report.json` leaves it out rather than faking it.
 
+use crate::pipeline::parts::{FrameParts, FrameTrack, Part, PartType};
 use crate::pipeline::segment::{
     find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
 };
@@ -22,15 +23,23 @@ pub struct Segment {
 pub struct Summary {
     /// Number of frames summarised.
     pub frames: usize,
+    /// Input pixels per working pixel.
+    pub scale: usize,
     /// Sub-actions covering every frame in order (§2.1).
     pub segments: Option<Vec<Segment>>,
     /// One value per frame: the low-passed streamline distance, Q12 radians.
     pub segmentation_curve: Option<Vec<u32>>,
+    /// The ten parts per frame, in working pixels (Q4); `None` without a
+    /// part detector.
+    pub parts: Option<Vec<FrameTrack>>,
+    /// Which stage produced [`Self::parts`], e.g. `"classical: best
+    /// candidates"`.
+    pub parts_source: Option<String>,
 }
 
 /// Runs every whole-clip stage that is built over `rec`'s per-frame state.
 pub fn summarize(rec: &Recorder) -> Summary {
-    let frames = rec.records().len();
+    let frames = rec.frames();
     let mut raw = Vec::with_capacity(frames);
     let mut curve = Vec::with_capacity(frames);
     let params = CurveParams::default();
@@ -42,7 +51,35 @@ pub fn summarize(rec: &Recorder) -> Summary {
     rec.streamlines().refine(frames, &params, &mut boundaries);
     Summary {
         frames,
+        scale: rec.scale(),
         segments: Some(segments_from_boundaries(&boundaries, frames)),
         segmentation_curve: Some(curve),
+        parts: rec
+            .detector_name()
+            .map(|_| rec.store().parts().iter().map(best_candidates).collect()),
+        parts_source: rec
+            .detector_name()
+            .map(|d| format!("{d}: best candidates per frame")),
     }
+}
+
+/// The parts of one frame from its best candidates alone, before any
+/// association over time: the best of each unpaired type, the two best of
+/// each limb pair with index 1 the one whose midpoint lies further left in
+/// the image (so sides may swap from frame to frame).
+pub fn best_candidates(f: &FrameParts) -> FrameTrack {
+    let mut out: FrameTrack = [None; 10];
+    for t in PartType::ALL {
+        let c = f.of(t);
+        if !t.is_paired() {
+            out[Part::of(t, 0).index()] = c.first().map(|c| (c.proximal, c.distal));
+            continue;
+        }
+        let mut two: Vec<_> = c.iter().take(2).collect();
+        two.sort_by_key(|c| c.proximal.x + c.distal.x);
+        for (slot, c) in two.into_iter().enumerate() {
+            out[Part::of(t, slot).index()] = Some((c.proximal, c.distal));
+        }
+    }
+    out
 }

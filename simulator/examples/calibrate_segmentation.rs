@@ -38,7 +38,7 @@ fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, 
 }
 
 fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
-    let frames = rec.records().len();
+    let frames = rec.frames();
     let (mut curve, mut scratch, mut b) = (Vec::new(), Vec::new(), Vec::new());
     rec.streamlines()
         .curve(frames, &s.curve, &mut curve, &mut scratch);
@@ -51,7 +51,8 @@ fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
     let summary = Summary {
         frames,
         segments: Some(segments_from_boundaries(&b, frames)),
-        segmentation_curve: None,
+        scale: rec.scale(),
+        ..Summary::default()
     };
     let input = InputInfo {
         width: 0,

@@ -668,6 +668,7 @@ mod tests {
             segments: None,
             segmentation_curve: None,
             parts: None,
+            parts_source: None,
             cards: None,
             timing_ms: BTreeMap::new(),
             memory: MemoryJson {

@@ -84,7 +84,7 @@ pub fn run_source<S: FrameSource<Error = SimError> + ?Sized>(
             eprintln!("{input}: {} frames", info.index + 1);
         }
     }
-    if rec.records().is_empty() {
+    if rec.frames() == 0 {
         return Err(SimError::format(input, "the clip has no frames"));
     }
     let t_record = t0.elapsed();
@@ -95,7 +95,7 @@ pub fn run_source<S: FrameSource<Error = SimError> + ?Sized>(
             width: fmt.width,
             height: fmt.height,
             fps: f64::from(fmt.fps.num) / f64::from(fmt.fps.den),
-            frames: rec.records().len(),
+            frames: rec.frames(),
         },
         &summary,
         MemoryJson {

@@ -14,3 +14,4 @@ pub mod fx;
 pub mod image;
 pub mod parts;
 pub mod segment;
+pub mod store;

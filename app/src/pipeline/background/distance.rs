@@ -188,6 +188,26 @@ pub fn g_half(
             hmask[hrow + x / 2] |= m;
         }
     }
+    g_from_half(hmask, w, h, half_passes, hdist, htmp, g);
+}
+
+/// The second half of [`g_half`], from a mask already at half resolution
+/// (`hmask`, `ceil(w/2) · ceil(h/2)`, non-zero on the person): chamfer
+/// distance, blur, enlargement into `g` (`w · h`). The recorder keeps only
+/// the packed half-resolution mask per frame and rebuilds `g` with this.
+pub fn g_from_half(
+    hmask: &[u8],
+    w: usize,
+    h: usize,
+    half_passes: u32,
+    hdist: &mut [u16],
+    htmp: &mut [u16],
+    g: &mut [u16],
+) {
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    if hw == 0 || hh == 0 {
+        return;
+    }
     chamfer34(&hmask[..hw * hh], hw, hh, &mut hdist[..hw * hh]);
     if hdist[0] == G_EMPTY && hdist.iter().take(hw * hh).all(|&d| d == G_EMPTY) {
         g[..w * h].fill(G_EMPTY);

@@ -119,7 +119,7 @@
 mod distance;
 mod regularise;
 
-pub use distance::{binomial_blur, chamfer34, g_half, G_EMPTY};
+pub use distance::{binomial_blur, chamfer34, g_from_half, g_half, G_EMPTY};
 pub use regularise::{fill_holes, keep_components, morph, Component, Labeller};
 
 use super::image::WorkingFrame;
@@ -452,6 +452,33 @@ impl Foreground {
         let n = self.w * self.h;
         // bg + cand (3 each), run, known, motion_age; histograms of u32.
         9 * n + 4 * (self.hist_bg.len() + self.hist_fg.len()) + 8 * self.band_total.len()
+    }
+
+    /// Heap bytes of every buffer: model state plus scratch.
+    pub fn heap_bytes(&self) -> usize {
+        let b = |v: &Vec<u8>| v.capacity();
+        let w = |v: &Vec<u16>| 2 * v.capacity();
+        b(&self.bg)
+            + b(&self.cand)
+            + b(&self.run)
+            + b(&self.known)
+            + b(&self.motion_age)
+            + 4 * (self.hist_bg.capacity() + self.hist_fg.capacity())
+            + 8 * self.band_total.capacity()
+            + b(&self.rgb)
+            + b(&self.raw)
+            + b(&self.colour_fg)
+            + b(&self.evidence)
+            + b(&self.recent)
+            + b(&self.guard)
+            + b(&self.tmp)
+            + w(&self.cols)
+            + b(&self.zeros)
+            + w(&self.dist_tmp)
+            + b(&self.hmask)
+            + w(&self.hdist)
+            + w(&self.right_known)
+            + self.lab.heap_bytes()
     }
 
     /// Whether the background at pixel `(x, y)` has been learned.

@@ -93,6 +93,12 @@ pub struct Labeller {
 }
 
 impl Labeller {
+    /// Heap bytes of the buffers.
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.labels.capacity() + self.stack.capacity())
+            + self.comps.capacity() * std::mem::size_of::<Component>()
+    }
+
     /// Buffers for `w × h` masks.
     pub fn new(w: usize, h: usize) -> Self {
         let n = w * h;
