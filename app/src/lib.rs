@@ -8,8 +8,11 @@
 //!   stages over that record after stop.
 //! - [`config`]: the board configuration, validated once.
 //! - [`report`]: the `report.json` that outside tools read.
+//! - [`firmware`]: the appliance loop (press to record, cards, archive),
+//!   shared by the board binary and the simulator.
 
 pub mod config;
+pub mod firmware;
 pub mod pipeline;
 pub mod recorder;
 pub mod report;

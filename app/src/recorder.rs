@@ -204,6 +204,24 @@ impl Recorder {
         &self.fg_frame
     }
 
+    /// Forgets the recording so far, ready for the next one; every buffer
+    /// is kept (nothing is allocated). The background model is kept too:
+    /// it describes the room, not the clip.
+    pub fn reset(&mut self) {
+        self.store.clear();
+        self.streamlines.reset();
+        if let Some(d) = self.detector.as_mut() {
+            d.reset();
+        }
+    }
+
+    /// Refines the background model from a frame seen while idle (not
+    /// recorded): the causal foreground step, whose result is dropped.
+    pub fn observe_idle(&mut self, frame: &FrameBuf) {
+        self.down.downscale_mut(frame, &mut self.current);
+        self.foreground.step(&self.current, &mut self.fg_frame);
+    }
+
     /// Learns the empty room from `frame` while the device is idle (before
     /// a recording starts). `frame` must have the size of [`Self::input`].
     pub fn learn_idle(&mut self, frame: &FrameBuf) {

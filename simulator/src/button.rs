@@ -4,7 +4,11 @@
 //!
 //! A script lists presses as `time[:hold]` in seconds, separated by commas:
 //! `"1.0,4.5:1.2"` presses at 1.0 s for the default 0.1 s and at 4.5 s for
-//! 1.2 s. Times are decimal with at most six fractional digits and convert
+//! 1.2 s. An entry may name its gesture: `press@T` is a short press
+//! (`press@T:HOLD` with a hold), `long@T` a press held [`LONG_HOLD_US`]
+//! (longer than any board's long-press time), `double@T` two short presses
+//! [`DOUBLE_GAP_US`] apart; so `"press@1.0,press@6.5,long@12"` records from
+//! 1 s to 6.5 s and prints with a long press at 12 s. Times are decimal with at most six fractional digits and convert
 //! to microseconds exactly (no floats). Presses must be in time order and each
 //! must start after the previous one is released, as a debounced button
 //! reports them.
@@ -23,6 +27,11 @@ use crate::SimError;
 
 /// Hold time of a press whose script entry gives none: 0.1 s.
 pub const DEFAULT_HOLD_US: u64 = 100_000;
+
+/// Hold of a `long@T` entry: 2.5 s.
+pub const LONG_HOLD_US: u64 = 2_500_000;
+/// Release-to-press gap of a `double@T` entry: 0.15 s.
+pub const DOUBLE_GAP_US: u64 = 150_000;
 
 /// Name of the input in script errors.
 const SCRIPT: &str = "button script";
@@ -136,9 +145,13 @@ impl ScriptedButton {
             for (i, entry) in script.split(',').enumerate() {
                 let n = i + 1;
                 let entry = entry.trim();
-                let (at, hold) = match entry.split_once(':') {
+                let (kind, timing) = match entry.split_once('@') {
+                    Some((k, rest)) => (k.trim(), rest.trim()),
+                    None => ("press", entry),
+                };
+                let (at, hold) = match timing.split_once(':') {
                     Some((a, h)) => (a.trim(), Some(h.trim())),
-                    None => (entry, None),
+                    None => (timing, None),
                 };
                 let bad = |what: &str| {
                     SimError::format(
@@ -154,7 +167,27 @@ impl ScriptedButton {
                     Some(h) => parse_seconds(h).ok_or_else(|| bad("hold time"))?,
                     None => DEFAULT_HOLD_US,
                 };
-                presses.push(Press { at_us, hold_us });
+                match (kind, hold) {
+                    ("press", _) => presses.push(Press { at_us, hold_us }),
+                    ("long", None) => presses.push(Press {
+                        at_us,
+                        hold_us: LONG_HOLD_US,
+                    }),
+                    ("double", None) => {
+                        presses.push(Press {
+                            at_us,
+                            hold_us: DEFAULT_HOLD_US,
+                        });
+                        presses.push(Press {
+                            at_us: at_us + DEFAULT_HOLD_US + DOUBLE_GAP_US,
+                            hold_us: DEFAULT_HOLD_US,
+                        });
+                    }
+                    ("long" | "double", Some(_)) => {
+                        return Err(bad("entry (no hold time for long@ or double@)"))
+                    }
+                    _ => return Err(bad("gesture (expected press@, long@ or double@)")),
+                }
             }
         }
         Self::new(presses, clock)
@@ -258,6 +291,29 @@ mod tests {
         }
         assert_eq!(secs(4_500_000), "4.5 s");
         assert_eq!(secs(2_000_000), "2 s");
+    }
+
+    #[test]
+    fn named_gestures_expand_to_presses() {
+        let b = ScriptedButton::parse("press@1.0,long@2,double@6,press@9:0.3", SimClock::new())
+            .unwrap();
+        let p: Vec<(u64, u64)> = b.presses().iter().map(|p| (p.at_us, p.hold_us)).collect();
+        assert_eq!(
+            p,
+            [
+                (1_000_000, DEFAULT_HOLD_US),
+                (2_000_000, LONG_HOLD_US),
+                (6_000_000, DEFAULT_HOLD_US),
+                (6_250_000, DEFAULT_HOLD_US),
+                (9_000_000, 300_000)
+            ]
+        );
+        for bad in ["tap@1", "long@1:2", "press@", "@1"] {
+            assert!(
+                ScriptedButton::parse(bad, SimClock::new()).is_err(),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

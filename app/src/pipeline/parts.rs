@@ -340,6 +340,11 @@ pub trait PartDetector {
 
     /// Short name for the report (`"classical"`, `"landmark"`).
     fn name(&self) -> &'static str;
+
+    /// Forgets what was learned from the current clip (tracking crop,
+    /// appearance models) before the next recording. Detectors without
+    /// clip state need not override it.
+    fn reset(&mut self) {}
 }
 
 impl<T: PartDetector + ?Sized> PartDetector for &mut T {
@@ -353,6 +358,10 @@ impl<T: PartDetector + ?Sized> PartDetector for &mut T {
 
     fn name(&self) -> &'static str {
         T::name(self)
+    }
+
+    fn reset(&mut self) {
+        T::reset(self);
     }
 }
 

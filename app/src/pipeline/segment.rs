@@ -306,6 +306,32 @@ impl StreamlineTracker {
         }
     }
 
+    /// Forgets the clip: the tracker is then in the state [`Self::new`]
+    /// leaves it in (the same later results, bit for bit), with every
+    /// buffer kept.
+    pub fn reset(&mut self) {
+        for set in &mut self.sets {
+            set.start = 0;
+            set.steps = 0;
+            set.pos.fill((0, 0));
+            set.shape.fill(0);
+        }
+        self.fields_seen = 0;
+        for f in [&mut self.previous, &mut self.current] {
+            f.moving.clear();
+            f.n_moving = 0;
+            f.n_still = 0;
+        }
+        self.have_previous = false;
+        self.global_x.fill(0);
+        self.global_y.fill(0);
+        self.raw.clear();
+        self.energy = 0;
+        self.scratch.clear();
+        self.speeds.clear();
+        self.ranks.clear();
+    }
+
     /// Heap bytes that do not grow with the clip (seed sets, feature sets,
     /// scratch); the per-frame distances add 4 bytes a frame.
     pub fn fixed_bytes(&self) -> usize {
@@ -955,6 +981,32 @@ mod tests {
             &mut b,
         );
         b
+    }
+
+    fn feed(tr: &mut StreamlineTracker, frames: usize, offset: usize) {
+        let mut rect = (60, 40, 100, 80);
+        for t in 0..frames - 1 {
+            let vel = script(t + offset);
+            tr.push_field(&Scene {
+                rect,
+                vel,
+                shake: (0, 0),
+            });
+            rect.0 += vel.0 / 256;
+            rect.2 += vel.0 / 256;
+        }
+    }
+
+    #[test]
+    fn a_reset_tracker_behaves_like_a_new_one() {
+        let params = SegmentParams::default();
+        let mut fresh = StreamlineTracker::new(160, 120, &params, 120);
+        feed(&mut fresh, 100, 0);
+        let mut reused = StreamlineTracker::new(160, 120, &params, 120);
+        feed(&mut reused, 60, 20);
+        reused.reset();
+        feed(&mut reused, 100, 0);
+        assert_eq!(fresh.raw(), reused.raw());
     }
 
     fn assert_near(found: &[usize], truth: &[usize], tol: usize) {

@@ -148,6 +148,15 @@ impl FrameStore {
         }
     }
 
+    /// Forgets every frame, keeping the buffers.
+    pub fn clear(&mut self) {
+        self.timestamps.clear();
+        self.flows.clear();
+        self.boxes.clear();
+        self.masks.clear();
+        self.parts.clear();
+    }
+
     /// Heap bytes of the fixed scratch (not per frame).
     pub fn scratch_bytes(&self) -> usize {
         let half = self.layout.width.div_ceil(2) * self.layout.height.div_ceil(2);

@@ -1,0 +1,250 @@
+//! The appliance end to end on simulated devices (`kinogram::firmware`
+//! through `kinogram_sim::device`): a synthetic clip as the camera, a
+//! scripted button, PNG panel and printer, a real archive in a temporary
+//! folder. The presenter here is a small test double that names what it
+//! was asked to show, so the tests can follow the state machine; the real
+//! depiction is tested on its own.
+
+// Helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used)]
+
+use std::sync::{Arc, Mutex};
+
+use kinogram::firmware::{CardOutput, Outcome, Presenter, SessionView, Status};
+use kinogram::report::Report;
+use kinogram_hal::display::{Cmd, Gray, Screen, Size, VectorList};
+use kinogram_hal::error::{ErrorKind, ErrorType};
+use kinogram_hal::printer::PrintRaster;
+use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, FrameSource};
+use kinogram_sim::device::run_device;
+use kinogram_sim::run::sim_board;
+use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+use kinogram_sim::SimError;
+
+/// Names every screen it makes and remembers them in order.
+#[derive(Clone, Default)]
+struct Names(Arc<Mutex<Vec<String>>>);
+
+impl Names {
+    fn text(list: &str) -> Screen {
+        let mut v = VectorList::new();
+        v.push(Cmd::Text {
+            origin: (10, 10),
+            text: list.to_string(),
+            size: 1,
+            color: Gray::BLACK,
+        });
+        Screen::Vector(v)
+    }
+
+    fn all(&self) -> Vec<String> {
+        self.0.lock().unwrap().clone()
+    }
+}
+
+impl Presenter for Names {
+    fn status(&mut self, status: &Status, _size: Size) -> Screen {
+        let name = match status {
+            Status::Ready { .. } => "ready".to_string(),
+            Status::Recording { elapsed_s, .. } => format!("recording {elapsed_s}"),
+            Status::Processing { .. } => "processing".to_string(),
+            Status::Message { title, .. } => format!("message {title}"),
+        };
+        self.0.lock().unwrap().push(name.clone());
+        Self::text(&name)
+    }
+
+    fn cards(&mut self, s: &SessionView<'_>) -> Vec<CardOutput> {
+        let n = s.report.segments.as_ref().map_or(1, Vec::len);
+        (0..n)
+            .map(|i| {
+                let name = format!("card {}", i + 1);
+                self.0.lock().unwrap().push(name.clone());
+                CardOutput {
+                    file: format!("card-{:02}.png", i + 1),
+                    screen: Self::text(&name),
+                    png: name.clone().into_bytes(),
+                    print: s.printer_width.map(|w| PrintRaster::new(w, 8)),
+                }
+            })
+            .collect()
+    }
+}
+
+fn scene(reps: u32) -> SyntheticScene {
+    SyntheticScene::new(&SynthOptions {
+        exercises: parse_exercises("arm-raise").unwrap(),
+        reps,
+        width: 160,
+        height: 120,
+        ..SynthOptions::default()
+    })
+    .unwrap()
+}
+
+fn device<S: FrameSource>(camera: S, script: &str) -> (Outcome, Vec<String>, tempfile::TempDir) {
+    let out = tempfile::tempdir().unwrap();
+    let names = Names::default();
+    let outcome = run_device(
+        &sim_board(),
+        camera,
+        script,
+        out.path(),
+        None,
+        None,
+        names.clone(),
+    )
+    .unwrap();
+    (outcome, names.all(), out)
+}
+
+fn report_of(outcome: &Outcome, i: usize) -> Report {
+    let path = outcome.sessions[i].path.join("report.json");
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+#[test]
+fn press_records_and_press_stops_then_cards_then_ready() {
+    // Short presses count at their release (0.1 s after the press).
+    let (outcome, screens, out) = device(
+        scene(3),
+        "press@0.5,press@4.5,press@6,press@7,press@8,press@9,press@10",
+    );
+    assert!(!outcome.sessions.is_empty(), "{:?}", outcome.log);
+    let report = report_of(&outcome, 0);
+    // 0.6 s to 4.6 s at 25 fps: 100 frames.
+    assert_eq!(report.input.frames, 100);
+    let n = report.cards.as_ref().unwrap().len();
+    assert_eq!(n, report.segments.as_ref().unwrap().len());
+    let dir = &outcome.sessions[0].path;
+    assert!(dir.join("card-01.png").is_file());
+    assert!(dir.join("print-01.pbm").is_file());
+    assert_eq!(dir.file_name().unwrap(), "session-0001");
+    let mut expected = vec![
+        "ready".to_string(),
+        "recording 0".into(),
+        "processing".into(),
+    ];
+    expected.extend((1..=n).map(|i| format!("card {i}")));
+    expected.push("ready".into());
+    assert_eq!(screens[..expected.len()], expected[..], "{screens:?}");
+    // Every screen reached the panel, or a newer one took its place.
+    let shown = std::fs::read_dir(out.path().join("display"))
+        .unwrap()
+        .count();
+    assert_eq!(
+        shown as u64 + outcome.screens_replaced,
+        outcome.screens as u64
+    );
+    assert_eq!(outcome.screens_failed, 0);
+}
+
+#[test]
+fn long_press_while_recording_cancels() {
+    let (outcome, screens, out) = device(scene(2), "press@0.5,long@2.0");
+    assert!(outcome.sessions.is_empty());
+    assert_eq!(outcome.cancelled, 1);
+    assert!(
+        screens.contains(&"message Cancelled".to_string()),
+        "{screens:?}"
+    );
+    let archived = std::fs::read_dir(out.path().join("archive"))
+        .unwrap()
+        .count();
+    assert_eq!(archived, 0);
+}
+
+#[test]
+fn long_press_prints_the_card_and_double_prints_all() {
+    let (outcome, _screens, out) = device(scene(3), "press@0.3,press@6.0,long@7.0,double@10.5");
+    assert_eq!(outcome.sessions.len(), 1, "{:?}", outcome.log);
+    let n = report_of(&outcome, 0).cards.unwrap().len();
+    assert!(n >= 2, "{n} cards");
+    assert_eq!(outcome.printed, 1 + n);
+    let prints = std::fs::read_dir(out.path().join("prints"))
+        .unwrap()
+        .count();
+    assert_eq!(prints, 1 + n);
+}
+
+/// A camera that is unplugged after `frames` frames; after `errors` more
+/// reads the simulation ends (the stream reports its end).
+struct Unplugged {
+    inner: SyntheticScene,
+    frames: u64,
+    errors: u32,
+}
+
+impl ErrorType for Unplugged {
+    type Error = SimError;
+}
+
+impl FrameSource for Unplugged {
+    fn format(&self) -> FrameFormat {
+        self.inner.format()
+    }
+
+    fn read_frame(&mut self, buf: &mut FrameBuf) -> Result<Option<FrameInfo>, SimError> {
+        if self.frames == 0 {
+            if self.errors == 0 {
+                return Ok(None);
+            }
+            self.errors -= 1;
+            return Err(SimError {
+                input: "camera".into(),
+                message: "device disconnected".into(),
+                kind: ErrorKind::Disconnected,
+            });
+        }
+        self.frames -= 1;
+        self.inner.read_frame(buf)
+    }
+}
+
+#[test]
+fn unplugged_camera_keeps_the_recording_and_says_so() {
+    let cam = Unplugged {
+        inner: scene(3),
+        frames: 75,
+        errors: 5,
+    };
+    let (outcome, screens, _out) =
+        device(cam, "press@1.0,press@8,press@9,press@10,press@11,press@12");
+    assert_eq!(outcome.sessions.len(), 1, "{:?}", outcome.log);
+    let report = report_of(&outcome, 0);
+    // The press is released at 1.1 s and seen after the frame at 1.12 s
+    // (frame 28): frames 29..75 are kept.
+    assert_eq!(report.input.frames, 75 - 29);
+    assert!(
+        outcome.log.iter().any(|l| l.contains("disconnected")),
+        "{:?}",
+        outcome.log
+    );
+    assert!(
+        screens.iter().any(|s| s == "message Camera not connected"),
+        "{screens:?}"
+    );
+}
+
+#[test]
+fn archive_survives_a_restart_and_numbers_continue() {
+    let out = tempfile::tempdir().unwrap();
+    for _ in 0..2 {
+        run_device(
+            &sim_board(),
+            scene(1),
+            "press@0.5,press@2.0",
+            out.path(),
+            None,
+            None,
+            Names::default(),
+        )
+        .unwrap();
+    }
+    let mut names: Vec<String> = std::fs::read_dir(out.path().join("archive"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["session-0001", "session-0002"]);
+}
