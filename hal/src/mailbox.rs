@@ -128,6 +128,12 @@ impl DisplayMailbox {
         drop(old);
     }
 
+    /// Screens whose show failed so far (cheaper than [`Self::status`]: no
+    /// clone, for polling every frame).
+    pub fn failures(&self) -> u64 {
+        self.shared.lock().status.failed
+    }
+
     /// A snapshot of what the thread has done.
     pub fn status(&self) -> MailboxStatus {
         self.shared.lock().status.clone()

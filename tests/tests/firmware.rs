@@ -8,68 +8,17 @@
 // Helpers outside #[test] functions may unwrap too.
 #![allow(clippy::unwrap_used)]
 
-use std::sync::{Arc, Mutex};
+mod common;
 
-use kinogram::firmware::{CardOutput, Outcome, Presenter, SessionView, Status};
+use common::Names;
+use kinogram::firmware::Outcome;
 use kinogram::report::Report;
-use kinogram_hal::display::{Cmd, Gray, Screen, Size, VectorList};
 use kinogram_hal::error::{ErrorKind, ErrorType};
-use kinogram_hal::printer::PrintRaster;
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, FrameSource};
 use kinogram_sim::device::run_device;
 use kinogram_sim::run::sim_board;
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
 use kinogram_sim::SimError;
-
-/// Names every screen it makes and remembers them in order.
-#[derive(Clone, Default)]
-struct Names(Arc<Mutex<Vec<String>>>);
-
-impl Names {
-    fn text(list: &str) -> Screen {
-        let mut v = VectorList::new();
-        v.push(Cmd::Text {
-            origin: (10, 10),
-            text: list.to_string(),
-            size: 1,
-            color: Gray::BLACK,
-        });
-        Screen::Vector(v)
-    }
-
-    fn all(&self) -> Vec<String> {
-        self.0.lock().unwrap().clone()
-    }
-}
-
-impl Presenter for Names {
-    fn status(&mut self, status: &Status, _size: Size) -> Screen {
-        let name = match status {
-            Status::Ready { .. } => "ready".to_string(),
-            Status::Recording { elapsed_s, .. } => format!("recording {elapsed_s}"),
-            Status::Processing { .. } => "processing".to_string(),
-            Status::Message { title, .. } => format!("message {title}"),
-        };
-        self.0.lock().unwrap().push(name.clone());
-        Self::text(&name)
-    }
-
-    fn cards(&mut self, s: &SessionView<'_>) -> Vec<CardOutput> {
-        let n = s.report.segments.as_ref().map_or(1, Vec::len);
-        (0..n)
-            .map(|i| {
-                let name = format!("card {}", i + 1);
-                self.0.lock().unwrap().push(name.clone());
-                CardOutput {
-                    file: format!("card-{:02}.png", i + 1),
-                    screen: Self::text(&name),
-                    png: name.clone().into_bytes(),
-                    print: s.printer_width.map(|w| PrintRaster::new(w, 8)),
-                }
-            })
-            .collect()
-    }
-}
 
 fn scene(reps: u32) -> SyntheticScene {
     SyntheticScene::new(&SynthOptions {
@@ -84,7 +33,7 @@ fn scene(reps: u32) -> SyntheticScene {
 
 fn device<S: FrameSource>(camera: S, script: &str) -> (Outcome, Vec<String>, tempfile::TempDir) {
     let out = tempfile::tempdir().unwrap();
-    let names = Names::default();
+    let names = Names::recording();
     let outcome = run_device(
         &sim_board(),
         camera,

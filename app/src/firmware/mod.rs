@@ -168,10 +168,19 @@ pub enum StartError {
     Display(std::io::Error),
 }
 
+/// Lines of [`Outcome::log`] kept (the oldest go first), so a device that
+/// runs for months keeps a bounded log in memory; every line also went to
+/// standard error.
+pub const LOG_LINES: usize = 256;
+/// Entries of [`Outcome::sessions`] kept.
+pub const RECENT_SESSIONS: usize = 32;
+
 /// What a run did, for logs and tests.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Outcome {
-    /// Sessions archived.
+    /// Sessions archived in all.
+    pub archived: usize,
+    /// The last [`RECENT_SESSIONS`] sessions archived, oldest first.
     pub sessions: Vec<archive::SessionDir>,
     /// Recordings cancelled.
     pub cancelled: usize,
@@ -183,7 +192,7 @@ pub struct Outcome {
     pub screens_replaced: u64,
     /// Screens the panel failed to show.
     pub screens_failed: u64,
-    /// Every logged event, in order.
+    /// The last [`LOG_LINES`] logged events, in order.
     pub log: Vec<String>,
 }
 
@@ -344,6 +353,9 @@ where
 
     fn log(&mut self, line: String) {
         eprintln!("kinogram: {line}");
+        if self.outcome.log.len() >= LOG_LINES {
+            self.outcome.log.remove(0);
+        }
         self.outcome.log.push(line);
     }
 
@@ -366,10 +378,12 @@ where
     }
 
     fn watch_display(&mut self) {
-        let st = self.display.status();
-        if st.failed > self.display_failures {
-            self.display_failures = st.failed;
-            let what = st
+        let failed = self.display.failures();
+        if failed > self.display_failures {
+            self.display_failures = failed;
+            let what = self
+                .display
+                .status()
                 .last_error
                 .map_or_else(|| "unknown error".to_string(), |e| e.message);
             self.log(format!(
@@ -640,6 +654,10 @@ where
         match self.archive.write_session(&label, &files) {
             Ok(dir) => {
                 self.log(format!("archive: wrote {}", dir.path.display()));
+                self.outcome.archived += 1;
+                if self.outcome.sessions.len() >= RECENT_SESSIONS {
+                    self.outcome.sessions.remove(0);
+                }
                 self.outcome.sessions.push(dir);
             }
             Err(e) if e.is_disk_full() => self.message(
