@@ -197,3 +197,63 @@ fn archive_survives_a_restart_and_numbers_continue() {
     names.sort();
     assert_eq!(names, ["session-0001", "session-0002"]);
 }
+
+/// A panel that never answers.
+struct DeadPanel;
+
+impl ErrorType for DeadPanel {
+    type Error = SimError;
+}
+
+impl kinogram_hal::display::CardDisplay for DeadPanel {
+    fn size(&self) -> kinogram_hal::display::Size {
+        kinogram_hal::display::Size {
+            width: 400,
+            height: 300,
+        }
+    }
+
+    fn show(&mut self, _screen: &kinogram_hal::display::Screen) -> Result<(), SimError> {
+        Err(SimError {
+            input: "panel".into(),
+            message: "no answer within 2 s".into(),
+            kind: ErrorKind::Timeout,
+        })
+    }
+}
+
+#[test]
+fn a_dead_display_is_logged_and_recording_goes_on() {
+    use kinogram::firmware::{Devices, Firmware};
+    use kinogram_sim::button::{ScriptedButton, SimClock};
+    use kinogram_sim::device::SimPlatform;
+    use kinogram_sim::printer::PngPrinter;
+    let out = tempfile::tempdir().unwrap();
+    let clock = SimClock::new();
+    let devices = Devices {
+        camera: scene(2),
+        button: ScriptedButton::parse("press@0.5,press@3.0", clock.clone()).unwrap(),
+        display: DeadPanel,
+        printer: None::<PngPrinter>,
+    };
+    let fw = Firmware::new(
+        &sim_board(),
+        devices,
+        &out.path().join("archive"),
+        None,
+        SimPlatform::new(clock, None),
+        Names::recording(),
+    )
+    .unwrap();
+    let outcome = fw.run();
+    assert_eq!(outcome.archived, 1, "{:?}", outcome.log);
+    assert!(outcome.screens_failed > 0);
+    assert!(
+        outcome
+            .log
+            .iter()
+            .any(|l| l.contains("display: not answering")),
+        "{:?}",
+        outcome.log
+    );
+}
