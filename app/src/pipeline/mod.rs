@@ -13,5 +13,6 @@ pub mod flow;
 pub mod fx;
 pub mod image;
 pub mod parts;
+pub mod physio;
 pub mod segment;
 pub mod store;

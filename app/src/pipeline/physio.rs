@@ -1,0 +1,849 @@
+//! What a physiotherapist reads off a session: joint angles in the image
+//! plane, range of motion per side, repetitions per movement, tempo, and
+//! which index is the patient's left. The paper stops at pictures (§2.3);
+//! this stage reads the associated part tracks (§2.2.1) and the sub-actions
+//! (§2.1).
+//!
+//! # Angles (the convention printed on the card)
+//!
+//! Unsigned angles between part directions in the image plane, in tenths
+//! of a degree, 0–1800:
+//!
+//! | joint | between | 0° when |
+//! |---|---|---|
+//! | shoulder (abduction / flexion) | torso (neck → pelvis) and upper arm (shoulder → elbow) | the arm hangs along the body |
+//! | elbow flexion | upper arm and lower arm (elbow → wrist) | the arm is straight |
+//! | hip flexion | torso and upper leg (hip → knee) | standing straight |
+//! | knee flexion | upper leg and lower leg (knee → ankle) | the leg is straight |
+//! | trunk side bend | torso and the image's vertical | upright |
+//!
+//! Besides the angles, the pelvis height (per mille of the torso length
+//! below its highest point in the clip) counts squats seen from the front,
+//! where the knees bend toward the camera and no image-plane angle changes;
+//! it is not a range of motion and the card does not list it as one. In
+//! the same way each limb part's tilt toward the camera, `acos(length /
+//! full length)` from its foreshortening, counts front raises, curls and
+//! knee raises seen from the front.
+//!
+//! A front view sees abduction, a side view flexion; neither sees rotation,
+//! and motion toward the camera foreshortens every angle. Angles come from
+//! an integer CORDIC `atan2` (16 iterations, within 0.01°).
+//!
+//! # Movements and repetitions
+//!
+//! A sub-action's *dominant joint* is the joint type (sides pooled) whose
+//! angle changes most within it; below [`PhysioParams::min_change`] it is a
+//! hold. Consecutive sub-actions with the same dominant joint, with holds
+//! between them, form one *movement* (an exercise); a hold at a movement's
+//! edge belongs to it. Repetitions are counted on the movement's dominant
+//! angle, on each side, by hysteresis, as
+//! exercise counters do: the rest level is the angle at the movement's start;
+//! a repetition is a departure past 70 % of the movement's range from rest
+//! and the return past 30 %. Sides that move together count once, sides
+//! that take turns (alternating knee raises) add up. Counting on the angle
+//! rather than on sub-actions keeps a missed or an extra boundary from
+//! changing the count.
+//!
+//! # Left and right
+//!
+//! Index 1/2 of a limb pair is the association's; which is the patient's
+//! left follows from the camera orientation of the board config and the
+//! clip: facing the camera (front view) the patient's left limb is on the
+//! image's right, so the index whose shoulders (hips for legs) lie further
+//! right in at least [`PhysioParams::side_agreement_pct`] % of the frames
+//! where both are seen, by at least a tenth of the torso length, is the
+//! left. Otherwise, and in side views, the sides are reported as "A" and
+//! "B": a guess would be worse than no name.
+
+use super::parts::{FrameTrack, Part, PartSeg, Pt};
+use crate::summarize::Segment;
+
+/// Tenths of a degree.
+pub type Deci = i32;
+
+/// CORDIC angles `atan(2^-i)` in Q16 degrees.
+const CORDIC: [i64; 20] = [
+    2_949_120, 1_740_967, 919_879, 466_945, 234_379, 117_304, 58_666, 29_335, 14_668, 7_334, 3_667,
+    1_833, 917, 458, 229, 115, 57, 29, 14, 7,
+];
+
+/// The direction of `(x, y)` in Q16 degrees, in `(−180°, 180°]` (`atan2(y,
+/// x)`, image axes); 0 for the zero vector.
+pub fn atan2_q16(y: i64, x: i64) -> i64 {
+    if y == 0 {
+        return if x < 0 { 180 << 16 } else { 0 };
+    }
+    // Rotate into the right half-plane, then vectoring CORDIC.
+    let (mut x, mut y, base) = if x < 0 {
+        if y >= 0 {
+            (y, -x, 90 << 16)
+        } else {
+            (-y, x, -(90 << 16))
+        }
+    } else {
+        (x, y, 0)
+    };
+    // Headroom: inputs are pixel coordinates in Q4, well below 2^40.
+    x <<= 16;
+    y <<= 16;
+    let mut z = 0i64;
+    for (i, &a) in CORDIC.iter().enumerate() {
+        let (nx, ny) = if y > 0 {
+            z += a;
+            (x + (y >> i), y - (x >> i))
+        } else {
+            z -= a;
+            (x - (y >> i), y + (x >> i))
+        };
+        x = nx;
+        y = ny;
+    }
+    let mut a = base + z;
+    if a <= -(180 << 16) {
+        a += 360 << 16;
+    }
+    if a > 180 << 16 {
+        a -= 360 << 16;
+    }
+    a
+}
+
+/// The unsigned angle between directions `a` and `b`, tenths of a degree
+/// (0–1800, rounded).
+pub fn angle_between(a: (i64, i64), b: (i64, i64)) -> Option<Deci> {
+    if a == (0, 0) || b == (0, 0) {
+        return None;
+    }
+    let mut d = atan2_q16(a.1, a.0) - atan2_q16(b.1, b.0);
+    while d > 180 << 16 {
+        d -= 360 << 16;
+    }
+    while d < -(180 << 16) {
+        d += 360 << 16;
+    }
+    let tenths = (d.abs() * 10 + (1 << 15)) >> 16;
+    Deci::try_from(tenths).ok()
+}
+
+/// The joints whose angles are measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Joint {
+    /// Upper arm against torso.
+    Shoulder,
+    /// Lower arm against upper arm.
+    Elbow,
+    /// Upper leg against torso.
+    Hip,
+    /// Lower leg against upper leg.
+    Knee,
+    /// Torso against the vertical (one value, no side).
+    Trunk,
+    /// Not an angle: how low the pelvis is, in tenths of a percent of the
+    /// clip's median torso length below its highest point (one value). A
+    /// front-view squat bends the knees toward the camera, which changes
+    /// no image-plane angle; this is what the image sees of it. Used for
+    /// grouping and counting; not a range of motion.
+    Height,
+    /// Not measured in the image plane: the upper arm's tilt toward or away
+    /// from the camera, `acos(length / full length)` from its
+    /// foreshortening (full length: the clip's 95th percentile), in tenths
+    /// of a degree. Counts front raises seen from the front.
+    UpperArmTilt,
+    /// The lower arm's tilt from foreshortening (curls seen from the front).
+    LowerArmTilt,
+    /// The upper leg's tilt from foreshortening (knee raises from the front).
+    UpperLegTilt,
+    /// The lower leg's tilt from foreshortening.
+    LowerLegTilt,
+}
+
+impl Joint {
+    /// All five, in index order.
+    pub const ALL: [Joint; 10] = [
+        Joint::Shoulder,
+        Joint::Elbow,
+        Joint::Hip,
+        Joint::Knee,
+        Joint::Trunk,
+        Joint::Height,
+        Joint::UpperArmTilt,
+        Joint::LowerArmTilt,
+        Joint::UpperLegTilt,
+        Joint::LowerLegTilt,
+    ];
+
+    /// The name in `report.json` and `numbers.csv`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Joint::Shoulder => "shoulder",
+            Joint::Elbow => "elbow",
+            Joint::Hip => "hip",
+            Joint::Knee => "knee",
+            Joint::Trunk => "trunk",
+            Joint::Height => "pelvis_height",
+            Joint::UpperArmTilt => "upper_arm_tilt",
+            Joint::LowerArmTilt => "lower_arm_tilt",
+            Joint::UpperLegTilt => "upper_leg_tilt",
+            Joint::LowerLegTilt => "lower_leg_tilt",
+        }
+    }
+
+    /// The movement a dominant joint stands for, for the card.
+    pub const fn movement(self) -> &'static str {
+        match self {
+            Joint::Shoulder => "shoulder abduction/flexion",
+            Joint::Elbow => "elbow flexion",
+            Joint::Hip => "hip flexion",
+            Joint::Knee => "knee flexion",
+            Joint::Trunk => "trunk side bend",
+            Joint::Height => "squat / rise",
+            Joint::UpperArmTilt => "arm raise toward the camera",
+            Joint::LowerArmTilt => "elbow flexion toward the camera",
+            Joint::UpperLegTilt => "knee raise toward the camera",
+            Joint::LowerLegTilt => "lower leg toward the camera",
+        }
+    }
+
+    /// Whether the joint has two sides.
+    pub const fn is_paired(self) -> bool {
+        !matches!(self, Joint::Trunk | Joint::Height)
+    }
+
+    /// Whether the value is an image-plane joint angle (a range of motion
+    /// on the card); the height and the tilts only group and count.
+    pub const fn is_angle(self) -> bool {
+        matches!(
+            self,
+            Joint::Shoulder | Joint::Elbow | Joint::Hip | Joint::Knee | Joint::Trunk
+        )
+    }
+}
+
+/// Joint angles of one frame: `[joint][slot]` (slot 0 = index 1), tenths of
+/// a degree; the trunk uses slot 0 only; the height is filled per clip
+/// ([`analyse`]), not here.
+pub type FrameAngles = [[Option<Deci>; 2]; 10];
+
+fn dir(s: PartSeg) -> Option<(i64, i64)> {
+    s.map(|(a, b): (Pt, Pt)| (i64::from(b.x - a.x), i64::from(b.y - a.y)))
+}
+
+/// The joint angles of one frame of associated tracks.
+pub fn joint_angles(f: &FrameTrack) -> FrameAngles {
+    let torso = dir(f[Part::Torso.index()]);
+    let pair = |t: [Part; 2]| [dir(f[t[0].index()]), dir(f[t[1].index()])];
+    let upper_arm = pair([Part::UpperArm1, Part::UpperArm2]);
+    let lower_arm = pair([Part::LowerArm1, Part::LowerArm2]);
+    let upper_leg = pair([Part::UpperLeg1, Part::UpperLeg2]);
+    let lower_leg = pair([Part::LowerLeg1, Part::LowerLeg2]);
+    let between = |a: Option<(i64, i64)>, b: Option<(i64, i64)>| angle_between(a?, b?);
+    let mut out: FrameAngles = [[None; 2]; 10];
+    for k in 0..2 {
+        out[0][k] = between(torso, upper_arm[k]);
+        out[1][k] = between(upper_arm[k], lower_arm[k]);
+        out[2][k] = between(torso, upper_leg[k]);
+        out[3][k] = between(upper_leg[k], lower_leg[k]);
+    }
+    out[4][0] = between(torso, Some((0, 1)));
+    out
+}
+
+/// Tuning of the physio stage.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PhysioParams {
+    /// A sub-action whose largest joint-angle change is below this (tenths
+    /// of a degree) is a hold.
+    pub min_change: Deci,
+    /// A movement's dominant angle must span at least this to count
+    /// repetitions.
+    pub min_range: Deci,
+    /// Hysteresis levels, percent of the range from the rest level.
+    pub depart_pct: i32,
+    /// See [`Self::depart_pct`].
+    pub return_pct: i32,
+    /// Frames of the median filter on each angle signal (odd): 3 removes
+    /// one-frame detection spikes and keeps a peak two frames wide.
+    pub median: usize,
+    /// Share of frames that must agree on a side's image position.
+    pub side_agreement_pct: u32,
+}
+
+impl Default for PhysioParams {
+    fn default() -> Self {
+        Self {
+            min_change: 150,
+            min_range: 200,
+            depart_pct: 70,
+            return_pct: 30,
+            median: 3,
+            side_agreement_pct: 80,
+        }
+    }
+}
+
+/// How index 1/2 map to the patient's sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sides {
+    /// Index 1 is the patient's left (slot 0 → "left").
+    OneIsLeft,
+    /// Index 1 is the patient's right.
+    OneIsRight,
+    /// Not known: "A" (index 1) and "B" (index 2).
+    Unknown,
+}
+
+impl Sides {
+    /// The name of slot `slot` (0 = index 1).
+    pub const fn name(self, slot: usize) -> &'static str {
+        match (self, slot) {
+            (Sides::OneIsLeft, 0) | (Sides::OneIsRight, 1) => "left",
+            (Sides::OneIsLeft, _) | (Sides::OneIsRight, _) => "right",
+            (Sides::Unknown, 0) => "A",
+            (Sides::Unknown, _) => "B",
+        }
+    }
+
+    /// `"patient"` when the names are the patient's sides, `"A/B"` otherwise.
+    pub const fn kind(self) -> &'static str {
+        match self {
+            Sides::Unknown => "A/B",
+            _ => "patient",
+        }
+    }
+}
+
+/// Names the sides from the tracks; `front` is the board's camera
+/// orientation (the patient faces the camera). See the module doc.
+pub fn name_sides(tracks: &[FrameTrack], front: bool, p: &PhysioParams) -> Sides {
+    if !front {
+        return Sides::Unknown;
+    }
+    // Votes: +1 where index 1's proximal end lies right of index 2's by a
+    // tenth of the torso length, −1 where left; arms and legs together.
+    let (mut right, mut left, mut seen) = (0u32, 0u32, 0u32);
+    for f in tracks {
+        let Some((neck, pelvis)) = f[Part::Torso.index()] else {
+            continue;
+        };
+        let torso = i64::from((pelvis.y - neck.y).abs().max((pelvis.x - neck.x).abs()));
+        for (a, b) in [
+            (Part::UpperArm1, Part::UpperArm2),
+            (Part::UpperLeg1, Part::UpperLeg2),
+        ] {
+            if let (Some((pa, _)), Some((pb, _))) = (f[a.index()], f[b.index()]) {
+                seen += 1;
+                let dx = i64::from(pa.x - pb.x);
+                if 10 * dx > torso {
+                    right += 1;
+                } else if 10 * dx < -torso {
+                    left += 1;
+                }
+            }
+        }
+    }
+    if seen == 0 {
+        return Sides::Unknown;
+    }
+    let need = seen * p.side_agreement_pct / 100;
+    if right >= need {
+        // Index 1 on the image's right is the patient's left.
+        Sides::OneIsLeft
+    } else if left >= need {
+        Sides::OneIsRight
+    } else {
+        Sides::Unknown
+    }
+}
+
+/// Min and max of an angle, tenths of a degree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Range {
+    /// Smallest angle.
+    pub min: Deci,
+    /// Largest angle.
+    pub max: Deci,
+}
+
+impl Range {
+    /// `max − min`.
+    pub fn span(self) -> Deci {
+        self.max - self.min
+    }
+}
+
+/// One repetition of a movement.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Repetition {
+    /// First frame (leaving rest).
+    pub start: usize,
+    /// One past the last frame (back at rest).
+    pub end: usize,
+    /// Per joint and slot, the angle range within the repetition.
+    pub rom: [[Option<Range>; 2]; 10],
+}
+
+/// One movement (an exercise) of the session.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Movement {
+    /// The joint whose angle changes most.
+    pub joint: Joint,
+    /// Indices of the sub-actions it covers.
+    pub segments: Vec<usize>,
+    /// Frames `[start, end)` it covers.
+    pub frames: Segment,
+    /// The repetitions found.
+    pub repetitions: Vec<Repetition>,
+    /// Per joint and slot, the angle range over the whole movement.
+    pub rom: [[Option<Range>; 2]; 10],
+    /// Mean repetition length, ms (0 without repetitions).
+    pub tempo_ms: u32,
+    /// Fastest change of the dominant angle, tenths of a degree per second.
+    pub peak_speed: Deci,
+}
+
+/// The physio numbers of a session.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Physio {
+    /// Movements in time order.
+    pub movements: Vec<Movement>,
+    /// How index 1/2 map to sides.
+    pub sides: Sides,
+}
+
+/// Median-filters `x` over `k` frames (odd), ignoring missing values;
+/// missing where no value is in the window.
+fn median_filter(x: &[Option<Deci>], k: usize) -> Vec<Option<Deci>> {
+    let h = k / 2;
+    let mut win = Vec::with_capacity(k);
+    (0..x.len())
+        .map(|t| {
+            win.clear();
+            win.extend(
+                x[t.saturating_sub(h)..(t + h + 1).min(x.len())]
+                    .iter()
+                    .flatten(),
+            );
+            if x[t].is_none() || win.is_empty() {
+                return None;
+            }
+            win.sort_unstable();
+            Some(win[win.len() / 2])
+        })
+        .collect()
+}
+
+fn range_of(x: &[Option<Deci>]) -> Option<Range> {
+    let mut it = x.iter().flatten();
+    let first = *it.next()?;
+    let (mut min, mut max) = (first, first);
+    for &v in it {
+        min = min.min(v);
+        max = max.max(v);
+    }
+    Some(Range { min, max })
+}
+
+/// Every angle signal of the clip, median-filtered, plus the pelvis height:
+/// `[joint][slot][frame]`.
+fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
+    let mut angles: Vec<FrameAngles> = tracks.iter().map(joint_angles).collect();
+    // Height: pelvis y relative to the highest pelvis, per mille of the
+    // median torso length.
+    let torso = |f: &FrameTrack| f[Part::Torso.index()].map(|(a, b)| a.dist2(b).max(1));
+    let mut lengths: Vec<i64> = tracks.iter().filter_map(torso).collect();
+    lengths.sort_unstable();
+    if let Some(&l2) = lengths.get(lengths.len() / 2) {
+        let len = i64::try_from(crate::pipeline::segment::isqrt_u64(
+            u64::try_from(l2).unwrap_or(1),
+        ))
+        .unwrap_or(1)
+        .max(1);
+        let ys: Vec<Option<i64>> = tracks
+            .iter()
+            .map(|f| f[Part::Torso.index()].map(|(_, p)| i64::from(p.y)))
+            .collect();
+        if let Some(top) = ys.iter().flatten().min().copied() {
+            for (a, y) in angles.iter_mut().zip(&ys) {
+                a[5][0] = y.and_then(|y| Deci::try_from((y - top) * 1000 / len).ok());
+            }
+        }
+    }
+    // Tilts: acos(length / full length), full length the 95th percentile.
+    let limbs = [
+        [Part::UpperArm1, Part::UpperArm2],
+        [Part::LowerArm1, Part::LowerArm2],
+        [Part::UpperLeg1, Part::UpperLeg2],
+        [Part::LowerLeg1, Part::LowerLeg2],
+    ];
+    for (i, pair) in limbs.iter().enumerate() {
+        for (k, part) in pair.iter().enumerate() {
+            let len = |f: &FrameTrack| {
+                f[part.index()].map(|(a, b)| {
+                    i64::try_from(crate::pipeline::segment::isqrt_u64(
+                        u64::try_from(a.dist2(b)).unwrap_or(0),
+                    ))
+                    .unwrap_or(0)
+                })
+            };
+            let mut all: Vec<i64> = tracks.iter().filter_map(len).collect();
+            if all.is_empty() {
+                continue;
+            }
+            all.sort_unstable();
+            let full = all[(all.len() * 95 / 100).min(all.len() - 1)].max(1);
+            for (a, f) in angles.iter_mut().zip(tracks) {
+                a[6 + i][k] = len(f).and_then(|l| {
+                    let l = l.min(full);
+                    let across = i64::try_from(crate::pipeline::segment::isqrt_u64(
+                        u64::try_from(full * full - l * l).unwrap_or(0),
+                    ))
+                    .unwrap_or(0);
+                    angle_between((l, 0), (l, across))
+                });
+            }
+        }
+    }
+    (0..10)
+        .map(|j| {
+            let side = |s: usize| {
+                let raw: Vec<Option<Deci>> = angles.iter().map(|a| a[j][s]).collect();
+                median_filter(&raw, k.max(1) | 1)
+            };
+            [side(0), side(1)]
+        })
+        .collect()
+}
+
+/// The dominant signal of joint `j` over frames `r`: the side whose angle
+/// spans more there (one arm may curl while the other hangs).
+fn dominant_signal(sig: &[[Vec<Option<Deci>>; 2]], j: usize, r: Segment) -> Vec<Option<Deci>> {
+    let span = |k: usize| range_of(&sig[j][k][r.start..r.end]).map_or(-1, Range::span);
+    let k = usize::from(span(1) > span(0));
+    sig[j][k][r.start..r.end].to_vec()
+}
+
+/// Repetitions of joint `j` over frames `r`, on both sides: sides that move
+/// together (most repetitions of one overlap one of the other: jumping
+/// jacks, two-arm raises) count once, on the side with more; sides that
+/// take turns (alternating knee raises) add up. Offsets are relative to
+/// `r.start`.
+fn count_sides(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    j: usize,
+    r: Segment,
+    p: &PhysioParams,
+) -> Vec<(usize, usize)> {
+    let a = count(&sig[j][0][r.start..r.end], p);
+    let b = count(&sig[j][1][r.start..r.end], p);
+    if a.is_empty() || b.is_empty() {
+        return if a.len() >= b.len() { a } else { b };
+    }
+    let overlaps = |x: &(usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
+    let shared = a.iter().filter(|x| overlaps(x)).count();
+    if 2 * shared >= a.len().min(b.len()) {
+        if a.len() >= b.len() {
+            a
+        } else {
+            b
+        }
+    } else {
+        let mut all = a;
+        all.extend(b);
+        all.sort_unstable();
+        all
+    }
+}
+
+/// Counts repetitions on `x` (see the module doc); frame offsets are
+/// relative to `x`.
+fn count(x: &[Option<Deci>], p: &PhysioParams) -> Vec<(usize, usize)> {
+    let Some(r) = range_of(x) else {
+        return Vec::new();
+    };
+    if r.span() < p.min_range {
+        return Vec::new();
+    }
+    let Some(rest) = x.iter().flatten().next().copied() else {
+        return Vec::new();
+    };
+    // Rest is the nearer end of the range.
+    let rest_low = rest - r.min <= r.max - rest;
+    let level = |pct: i32| {
+        if rest_low {
+            r.min + r.span() * pct / 100
+        } else {
+            r.max - r.span() * pct / 100
+        }
+    };
+    let (depart, back) = (level(p.depart_pct), level(p.return_pct));
+    let beyond = |v: Deci, l: Deci| if rest_low { v >= l } else { v <= l };
+    let mut reps = Vec::new();
+    let (mut out, mut left_rest) = (false, 0usize);
+    for (t, v) in x.iter().enumerate() {
+        let Some(v) = *v else { continue };
+        if !out {
+            if !beyond(v, back) {
+                left_rest = t + 1;
+            }
+            if beyond(v, depart) {
+                out = true;
+            }
+        } else if !beyond(v, back) {
+            reps.push((left_rest.min(t), t + 1));
+            out = false;
+            left_rest = t + 1;
+        }
+    }
+    reps
+}
+
+/// The physio numbers of a clip: `tracks` from the association, `segments`
+/// from §2.1, `fps_milli` the frame rate ×1000, `front` the camera
+/// orientation.
+pub fn analyse(
+    tracks: &[FrameTrack],
+    segments: &[Segment],
+    fps_milli: u64,
+    front: bool,
+    p: &PhysioParams,
+) -> Physio {
+    let sides = name_sides(tracks, front, p);
+    let n = tracks.len();
+    let sig = signals(tracks, p.median);
+    // The dominant joint of each sub-action, or None for a hold.
+    let dominant: Vec<Option<usize>> = segments
+        .iter()
+        .map(|s| {
+            let (s0, s1) = (s.start.min(n), s.end.min(n));
+            (0..10)
+                .filter_map(|j| {
+                    let change = (0..2)
+                        .filter_map(|k| range_of(&sig[j][k][s0..s1]).map(Range::span))
+                        .max()?;
+                    (change >= p.min_change).then_some((change, j))
+                })
+                .max()
+                .map(|(_, j)| j)
+        })
+        .collect();
+    // Runs of sub-actions with one dominant joint, holds attached.
+    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    let mut pending_holds: Vec<usize> = Vec::new();
+    for (i, d) in dominant.iter().enumerate() {
+        match d {
+            None => pending_holds.push(i),
+            Some(j) => match groups.last_mut() {
+                Some((g, members)) if g == j => {
+                    members.append(&mut pending_holds);
+                    members.push(i);
+                }
+                _ => {
+                    if let Some((_, members)) = groups.last_mut() {
+                        members.append(&mut pending_holds);
+                    }
+                    let mut members = std::mem::take(&mut pending_holds);
+                    members.push(i);
+                    groups.push((*j, members));
+                }
+            },
+        }
+    }
+    if let Some((_, members)) = groups.last_mut() {
+        members.append(&mut pending_holds);
+    }
+    let movements = groups
+        .into_iter()
+        .map(|(j, members)| {
+            let start = members
+                .iter()
+                .map(|&i| segments[i].start)
+                .min()
+                .unwrap_or(0)
+                .min(n);
+            let end = members
+                .iter()
+                .map(|&i| segments[i].end)
+                .max()
+                .unwrap_or(0)
+                .min(n);
+            let frames = Segment { start, end };
+            let x = dominant_signal(&sig, j, frames);
+            let reps: Vec<Repetition> = count_sides(&sig, j, frames, p)
+                .into_iter()
+                .map(|(a, b)| {
+                    let (a, b) = (start + a, start + b);
+                    Repetition {
+                        start: a,
+                        end: b,
+                        rom: rom_over(&sig, a, b),
+                    }
+                })
+                .collect();
+            let tempo_ms = if reps.is_empty() {
+                0
+            } else {
+                let frames: usize = reps.iter().map(|r| r.end - r.start).sum();
+                let ms = frames as u64 * 1_000_000 / fps_milli.max(1) / reps.len() as u64;
+                u32::try_from(ms).unwrap_or(u32::MAX)
+            };
+            let peak_speed = peak_speed(&x, fps_milli);
+            Movement {
+                joint: Joint::ALL[j],
+                segments: members,
+                frames,
+                repetitions: reps,
+                rom: rom_over(&sig, start, end),
+                tempo_ms,
+                peak_speed,
+            }
+        })
+        .collect();
+    Physio { movements, sides }
+}
+
+fn rom_over(sig: &[[Vec<Option<Deci>>; 2]], a: usize, b: usize) -> [[Option<Range>; 2]; 10] {
+    let mut out = [[None; 2]; 10];
+    for (j, row) in out.iter_mut().enumerate() {
+        for (k, cell) in row.iter_mut().enumerate() {
+            if (j == 4 || j == 5) && k == 1 {
+                continue;
+            }
+            *cell = range_of(&sig[j][k][a.min(b)..b]);
+        }
+    }
+    out
+}
+
+/// Fastest change of `x` over two frames, tenths of a degree per second.
+fn peak_speed(x: &[Option<Deci>], fps_milli: u64) -> Deci {
+    let best = x
+        .windows(3)
+        .filter_map(|w| Some((w[2]? - w[0]?).abs()))
+        .max()
+        .unwrap_or(0);
+    let per_s = i64::from(best) * i64::try_from(fps_milli).unwrap_or(0) / 2000;
+    Deci::try_from(per_s).unwrap_or(Deci::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cordic_matches_the_quadrants() {
+        let deg = |y: i64, x: i64| (atan2_q16(y, x) * 100 + (1 << 15)) >> 16;
+        assert_eq!(deg(0, 5), 0);
+        assert_eq!(deg(5, 5), 4500);
+        assert_eq!(deg(5, 0), 9000);
+        assert_eq!(deg(5, -5), 13500);
+        assert_eq!(deg(0, -5), 18000);
+        assert_eq!(deg(-5, -5), -13500);
+        assert_eq!(deg(-5, 0), -9000);
+        assert_eq!(deg(-1, 1732), -3); // −0.0331°
+    }
+
+    #[test]
+    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    fn cordic_is_within_a_hundredth_of_a_degree() {
+        for i in 0..720 {
+            let a = f64::from(i) * 0.5_f64.to_radians();
+            let (x, y) = (
+                (a.cos() * 4000.0).round() as i64,
+                (a.sin() * 4000.0).round() as i64,
+            );
+            let want = (y as f64).atan2(x as f64).to_degrees();
+            let got = atan2_q16(y, x) as f64 / 65536.0;
+            let mut d = (got - want).abs();
+            if d > 180.0 {
+                d = 360.0 - d;
+            }
+            assert!(d < 0.01, "{i}: {got} vs {want}");
+        }
+    }
+
+    fn seg(a: (i32, i32), b: (i32, i32)) -> PartSeg {
+        Some((Pt::px(a.0, a.1), Pt::px(b.0, b.1)))
+    }
+
+    /// A stick figure: arm 1 raised by `arm` degrees, elbow 1 bent by `elbow`.
+    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    fn figure(arm: f64, elbow: f64) -> FrameTrack {
+        let mut f: FrameTrack = [None; 10];
+        f[Part::Torso.index()] = seg((100, 50), (100, 150));
+        let (sx, sy) = (120.0, 55.0);
+        let a = arm.to_radians();
+        let (ex, ey) = (sx + 50.0 * a.sin(), sy + 50.0 * a.cos());
+        let b = (arm + elbow).to_radians();
+        let (wx, wy) = (ex + 40.0 * b.sin(), ey + 40.0 * b.cos());
+        let r = |v: f64| v.round() as i32;
+        f[Part::UpperArm1.index()] = seg((r(sx), r(sy)), (r(ex), r(ey)));
+        f[Part::LowerArm1.index()] = seg((r(ex), r(ey)), (r(wx), r(wy)));
+        f[Part::UpperArm2.index()] = seg((80, 55), (80, 105));
+        f
+    }
+
+    #[test]
+    fn angles_follow_the_convention() {
+        let a = joint_angles(&figure(90.0, 30.0));
+        assert!((a[0][0].unwrap() - 900).abs() <= 15, "{a:?}");
+        assert!((a[1][0].unwrap() - 300).abs() <= 15, "{a:?}");
+        assert_eq!(a[0][1], Some(0), "the other arm hangs");
+        assert_eq!(a[4][0], Some(0), "upright trunk");
+        assert_eq!(a[2], [None, None], "no legs");
+    }
+
+    #[test]
+    #[allow(clippy::float_arithmetic)]
+    fn counts_repetitions_and_groups_movements() {
+        // Three arm raises (0 → 90 → 0 over 40 frames, a 10-frame rest).
+        let mut tracks = Vec::new();
+        let mut segments = Vec::new();
+        for _ in 0..3 {
+            for half in [0, 1] {
+                let start = tracks.len();
+                for t in 0..20 {
+                    let u = f64::from(t) / 19.0;
+                    let arm = if half == 0 {
+                        90.0 * u
+                    } else {
+                        90.0 * (1.0 - u)
+                    };
+                    tracks.push(figure(arm, 0.0));
+                }
+                segments.push(Segment {
+                    start,
+                    end: tracks.len(),
+                });
+            }
+            let start = tracks.len();
+            tracks.extend((0..10).map(|_| figure(0.0, 0.0)));
+            segments.push(Segment {
+                start,
+                end: tracks.len(),
+            });
+        }
+        let p = analyse(&tracks, &segments, 25_000, true, &PhysioParams::default());
+        assert_eq!(p.movements.len(), 1, "{p:?}");
+        let m = &p.movements[0];
+        assert_eq!(m.joint, Joint::Shoulder);
+        assert_eq!(m.segments, (0..9).collect::<Vec<_>>());
+        assert_eq!(m.repetitions.len(), 3);
+        let rom = m.rom[0][0].unwrap();
+        assert!(rom.min <= 10 && (rom.max - 900).abs() <= 15, "{rom:?}");
+        // 90° in 19 frames at 25 fps: about 118°/s.
+        assert!((m.peak_speed - 1184).abs() <= 60, "{}", m.peak_speed);
+        // Index 1's shoulder is right of index 2's: the patient's left.
+        assert_eq!(p.sides, Sides::OneIsLeft);
+        let side = analyse(&tracks, &segments, 25_000, false, &PhysioParams::default());
+        assert_eq!(side.sides, Sides::Unknown);
+    }
+
+    #[test]
+    fn nothing_tracked_gives_nothing() {
+        let tracks = vec![[None; 10]; 30];
+        let segments = [Segment { start: 0, end: 30 }];
+        let p = analyse(&tracks, &segments, 25_000, true, &PhysioParams::default());
+        assert!(p.movements.is_empty());
+        assert_eq!(p.sides, Sides::Unknown);
+    }
+}
