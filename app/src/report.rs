@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::pipeline::parts::{FrameTrack, Part, COORD_ONE};
+use crate::pipeline::physio::{Joint, Physio, Range, Sides};
 use crate::pipeline::segment::ANGLE_ONE;
 use crate::summarize::Summary;
 
@@ -46,6 +47,141 @@ pub struct CardJson {
     pub file: String,
 }
 
+/// Min, max and range of one angle, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RomJson {
+    /// Smallest angle.
+    pub min: f64,
+    /// Largest angle.
+    pub max: f64,
+    /// `max − min`.
+    pub range: f64,
+}
+
+/// One movement of the session (issue "physio numbers"; names fixed for
+/// outside tools).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MovementJson {
+    /// What moves, e.g. `"elbow flexion"`.
+    pub name: String,
+    /// Indices into `segments` it covers.
+    pub segments: Vec<usize>,
+    /// Full cycles counted.
+    pub repetitions: usize,
+    /// Per joint (`shoulder`, `elbow`, `hip`, `knee`, `trunk`), per side
+    /// (`left`/`right`, or `A`/`B`; `trunk` has `both`), over the movement.
+    pub rom: BTreeMap<String, BTreeMap<String, RomJson>>,
+    /// Mean seconds per repetition; `null` without repetitions.
+    pub tempo_s: Option<f64>,
+    /// Fastest change of the counted angle, degrees per second.
+    pub peak_speed_deg_s: f64,
+}
+
+/// The physio numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhysioJson {
+    /// Movements in time order.
+    pub movements: Vec<MovementJson>,
+    /// `"patient"` when sides are the patient's left and right, `"A/B"`
+    /// when they could not be told.
+    pub sides: String,
+}
+
+impl PhysioJson {
+    /// The report form of `p`.
+    pub fn new(p: &Physio) -> Self {
+        let movements = p
+            .movements
+            .iter()
+            .map(|m| MovementJson {
+                name: m.joint.movement().to_string(),
+                segments: m.segments.clone(),
+                repetitions: m.repetitions.len(),
+                rom: rom_json(&m.rom, p.sides),
+                tempo_s: (m.tempo_ms > 0).then(|| f64::from(m.tempo_ms) / 1000.0),
+                peak_speed_deg_s: f64::from(m.peak_speed) / 10.0,
+            })
+            .collect();
+        Self {
+            movements,
+            sides: p.sides.kind().to_string(),
+        }
+    }
+}
+
+/// The angles of a ROM table, by joint name and side name.
+fn rom_json(
+    rom: &[[Option<Range>; 2]; 10],
+    sides: Sides,
+) -> BTreeMap<String, BTreeMap<String, RomJson>> {
+    let deg = |v: i32| f64::from(v) / 10.0;
+    let mut out = BTreeMap::new();
+    for (j, joint) in Joint::ALL.iter().enumerate() {
+        if !joint.is_angle() {
+            continue;
+        }
+        let mut per_side = BTreeMap::new();
+        for (k, r) in rom[j].iter().enumerate() {
+            if let Some(r) = r {
+                let side = if joint.is_paired() {
+                    sides.name(k)
+                } else {
+                    "both"
+                };
+                per_side.insert(
+                    side.to_string(),
+                    RomJson {
+                        min: deg(r.min),
+                        max: deg(r.max),
+                        range: deg(r.span()),
+                    },
+                );
+            }
+        }
+        if !per_side.is_empty() {
+            out.insert(joint.name().to_string(), per_side);
+        }
+    }
+    out
+}
+
+/// `numbers.csv` of the archive: one row per repetition, joint and side —
+/// `movement,repetition,side,joint,min_deg,max_deg,range_deg,duration_s`.
+pub fn numbers_csv(p: &Physio, fps_milli: u64) -> String {
+    let mut out =
+        String::from("movement,repetition,side,joint,min_deg,max_deg,range_deg,duration_s\n");
+    for m in &p.movements {
+        for (i, rep) in m.repetitions.iter().enumerate() {
+            let secs = (rep.end - rep.start) as f64 * 1000.0 / fps_milli.max(1) as f64;
+            for (j, joint) in Joint::ALL.iter().enumerate() {
+                if !joint.is_angle() {
+                    continue;
+                }
+                for (k, r) in rep.rom[j].iter().enumerate() {
+                    let Some(r) = r else { continue };
+                    let side = if joint.is_paired() {
+                        p.sides.name(k)
+                    } else {
+                        "both"
+                    };
+                    out.push_str(&format!(
+                        "{},{},{},{},{:.1},{:.1},{:.1},{:.2}\n",
+                        m.joint.movement(),
+                        i + 1,
+                        side,
+                        joint.name(),
+                        f64::from(r.min) / 10.0,
+                        f64::from(r.max) / 10.0,
+                        f64::from(r.span()) / 10.0,
+                        secs
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Measured memory use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MemoryJson {
@@ -77,6 +213,9 @@ pub struct Report {
     /// The cards.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cards: Option<Vec<CardJson>>,
+    /// What a physiotherapist reads off the session.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physio: Option<PhysioJson>,
     /// Wall time per stage, in milliseconds; `total` always present.
     pub timing_ms: BTreeMap<String, f64>,
     /// Memory.
@@ -105,6 +244,7 @@ impl Report {
             parts: summary.parts.as_ref().map(|p| parts_json(p, summary.scale)),
             parts_source: summary.parts_source.clone(),
             cards: None,
+            physio: summary.physio.as_ref().map(PhysioJson::new),
             timing_ms: BTreeMap::new(),
             memory,
         }
@@ -170,5 +310,56 @@ mod tests {
             keys,
             ["input", "kinogram_report", "memory", "timing_ms"].map(String::from)
         );
+    }
+
+    #[test]
+    fn physio_numbers_use_the_outside_names() {
+        use crate::pipeline::physio::{Movement, Repetition};
+        let mut rom = [[None; 2]; 10];
+        rom[1] = [
+            Some(Range {
+                min: 100,
+                max: 1350,
+            }),
+            None,
+        ];
+        rom[4][0] = Some(Range { min: 0, max: 20 });
+        let m = Movement {
+            joint: Joint::Elbow,
+            segments: vec![0, 1],
+            frames: crate::summarize::Segment { start: 0, end: 50 },
+            repetitions: vec![Repetition {
+                start: 5,
+                end: 30,
+                rom,
+            }],
+            rom,
+            tempo_ms: 1000,
+            peak_speed: 1800,
+        };
+        let p = Physio {
+            movements: vec![m],
+            sides: Sides::OneIsRight,
+        };
+        let v = serde_json::to_value(PhysioJson::new(&p)).unwrap();
+        assert_eq!(v["sides"], "patient");
+        let m = &v["movements"][0];
+        assert_eq!(m["name"], "elbow flexion");
+        assert_eq!(m["repetitions"], 1);
+        assert_eq!(m["rom"]["elbow"]["right"]["range"], 125.0);
+        assert_eq!(m["rom"]["trunk"]["both"]["max"], 2.0);
+        assert_eq!(m["tempo_s"], 1.0);
+        let csv = numbers_csv(&p, 25_000);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(
+            lines[0],
+            "movement,repetition,side,joint,min_deg,max_deg,range_deg,duration_s"
+        );
+        assert_eq!(
+            lines[1],
+            "elbow flexion,1,right,elbow,10.0,135.0,125.0,1.00"
+        );
+        assert_eq!(lines[2], "elbow flexion,1,both,trunk,0.0,2.0,2.0,1.00");
+        assert_eq!(lines.len(), 3);
     }
 }

@@ -35,6 +35,9 @@ pub struct Summary {
     /// Which stage produced [`Self::parts`], e.g. `"classical: best
     /// candidates"`.
     pub parts_source: Option<String>,
+    /// The physio numbers, from associated tracks only (best candidates
+    /// swap sides from frame to frame).
+    pub physio: Option<crate::pipeline::physio::Physio>,
 }
 
 /// Runs every whole-clip stage that is built over `rec`'s per-frame state.
@@ -60,6 +63,7 @@ pub fn summarize(rec: &Recorder) -> Summary {
         parts_source: rec
             .detector_name()
             .map(|d| format!("{d}: best candidates per frame")),
+        physio: None,
     }
 }
 

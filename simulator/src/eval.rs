@@ -670,6 +670,7 @@ mod tests {
             parts: None,
             parts_source: None,
             cards: None,
+            physio: None,
             timing_ms: BTreeMap::new(),
             memory: MemoryJson {
                 peak_heap_bytes: 0,
