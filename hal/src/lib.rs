@@ -14,7 +14,6 @@ pub mod button;
 pub mod display;
 pub mod error;
 pub mod frame;
-#[cfg(feature = "serial")]
 pub mod linux;
 pub mod mailbox;
 pub mod printer;
