@@ -1,7 +1,14 @@
 //! Board configuration: one TOML file per board under `board-configs/`, read
 //! with unknown fields rejected and validated once into a [`BoardConfig`].
+//!
+//! Fields added for the real devices (camera backend and device, GPIO
+//! lines, serial ports, storage, landmark model) are all optional or
+//! defaulted, so a file that names only what the simulator needs (as
+//! `sim.toml` does) stays valid. A rejected file's error names the file,
+//! the line and the key (`board-configs/x.toml:12: camera.fps: must be
+//! 1..=120`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
@@ -17,23 +24,46 @@ pub enum ConfigError {
         source: std::io::Error,
     },
     /// The file is not valid TOML for a board configuration.
-    #[error("{path}: {message}")]
+    #[error("{path}:{line}: {key}{sep}{message}", line = fmt_line(*.line), sep = if key.is_empty() { "" } else { ": " })]
     Parse {
         /// The file.
         path: String,
+        /// 1-based line of the offending text, if the parser gave a place.
+        line: Option<usize>,
+        /// The dotted key at that place (`camera.fps`), or empty.
+        key: String,
         /// The parser's message.
         message: String,
     },
     /// A value is out of range.
-    #[error("{path}: {field}: {message}")]
+    #[error("{path}:{line}: {field}: {message}", line = fmt_line(*.line))]
     Invalid {
         /// The file.
         path: String,
+        /// 1-based line of the key, if it is written in the file.
+        line: Option<usize>,
         /// The offending field.
         field: &'static str,
         /// What is wrong with it.
         message: String,
     },
+}
+
+fn fmt_line(line: Option<usize>) -> String {
+    line.map_or_else(|| "?".to_string(), |l| l.to_string())
+}
+
+/// Which capture stack the camera uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraBackend {
+    /// A V4L2 node (USB UVC webcams), `linuxvideo`.
+    #[default]
+    V4l2,
+    /// libcamera (CSI cameras on a Raspberry Pi 5).
+    Libcamera,
+    /// Files and synthetic scenes (the simulator).
+    Sim,
 }
 
 /// Camera negotiation: what the board asks its camera for.
@@ -46,6 +76,28 @@ pub struct CameraConfig {
     pub height: u32,
     /// Capture rate in frames per second.
     pub fps: u32,
+    /// Capture stack.
+    #[serde(default)]
+    pub backend: CameraBackend,
+    /// V4L2: the device node (default `/dev/video0`); libcamera: the
+    /// camera's index in libcamera's list as a number (default `0`).
+    #[serde(default)]
+    pub device: Option<String>,
+}
+
+impl CameraConfig {
+    /// The V4L2 node to open.
+    pub fn v4l2_device(&self) -> &str {
+        self.device.as_deref().unwrap_or("/dev/video0")
+    }
+
+    /// The libcamera camera index.
+    pub fn libcamera_index(&self) -> usize {
+        self.device
+            .as_deref()
+            .and_then(|d| d.parse().ok())
+            .unwrap_or(0)
+    }
 }
 
 /// The processing resolution: frames larger than this are reduced by an
@@ -59,6 +111,33 @@ pub struct WorkingConfig {
     pub max_height: u32,
 }
 
+/// A GPIO line: `chip` + `line` (offset), or `line_name`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GpioLine {
+    /// Chip: `gpiochip0` or a path such as `/dev/gpiochip4`.
+    #[serde(default)]
+    pub chip: Option<String>,
+    /// Offset of the line on the chip.
+    #[serde(default)]
+    pub line: Option<u32>,
+    /// Line name (e.g. `GPIO17` on a Raspberry Pi), instead of chip + line.
+    #[serde(default)]
+    pub line_name: Option<String>,
+    /// The line is active when low.
+    #[serde(default)]
+    pub active_low: bool,
+}
+
+impl GpioLine {
+    fn check(&self) -> Result<(), &'static str> {
+        match (&self.chip, self.line, &self.line_name) {
+            (Some(_), Some(_), None) | (None, None, Some(_)) => Ok(()),
+            _ => Err("give either chip and line, or line_name"),
+        }
+    }
+}
+
 /// The e-ink panel.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -67,6 +146,36 @@ pub struct DisplayConfig {
     pub width: u32,
     /// Panel height in pixels.
     pub height: u32,
+    /// Serial port of a UART panel (e.g. `/dev/serial0`); none on the
+    /// simulator.
+    #[serde(default)]
+    pub port: Option<String>,
+    /// Baud rate of the UART panel.
+    #[serde(default = "default_panel_baud")]
+    pub baud: u32,
+    /// The module's WAKE_UP line.
+    #[serde(default)]
+    pub wake: Option<GpioLine>,
+    /// The module's RESET line.
+    #[serde(default)]
+    pub reset: Option<GpioLine>,
+}
+
+fn default_panel_baud() -> u32 {
+    115_200
+}
+
+/// Serial flow control for the printer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FlowControl {
+    /// None.
+    #[default]
+    None,
+    /// RTS/CTS.
+    Hardware,
+    /// XON/XOFF.
+    Xonxoff,
 }
 
 /// The thermal printer, if the board has one.
@@ -75,9 +184,43 @@ pub struct DisplayConfig {
 pub struct PrinterConfig {
     /// Printable width in dots.
     pub width_dots: u32,
+    /// Serial port of a serial printer.
+    #[serde(default)]
+    pub port: Option<String>,
+    /// USB printer device file (`/dev/usb/lp0`), instead of `port`.
+    #[serde(default)]
+    pub lp_device: Option<String>,
+    /// Baud rate of a serial printer.
+    #[serde(default = "default_printer_baud")]
+    pub baud: u32,
+    /// Flow control of a serial printer.
+    #[serde(default)]
+    pub flow_control: FlowControl,
+    /// Ask a serial printer for its paper status before each print.
+    #[serde(default)]
+    pub paper_status: bool,
 }
 
-/// Button timing, in milliseconds.
+fn default_printer_baud() -> u32 {
+    9600
+}
+
+/// Pull resistor of the button line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Bias {
+    /// Pull up: a button to ground.
+    #[default]
+    PullUp,
+    /// Pull down.
+    PullDown,
+    /// No pull.
+    Disabled,
+    /// As the firmware left it.
+    AsIs,
+}
+
+/// The record button: its line and timing, in milliseconds.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ButtonConfig {
@@ -85,6 +228,104 @@ pub struct ButtonConfig {
     pub long_press_ms: u32,
     /// Two short presses closer than this are a double press.
     pub double_press_ms: u32,
+    /// GPIO chip (with `line`).
+    #[serde(default)]
+    pub chip: Option<String>,
+    /// Line offset on `chip`.
+    #[serde(default)]
+    pub line: Option<u32>,
+    /// Line name, instead of chip + line.
+    #[serde(default)]
+    pub line_name: Option<String>,
+    /// Pressed when low (a button to ground with a pull-up).
+    #[serde(default = "yes")]
+    pub active_low: bool,
+    /// Pull resistor.
+    #[serde(default)]
+    pub bias: Bias,
+    /// Debounce period.
+    #[serde(default = "default_debounce_ms")]
+    pub debounce_ms: u32,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_debounce_ms() -> u32 {
+    20
+}
+
+impl ButtonConfig {
+    /// The button's line, if the board wires one.
+    pub fn gpio(&self) -> Option<GpioLine> {
+        if self.chip.is_none() && self.line.is_none() && self.line_name.is_none() {
+            return None;
+        }
+        Some(GpioLine {
+            chip: self.chip.clone(),
+            line: self.line,
+            line_name: self.line_name.clone(),
+            active_low: self.active_low,
+        })
+    }
+}
+
+/// Where recordings and cards are stored.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StorageConfig {
+    /// Folder for cards and reports.
+    pub folder: PathBuf,
+    /// Keep the raw clip after the cards are made (off: the clip is never
+    /// written, DESIGN.md "the raw clip is not kept").
+    #[serde(default)]
+    pub keep_raw_video: bool,
+}
+
+impl Default for StorageConfig {
+    fn default() -> Self {
+        Self {
+            folder: PathBuf::from("kinogram-out"),
+            keep_raw_video: false,
+        }
+    }
+}
+
+/// Which landmark network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LandmarkModel {
+    /// BlazePose GHUM lite.
+    #[default]
+    Lite,
+    /// BlazePose GHUM full.
+    Full,
+}
+
+/// The landmark network's settings.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LandmarkConfig {
+    /// Model size.
+    #[serde(default)]
+    pub model: LandmarkModel,
+    /// Run the network on every `stride`-th frame.
+    #[serde(default = "one")]
+    pub stride: u32,
+}
+
+fn one() -> u32 {
+    1
+}
+
+impl Default for LandmarkConfig {
+    fn default() -> Self {
+        Self {
+            model: LandmarkModel::Lite,
+            stride: 1,
+        }
+    }
 }
 
 /// Where the camera looks at the patient from.
@@ -117,12 +358,83 @@ pub struct BoardConfig {
     pub display: DisplayConfig,
     /// Printer, if fitted.
     pub printer: Option<PrinterConfig>,
-    /// Button timing.
+    /// Button.
     pub button: ButtonConfig,
+    /// Status LED (on while recording), if fitted.
+    #[serde(default)]
+    pub led: Option<GpioLine>,
+    /// Storage.
+    #[serde(default)]
+    pub storage: StorageConfig,
+    /// Landmark network.
+    #[serde(default)]
+    pub landmark: LandmarkConfig,
 }
 
 /// Smallest budget we accept: below this not even a short clip fits.
 pub const MIN_BUDGET_BYTES: u64 = 4 << 20;
+
+/// 1-based line of byte offset `at` in `text`.
+fn line_of(text: &str, at: usize) -> usize {
+    text.as_bytes()[..at.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// The table header (`[camera]` → `camera`) in force at line `line`.
+fn table_at(text: &str, line: usize) -> Option<String> {
+    text.lines()
+        .take(line)
+        .filter_map(|l| {
+            let t = l.trim();
+            (t.starts_with('[') && !t.starts_with("[["))
+                .then(|| t.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+        })
+        .last()
+}
+
+/// The dotted key written on line `line` (`key = ...` under a table).
+fn key_at(text: &str, line: usize) -> String {
+    let Some(l) = text.lines().nth(line.saturating_sub(1)) else {
+        return String::new();
+    };
+    let t = l.trim();
+    if t.starts_with('[') {
+        return t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+    }
+    let key = t.split('=').next().unwrap_or("").trim();
+    match table_at(text, line) {
+        Some(table) if !key.is_empty() => format!("{table}.{key}"),
+        _ => key.to_string(),
+    }
+}
+
+/// The line where dotted `field` (`camera.fps`, `printer`) is written.
+fn line_of_key(text: &str, field: &str) -> Option<usize> {
+    let (table, key) = match field.rsplit_once('.') {
+        Some((t, k)) => (Some(t), k),
+        None => (None, field),
+    };
+    let mut current: Option<String> = None;
+    for (i, l) in text.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            let name = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            if table.is_none() && name == key {
+                return Some(i + 1);
+            }
+            current = Some(name);
+            continue;
+        }
+        let k = t.split('=').next().unwrap_or("").trim();
+        if k == key && current.as_deref() == table {
+            return Some(i + 1);
+        }
+    }
+    None
+}
 
 impl BoardConfig {
     /// Reads and validates a board file.
@@ -137,18 +449,24 @@ impl BoardConfig {
 
     /// Parses and validates board TOML; `path` names it in errors.
     pub fn parse(text: &str, path: &str) -> Result<Self, ConfigError> {
-        let cfg: BoardConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
-            path: path.to_string(),
-            message: e.message().to_string(),
+        let cfg: BoardConfig = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            ConfigError::Parse {
+                path: path.to_string(),
+                line,
+                key: line.map(|l| key_at(text, l)).unwrap_or_default(),
+                message: e.message().trim().to_string(),
+            }
         })?;
-        cfg.validate(path)?;
+        cfg.validate(text, path)?;
         Ok(cfg)
     }
 
-    fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        let bad = |field, message: &str| {
+    fn validate(&self, text: &str, path: &str) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, message: &str| {
             Err(ConfigError::Invalid {
                 path: path.to_string(),
+                line: line_of_key(text, field),
                 field,
                 message: message.to_string(),
             })
@@ -160,29 +478,85 @@ impl BoardConfig {
             return bad("max_recording_s", "must be 1..=600");
         }
         let c = &self.camera;
-        if c.width == 0
-            || c.height == 0
-            || !c.width.is_multiple_of(2)
-            || !c.height.is_multiple_of(2)
-        {
-            return bad("camera", "width and height must be even and non-zero");
+        if c.width == 0 || !c.width.is_multiple_of(2) {
+            return bad("camera.width", "must be even and non-zero");
+        }
+        if c.height == 0 || !c.height.is_multiple_of(2) {
+            return bad("camera.height", "must be even and non-zero");
         }
         if c.fps == 0 || c.fps > 120 {
             return bad("camera.fps", "must be 1..=120");
         }
-        if self.working.max_width < 32 || self.working.max_height < 32 {
-            return bad("working", "max_width and max_height must be at least 32");
+        if c.backend == CameraBackend::Libcamera
+            && c.device
+                .as_deref()
+                .is_some_and(|d| d.parse::<usize>().is_err())
+        {
+            return bad(
+                "camera.device",
+                "libcamera cameras are named by index (0, 1, ...)",
+            );
         }
-        if self.display.width == 0 || self.display.height == 0 {
-            return bad("display", "width and height must be non-zero");
+        if self.working.max_width < 32 {
+            return bad("working.max_width", "must be at least 32");
+        }
+        if self.working.max_height < 32 {
+            return bad("working.max_height", "must be at least 32");
+        }
+        let d = &self.display;
+        if d.width == 0 {
+            return bad("display.width", "must be non-zero");
+        }
+        if d.height == 0 {
+            return bad("display.height", "must be non-zero");
+        }
+        if d.baud == 0 {
+            return bad("display.baud", "must be non-zero");
+        }
+        if d.wake.as_ref().is_some_and(|l| l.check().is_err()) {
+            return bad("display.wake", "give either chip and line, or line_name");
+        }
+        if d.reset.as_ref().is_some_and(|l| l.check().is_err()) {
+            return bad("display.reset", "give either chip and line, or line_name");
         }
         if let Some(p) = &self.printer {
             if p.width_dots == 0 || !p.width_dots.is_multiple_of(8) {
                 return bad("printer.width_dots", "must be a non-zero multiple of 8");
             }
+            if p.port.is_some() && p.lp_device.is_some() {
+                return bad(
+                    "printer.lp_device",
+                    "give either port or lp_device, not both",
+                );
+            }
+            if p.baud == 0 {
+                return bad("printer.baud", "must be non-zero");
+            }
         }
-        if self.button.long_press_ms == 0 || self.button.double_press_ms == 0 {
-            return bad("button", "times must be non-zero");
+        let b = &self.button;
+        if b.long_press_ms == 0 {
+            return bad("button.long_press_ms", "must be non-zero");
+        }
+        if b.double_press_ms == 0 {
+            return bad("button.double_press_ms", "must be non-zero");
+        }
+        if b.debounce_ms > 1000 {
+            return bad("button.debounce_ms", "must be at most 1000");
+        }
+        if b.debounce_ms >= b.long_press_ms {
+            return bad("button.debounce_ms", "must be shorter than long_press_ms");
+        }
+        if b.gpio().is_some_and(|l| l.check().is_err()) {
+            return bad("button.line", "give either chip and line, or line_name");
+        }
+        if self.led.as_ref().is_some_and(|l| l.check().is_err()) {
+            return bad("led", "give either chip and line, or line_name");
+        }
+        if self.landmark.stride == 0 || self.landmark.stride > 30 {
+            return bad("landmark.stride", "must be 1..=30");
+        }
+        if self.storage.folder.as_os_str().is_empty() {
+            return bad("storage.folder", "must not be empty");
         }
         Ok(())
     }
@@ -194,29 +568,125 @@ mod tests {
 
     const SIM: &str = include_str!("../../board-configs/sim.toml");
 
-    #[test]
-    fn every_board_config_loads() {
+    fn boards() -> Vec<(PathBuf, BoardConfig)> {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../board-configs");
-        let mut n = 0;
+        let mut out = Vec::new();
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                BoardConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-                n += 1;
+                let cfg = BoardConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                out.push((path, cfg));
             }
         }
-        assert!(n >= 1);
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
     }
 
     #[test]
-    fn rejects_unknown_fields_and_bad_values() {
+    fn every_board_config_loads() {
+        let all = boards();
+        let names: Vec<_> = all.iter().map(|(_, c)| c.name.as_str()).collect();
+        for want in ["sim", "rpi5-cm3", "rpi4-uvc", "rpi-zero2w"] {
+            assert!(names.contains(&want), "{want} missing from {names:?}");
+        }
+        for (path, c) in &all {
+            let p = path.display();
+            if c.name == "sim" {
+                assert_eq!(c.camera.backend, CameraBackend::Sim, "{p}");
+                continue;
+            }
+            // Real boards name every device the firmware opens.
+            assert!(c.button.gpio().is_some(), "{p}: button line");
+            assert!(c.display.port.is_some(), "{p}: display port");
+            assert!(c.display.wake.is_some() && c.display.reset.is_some(), "{p}");
+            assert!(c.led.is_some(), "{p}: LED line");
+            assert!(!c.storage.keep_raw_video, "{p}: raw video is not kept");
+        }
+        let zero = &all.iter().find(|(_, c)| c.name == "rpi-zero2w").unwrap().1;
+        assert!(all
+            .iter()
+            .all(|(_, c)| c.memory_budget_bytes >= zero.memory_budget_bytes));
+    }
+
+    #[test]
+    fn every_board_plans_its_longest_recording() {
+        use kinogram_hal::{Fps, FrameFormat, PixelFormat};
+        for (path, c) in boards() {
+            let input = FrameFormat {
+                width: c.camera.width,
+                height: c.camera.height,
+                pixel: PixelFormat::LumaRgb8,
+                fps: Fps::new(c.camera.fps, 1).unwrap(),
+            };
+            let r = crate::recorder::Recorder::new(&c, input);
+            assert!(r.is_ok(), "{}: {:?}", path.display(), r.err());
+        }
+    }
+
+    #[test]
+    fn sim_defaults_keep_old_behaviour() {
+        let c = BoardConfig::parse(SIM, "sim.toml").unwrap();
+        assert_eq!(c.storage, StorageConfig::default());
+        assert_eq!(c.landmark, LandmarkConfig::default());
+        assert_eq!(c.display.baud, 115_200);
+        assert!(c.led.is_none());
+        // A file without any of the new keys still loads.
+        let old = SIM.replace("backend = \"sim\"\n", "");
+        let o = BoardConfig::parse(&old, "old.toml").unwrap();
+        assert_eq!(o.camera.backend, CameraBackend::V4l2);
+        assert_eq!(o.camera.v4l2_device(), "/dev/video0");
+        assert!(o.button.active_low && o.button.debounce_ms == 20);
+    }
+
+    #[test]
+    fn errors_name_file_line_and_key() {
         let e = BoardConfig::parse(&format!("{SIM}\nbogus = 1\n"), "x.toml").unwrap_err();
+        let s = e.to_string();
+        let line = SIM.lines().count() + 2;
+        assert!(s.starts_with(&format!("x.toml:{line}: ")), "{s}");
+        assert!(s.contains("unknown field `bogus`"), "{s}");
+
+        let bad_type = SIM.replace("fps = 25", "fps = \"fast\"");
+        let s = BoardConfig::parse(&bad_type, "y.toml")
+            .unwrap_err()
+            .to_string();
+        let line = line_of_key(SIM, "camera.fps").unwrap();
         assert!(
-            e.to_string().starts_with("x.toml: unknown field `bogus`"),
-            "{e}"
+            s.starts_with(&format!("y.toml:{line}: camera.fps: ")),
+            "{s}"
         );
+
         let odd = SIM.replace("width = 320", "width = 321");
-        let e = BoardConfig::parse(&odd, "x.toml").unwrap_err();
-        assert!(e.to_string().contains("camera"), "{e}");
+        let s = BoardConfig::parse(&odd, "z.toml").unwrap_err().to_string();
+        let line = line_of_key(SIM, "camera.width").unwrap();
+        assert_eq!(
+            s,
+            format!("z.toml:{line}: camera.width: must be even and non-zero")
+        );
+
+        let unknown_in_table = SIM.replace("[button]\n", "[button]\nlong_pres_ms = 3\n");
+        let s = BoardConfig::parse(&unknown_in_table, "w.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(s.contains("button.long_pres_ms"), "{s}");
+
+        let both = format!("{SIM}\n[led]\nchip = \"gpiochip0\"\nline = 4\nline_name = \"GPIO4\"\n");
+        let s = BoardConfig::parse(&both, "v.toml").unwrap_err().to_string();
+        assert!(s.contains(": led: give either chip and line"), "{s}");
+    }
+
+    #[test]
+    fn a_bad_file_on_disk_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("broken.toml");
+        std::fs::write(&p, SIM.replace("fps = 25", "fps = 0")).unwrap();
+        let s = BoardConfig::load(&p).unwrap_err().to_string();
+        assert!(s.starts_with(&p.display().to_string()), "{s}");
+        assert!(s.contains("camera.fps: must be 1..=120"), "{s}");
+        let missing = dir.path().join("none.toml");
+        assert!(BoardConfig::load(&missing)
+            .unwrap_err()
+            .to_string()
+            .starts_with(&missing.display().to_string()));
     }
 }

@@ -231,7 +231,7 @@ fn capture(
     controls
         .set(FrameDurationLimits([frame_us, frame_us]))
         .map_err(|e| format!("frame rate: {e:?}"))?;
-    cam.start(Some(&controls))
+    cam.start(Some(&*controls))
         .map_err(|e| format!("start: {e}"))?;
     for r in requests {
         cam.queue_request(r)
