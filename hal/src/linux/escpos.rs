@@ -28,14 +28,17 @@
 //! out". Without a status reader, or when the printer does not answer in
 //! time, the status is [`PaperStatus::Unknown`] and the print goes ahead.
 //!
-//! On the board: `EscPosPrinter::new(File::options().write(true).open("/dev/usb/lp0")?, 384)`
-//! for a USB printer (no status: the usblp read side is not used), or a
-//! `serialport` port plus its `try_clone_native()` as the status reader.
-//!
-//! On a serial port, give the port a write timeout long enough for the
-//! printer's flow control to stall it (`serialport`'s timeout governs
-//! writes too and defaults to 100 ms): a missed one fails the print with
-//! `ErrorKind::Timeout`.
+//! On the board: [`EscPosPrinter::open_lp`] for a USB printer's device
+//! file (`/dev/usb/lp0`, the kernel's usblp driver; no status: its read
+//! side is not used), or [`EscPosPrinter::open_serial`] for a serial one,
+//! with [`Flow::None`], [`Flow::Hardware`] (RTS/CTS) or [`Flow::XonXoff`]
+//! (the kernel's IXON: an XOFF from the printer stops our output until
+//! XON; raster bytes equal to XON/XOFF are sent unchanged, since IXON acts
+//! on received bytes only, and no paper-status answer is ever 0x11 or
+//! 0x13). A serial port gets a write timeout of [`SERIAL_WRITE_TIMEOUT`],
+//! long enough for flow control to hold the data while the head prints; a
+//! printer that stays stalled past it fails the print with
+//! `ErrorKind::Timeout`. The status reader is a clone of the same port.
 //!
 //! Sources checked: the `GS v 0` layout (`1D 76 30 m xL xH yL yH d1…dk`,
 //! `k = (xL + xH·256)·(yL + yH·256)`, MSB = leftmost dot, 1 prints) in the
@@ -71,6 +74,20 @@ pub const DEFAULT_BAND_ROWS: u16 = 24;
 pub const DEFAULT_FEED_LINES: u8 = 4;
 /// How long to wait for a status byte unless told otherwise.
 pub const DEFAULT_STATUS_TIMEOUT: Duration = Duration::from_millis(300);
+
+/// How long a write to a serial printer may stall under flow control.
+pub const SERIAL_WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Serial flow control.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// None.
+    None,
+    /// RTS/CTS.
+    Hardware,
+    /// XON/XOFF.
+    XonXoff,
+}
 
 /// What the roll paper sensor says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -242,6 +259,56 @@ impl<W: Write> EscPosPrinter<W> {
             PaperStatus::from_byte(b[0])
         } else {
             PaperStatus::Unknown
+        })
+    }
+}
+
+impl EscPosPrinter<std::fs::File> {
+    /// A USB printer's device file (`/dev/usb/lp0`), `width_dots` wide.
+    pub fn open_lp(path: &str, width_dots: u32) -> Result<Self, EscPosError> {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(EscPosError::io)?;
+        Ok(Self::new(f, width_dots))
+    }
+}
+
+impl EscPosPrinter<serialport::TTYPort> {
+    /// A serial printer at `path`, 8N1 at `baud` with `flow`, `width_dots`
+    /// wide; with `status`, paper status is asked before each print through
+    /// a clone of the port.
+    pub fn open_serial(
+        path: &str,
+        baud: u32,
+        flow: Flow,
+        width_dots: u32,
+        status: bool,
+    ) -> Result<Self, EscPosError> {
+        let port = serialport::new(path, baud)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::One)
+            .flow_control(match flow {
+                Flow::None => serialport::FlowControl::None,
+                Flow::Hardware => serialport::FlowControl::Hardware,
+                Flow::XonXoff => serialport::FlowControl::Software,
+            })
+            .timeout(SERIAL_WRITE_TIMEOUT)
+            .open_native()
+            .map_err(|e| EscPosError::io(io::Error::from(e)))?;
+        let reader = if status {
+            Some(
+                port.try_clone_native()
+                    .map_err(|e| EscPosError::io(io::Error::from(e)))?,
+            )
+        } else {
+            None
+        };
+        let p = Self::new(port, width_dots);
+        Ok(match reader {
+            Some(r) => p.with_status(Box::new(r), DEFAULT_STATUS_TIMEOUT),
+            None => p,
         })
     }
 }
@@ -484,6 +551,93 @@ mod tests {
         let (mut p, port) = with_status(Reply::Bytes(vec![0x12]));
         p.print(&raster()).unwrap();
         assert_eq!(port.0.lock().unwrap().written.len(), 3 + p.last_bytes());
+    }
+
+    /// A pty pair: the master stands for the printer, the slave's path is
+    /// what the driver opens.
+    fn pty() -> (serialport::TTYPort, String) {
+        let (master, slave) = serialport::TTYPort::pair().unwrap();
+        let name = serialport::SerialPort::name(&slave).unwrap();
+        // Keep the slave open so the pty stays up while the driver reopens it.
+        std::mem::forget(slave);
+        (master, name)
+    }
+
+    fn read_for(port: &mut serialport::TTYPort, want: usize, t: Duration) -> Vec<u8> {
+        let deadline = std::time::Instant::now() + t;
+        let mut got = Vec::new();
+        let mut buf = [0u8; 4096];
+        while got.len() < want && std::time::Instant::now() < deadline {
+            match port.read_timeout(&mut buf, Duration::from_millis(20)) {
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+                Err(_) => break,
+            }
+        }
+        got
+    }
+
+    #[test]
+    fn serial_printer_over_a_pty_with_xon_xoff() {
+        let (mut master, path) = pty();
+        let mut p = EscPosPrinter::open_serial(&path, 9600, Flow::XonXoff, 384, false).unwrap();
+        let mut r = PrintRaster::new(384, 48);
+        for x in 0..384 {
+            // Rows full of 0x11 / 0x13 bytes: XON/XOFF only act on input.
+            r.set(x, 0, x % 8 == 3 || x % 8 == 7);
+            r.set(x, 1, x % 8 == 3 || x % 8 == 6 || x % 8 == 7);
+        }
+        let mut want = Vec::new();
+        encode_print(&r, DEFAULT_BAND_ROWS, DEFAULT_FEED_LINES, true, &mut want);
+        assert!(want.contains(&0x11) && want.contains(&0x13));
+        // The printer says XOFF before the print: nothing may arrive.
+        Transport::write_all(&mut master, &[0x13]).unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let t = std::thread::spawn(move || {
+            p.print(&r).unwrap();
+            p.last_bytes()
+        });
+        let early = read_for(&mut master, 1, Duration::from_millis(300));
+        assert!(early.is_empty(), "{} bytes passed an XOFF", early.len());
+        Transport::write_all(&mut master, &[0x11]).unwrap();
+        let got = read_for(&mut master, want.len(), Duration::from_secs(5));
+        assert_eq!(t.join().unwrap(), want.len());
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn serial_printer_reads_paper_status_from_its_port() {
+        let (mut master, path) = pty();
+        let mut p = EscPosPrinter::open_serial(&path, 9600, Flow::None, 384, true).unwrap();
+        let printer = std::thread::spawn(move || {
+            // Answer the status request with "paper out".
+            let q = read_for(&mut master, 3, Duration::from_secs(5));
+            assert_eq!(q, STATUS_PAPER);
+            Transport::write_all(&mut master, &[0x72]).unwrap();
+            master
+        });
+        let e = p.print(&raster()).unwrap_err();
+        assert!(e.is_paper_out(), "{e}");
+        drop(printer.join().unwrap());
+    }
+
+    #[test]
+    fn lp_device_file_gets_the_same_stream() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lp0");
+        std::fs::write(&path, b"").unwrap();
+        let mut p = EscPosPrinter::open_lp(path.to_str().unwrap(), 384).unwrap();
+        p.print(&raster()).unwrap();
+        let mut want = Vec::new();
+        encode_print(
+            &raster(),
+            DEFAULT_BAND_ROWS,
+            DEFAULT_FEED_LINES,
+            true,
+            &mut want,
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), want);
+        let e = EscPosPrinter::open_lp("/dev/usb/kinogram-no-lp", 384).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Disconnected);
     }
 
     #[test]
