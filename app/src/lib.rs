@@ -8,8 +8,12 @@
 //!   stages over that record after stop.
 //! - [`config`]: the board configuration, validated once.
 //! - [`report`]: the `report.json` that outside tools read.
+//! - `devices` (feature `board`, default): the board's real devices opened
+//!   from its configuration.
 
 pub mod config;
+#[cfg(feature = "board")]
+pub mod devices;
 pub mod pipeline;
 pub mod recorder;
 pub mod report;

@@ -1,0 +1,324 @@
+//! Opening a board's real devices from its [`BoardConfig`]: the camera
+//! (V4L2, or libcamera with the `libcamera` feature), the record button
+//! and status LED (GPIO), the UART e-paper panel with its WAKE_UP and RESET
+//! lines, and the ESC/POS printer (serial or USB lp). Built with the
+//! `board` feature (on by default); the firmware loop drives what these
+//! return through the hal traits.
+
+use std::time::Duration;
+
+use kinogram_hal::linux::epaper::{EpaperConfig, SerialEpaper};
+use kinogram_hal::linux::escpos::{EscPosError, EscPosPrinter, Flow};
+use kinogram_hal::linux::gpio::{
+    Bias as HalBias, Button, CdevEdges, CdevError, CdevLed, CdevOutput, CdevPanelPins, LineId,
+    LineSpec, PANEL_PULSE,
+};
+#[cfg(feature = "libcamera")]
+use kinogram_hal::linux::libcamera::{LibcameraError, LibcameraSource};
+use kinogram_hal::linux::v4l2::{open_source, V4l2Device};
+use kinogram_hal::linux::v4l2_stream::{StreamConfig, StreamRequest, V4l2Error, V4l2Source};
+use kinogram_hal::{
+    CardPrinter, Error, ErrorKind, ErrorType, Fps, FrameBuf, FrameFormat, FrameInfo, FrameSource,
+    PrintRaster,
+};
+
+use crate::config::{Bias, BoardConfig, CameraBackend, FlowControl, GpioLine};
+
+/// What a camera asks for on `board` (colour always: the landmark network
+/// and colour models need it; a GREY camera still gives grey).
+pub fn stream_request(board: &BoardConfig) -> Option<StreamRequest> {
+    Some(StreamRequest {
+        width: board.camera.width,
+        height: board.camera.height,
+        fps: Fps::new(board.camera.fps, 1)?,
+        rgb: true,
+    })
+}
+
+/// The board's camera, whichever backend it uses.
+#[derive(Debug)]
+pub enum Camera {
+    /// A V4L2 node.
+    V4l2(V4l2Source<V4l2Device>),
+    /// A libcamera camera.
+    #[cfg(feature = "libcamera")]
+    Libcamera(LibcameraSource),
+}
+
+/// A camera error of either backend.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    /// From V4L2.
+    #[error(transparent)]
+    V4l2(#[from] V4l2Error),
+    /// From libcamera.
+    #[cfg(feature = "libcamera")]
+    #[error(transparent)]
+    Libcamera(#[from] LibcameraError),
+    /// The board file asks for a backend this build lacks.
+    #[error("camera backend {0:?} is not built in (cargo feature)")]
+    Unavailable(CameraBackend),
+}
+
+impl Error for CameraError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            CameraError::V4l2(e) => e.kind(),
+            #[cfg(feature = "libcamera")]
+            CameraError::Libcamera(e) => e.kind(),
+            CameraError::Unavailable(_) => ErrorKind::Other,
+        }
+    }
+}
+
+impl ErrorType for Camera {
+    type Error = CameraError;
+}
+
+impl FrameSource for Camera {
+    fn format(&self) -> FrameFormat {
+        match self {
+            Camera::V4l2(s) => s.format(),
+            #[cfg(feature = "libcamera")]
+            Camera::Libcamera(s) => s.format(),
+        }
+    }
+
+    fn read_frame(&mut self, buf: &mut FrameBuf) -> Result<Option<FrameInfo>, CameraError> {
+        match self {
+            Camera::V4l2(s) => Ok(s.read_frame(buf)?),
+            #[cfg(feature = "libcamera")]
+            Camera::Libcamera(s) => Ok(s.read_frame(buf)?),
+        }
+    }
+}
+
+/// How long one frame read may wait: two seconds, or ten frame times for
+/// very slow rates.
+fn frame_timeout(board: &BoardConfig) -> Duration {
+    Duration::from_millis((10_000 / u64::from(board.camera.fps.max(1))).max(2000))
+}
+
+/// Opens and negotiates the board's camera.
+pub fn open_camera(board: &BoardConfig) -> Result<Camera, CameraError> {
+    let Some(req) = stream_request(board) else {
+        return Err(CameraError::Unavailable(board.camera.backend));
+    };
+    match board.camera.backend {
+        CameraBackend::V4l2 => {
+            let config = StreamConfig {
+                frame_timeout: frame_timeout(board),
+                ..StreamConfig::default()
+            };
+            Ok(Camera::V4l2(open_source(
+                board.camera.v4l2_device(),
+                req,
+                config,
+            )?))
+        }
+        #[cfg(feature = "libcamera")]
+        CameraBackend::Libcamera => Ok(Camera::Libcamera(LibcameraSource::open(
+            board.camera.libcamera_index(),
+            req,
+            frame_timeout(board),
+        )?)),
+        other => Err(CameraError::Unavailable(other)),
+    }
+}
+
+/// The hal's line spec for a board line.
+pub fn line_spec(line: &GpioLine, bias: Bias) -> LineSpec {
+    let id = match (&line.line_name, &line.chip, line.line) {
+        (Some(name), _, _) => LineId::Name(name.clone()),
+        (None, Some(chip), Some(offset)) => LineId::Offset {
+            chip: chip.clone(),
+            offset,
+        },
+        // The config's validation refuses lines with neither.
+        _ => LineId::Name(String::new()),
+    };
+    LineSpec {
+        id,
+        active_low: line.active_low,
+        bias: match bias {
+            Bias::PullUp => HalBias::PullUp,
+            Bias::PullDown => HalBias::PullDown,
+            Bias::Disabled => HalBias::Disabled,
+            Bias::AsIs => HalBias::AsIs,
+        },
+    }
+}
+
+/// The record button, if the board wires one: kernel debounce where the
+/// kernel takes it, else user-space debounce over the same period.
+pub fn open_button(board: &BoardConfig) -> Result<Option<Button<CdevEdges>>, CdevError> {
+    let b = &board.button;
+    let Some(line) = b.gpio() else {
+        return Ok(None);
+    };
+    let debounce = Duration::from_millis(u64::from(b.debounce_ms));
+    let (edges, soft) = CdevEdges::open(&line_spec(&line, b.bias), debounce)?;
+    Ok(Some(Button::new(
+        edges,
+        u64::try_from(soft.as_micros()).unwrap_or(u64::MAX),
+        u64::from(b.long_press_ms) * 1000,
+    )))
+}
+
+/// The status LED, if fitted.
+pub fn open_led(board: &BoardConfig) -> Result<Option<CdevLed>, CdevError> {
+    board
+        .led
+        .as_ref()
+        .map(|l| CdevOutput::open(&line_spec(l, Bias::AsIs)))
+        .transpose()
+}
+
+/// A device the board file names that failed to open.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// The e-paper panel.
+    #[error("{0}")]
+    Panel(#[from] kinogram_hal::linux::epaper::EpaperError),
+    /// A GPIO line.
+    #[error("{0}")]
+    Gpio(#[from] CdevError),
+    /// The printer.
+    #[error("{0}")]
+    Printer(#[from] EscPosError),
+}
+
+/// The UART e-paper panel with its WAKE_UP and RESET lines, if the board
+/// has a panel port.
+pub fn open_panel(
+    board: &BoardConfig,
+) -> Result<Option<SerialEpaper<serialport::TTYPort>>, OpenError> {
+    let d = &board.display;
+    let Some(port) = d.port.as_deref() else {
+        return Ok(None);
+    };
+    let mut panel = SerialEpaper::open(port, d.baud, EpaperConfig::default())?;
+    let wake = d
+        .wake
+        .as_ref()
+        .map(|l| CdevOutput::open(&line_spec(l, Bias::AsIs)))
+        .transpose()?;
+    let reset = d
+        .reset
+        .as_ref()
+        .map(|l| CdevOutput::open(&line_spec(l, Bias::AsIs)))
+        .transpose()?;
+    if wake.is_some() || reset.is_some() {
+        panel.set_pins(Box::new(CdevPanelPins {
+            wake,
+            reset,
+            pulse: PANEL_PULSE,
+        }));
+    }
+    Ok(Some(panel))
+}
+
+/// The board's printer, on a serial port or a USB lp device file.
+#[derive(Debug)]
+pub enum Printer {
+    /// A serial printer.
+    Serial(EscPosPrinter<serialport::TTYPort>),
+    /// A USB printer's device file.
+    Lp(EscPosPrinter<std::fs::File>),
+}
+
+impl ErrorType for Printer {
+    type Error = EscPosError;
+}
+
+impl CardPrinter for Printer {
+    fn width_dots(&self) -> u32 {
+        match self {
+            Printer::Serial(p) => p.width_dots(),
+            Printer::Lp(p) => p.width_dots(),
+        }
+    }
+
+    fn print(&mut self, raster: &PrintRaster) -> Result<(), EscPosError> {
+        match self {
+            Printer::Serial(p) => p.print(raster),
+            Printer::Lp(p) => p.print(raster),
+        }
+    }
+}
+
+/// The printer, if the board has one with a port or device file.
+pub fn open_printer(board: &BoardConfig) -> Result<Option<Printer>, EscPosError> {
+    let Some(p) = &board.printer else {
+        return Ok(None);
+    };
+    if let Some(lp) = p.lp_device.as_deref() {
+        return Ok(Some(Printer::Lp(EscPosPrinter::open_lp(lp, p.width_dots)?)));
+    }
+    let Some(port) = p.port.as_deref() else {
+        return Ok(None);
+    };
+    let flow = match p.flow_control {
+        FlowControl::None => Flow::None,
+        FlowControl::Hardware => Flow::Hardware,
+        FlowControl::Xonxoff => Flow::XonXoff,
+    };
+    Ok(Some(Printer::Serial(EscPosPrinter::open_serial(
+        port,
+        p.baud,
+        flow,
+        p.width_dots,
+        p.paper_status,
+    )?)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn board(name: &str) -> BoardConfig {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../board-configs")
+            .join(name);
+        BoardConfig::load(&path).unwrap()
+    }
+
+    #[test]
+    fn line_specs_from_board_files() {
+        let pi4 = board("rpi4-uvc.toml");
+        let s = line_spec(&pi4.button.gpio().unwrap(), pi4.button.bias);
+        assert_eq!(
+            s.id,
+            LineId::Offset {
+                chip: "gpiochip0".into(),
+                offset: 17
+            }
+        );
+        assert!(s.active_low);
+        assert_eq!(s.bias, HalBias::PullUp);
+        let pi5 = board("rpi5-cm3.toml");
+        let r = line_spec(pi5.display.reset.as_ref().unwrap(), Bias::AsIs);
+        assert_eq!(r.id, LineId::Name("GPIO24".into()));
+        assert!(r.active_low);
+    }
+
+    #[test]
+    fn missing_devices_fail_with_their_kind() {
+        let mut b = board("rpi4-uvc.toml");
+        b.camera.device = Some("/dev/kinogram-no-video".into());
+        let e = open_camera(&b).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Disconnected);
+        b.printer.as_mut().unwrap().port = Some("/dev/kinogram-no-tty".into());
+        assert!(open_printer(&b).is_err());
+        let sim = board("sim.toml");
+        assert!(matches!(
+            open_camera(&sim),
+            Err(CameraError::Unavailable(CameraBackend::Sim))
+        ));
+        assert!(open_panel(&sim).unwrap().is_none());
+        assert!(open_button(&sim).unwrap().is_none());
+        assert!(open_led(&sim).unwrap().is_none());
+        assert!(open_printer(&sim).unwrap().is_none());
+        assert_eq!(frame_timeout(&sim), Duration::from_secs(2));
+    }
+}
