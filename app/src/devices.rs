@@ -272,9 +272,100 @@ pub fn open_printer(board: &BoardConfig) -> Result<Option<Printer>, EscPosError>
     )?)))
 }
 
+/// The systemd service manager's notification socket (`sd_notify`), for
+/// `Type=notify` and `WatchdogSec=` in `deploy/kinogram.service`: the
+/// firmware calls [`Watchdog::ready`] once started and [`Watchdog::ping`]
+/// at least every [`Watchdog::interval`]; a loop that hangs stops pinging
+/// and systemd restarts the service.
+#[derive(Debug)]
+pub struct Watchdog {
+    socket: std::os::unix::net::UnixDatagram,
+    addr: std::os::unix::net::SocketAddr,
+    interval: Option<Duration>,
+}
+
+impl Watchdog {
+    /// From `NOTIFY_SOCKET` and `WATCHDOG_USEC`; `None` outside systemd.
+    pub fn from_env() -> Option<Self> {
+        let path = std::env::var_os("NOTIFY_SOCKET")?;
+        let usec = std::env::var("WATCHDOG_USEC")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok());
+        Self::new(&path, usec).ok()
+    }
+
+    /// Notifications to the socket at `path` (a leading `@` is Linux's
+    /// abstract namespace); pings due every half of `watchdog_usec`.
+    pub fn new(path: &std::ffi::OsStr, watchdog_usec: Option<u64>) -> std::io::Result<Self> {
+        use std::os::linux::net::SocketAddrExt;
+        use std::os::unix::ffi::OsStrExt;
+        use std::os::unix::net::{SocketAddr, UnixDatagram};
+        let bytes = path.as_bytes();
+        let addr = match bytes.strip_prefix(b"@") {
+            Some(name) => SocketAddr::from_abstract_name(name)?,
+            None => SocketAddr::from_pathname(std::path::Path::new(path))?,
+        };
+        Ok(Self {
+            socket: UnixDatagram::unbound()?,
+            addr,
+            interval: watchdog_usec
+                .filter(|&u| u > 0)
+                .map(|u| Duration::from_micros(u / 2)),
+        })
+    }
+
+    fn send(&self, msg: &str) -> std::io::Result<()> {
+        self.socket
+            .send_to_addr(msg.as_bytes(), &self.addr)
+            .map(|_| ())
+    }
+
+    /// Tells systemd the service is up (`READY=1`).
+    pub fn ready(&self) -> std::io::Result<()> {
+        self.send("READY=1")
+    }
+
+    /// Keeps the watchdog from firing (`WATCHDOG=1`).
+    pub fn ping(&self) -> std::io::Result<()> {
+        self.send("WATCHDOG=1")
+    }
+
+    /// A one-line status for `systemctl status` (`STATUS=...`).
+    pub fn status(&self, text: &str) -> std::io::Result<()> {
+        self.send(&format!("STATUS={text}"))
+    }
+
+    /// How often to ping: half the unit's `WatchdogSec`, or `None` when
+    /// the unit has no watchdog.
+    pub fn interval(&self) -> Option<Duration> {
+        self.interval
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn watchdog_speaks_sd_notify() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("notify");
+        let server = std::os::unix::net::UnixDatagram::bind(&path).unwrap();
+        let w = Watchdog::new(path.as_os_str(), Some(30_000_000)).unwrap();
+        assert_eq!(w.interval(), Some(Duration::from_secs(15)));
+        w.ready().unwrap();
+        w.ping().unwrap();
+        w.status("recording").unwrap();
+        let mut buf = [0u8; 64];
+        let mut got = Vec::new();
+        for _ in 0..3 {
+            let n = server.recv(&mut buf).unwrap();
+            got.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+        }
+        assert_eq!(got, ["READY=1", "WATCHDOG=1", "STATUS=recording"]);
+        let abstract_name = std::ffi::OsStr::new("@kinogram-test-notify");
+        assert_eq!(Watchdog::new(abstract_name, None).unwrap().interval(), None);
+    }
 
     fn board(name: &str) -> BoardConfig {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

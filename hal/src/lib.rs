@@ -7,8 +7,10 @@
 //! Time comes from the devices (frame and button timestamps), never from a
 //! clock read here.
 //!
-//! Real Linux drivers live under `linux/` behind cargo features; the simulator
-//! crate implements the same traits over files.
+//! Real Linux drivers live under `linux/` behind cargo features (`serial`,
+//! `v4l2`, `gpio`, `libcamera`); their device-free parts (pixel conversion,
+//! the capture state machine, the button's press logic) are always built and
+//! tested. The simulator crate implements the same traits over files.
 
 pub mod button;
 pub mod display;

@@ -21,8 +21,9 @@
 //!
 //! `Configured → Streaming → Lost`. The first [`FrameSource::read_frame`]
 //! starts the stream (REQBUFS, mmap, QBUF, STREAMON). Each read waits for a
-//! filled buffer with a deadline ([`StreamConfig::frame_timeout`], poll(2)
-//! in the real layer), so a read never blocks for ever:
+//! filled buffer with a deadline ([`StreamConfig::frame_timeout`], or
+//! [`StreamConfig::start_timeout`] until the first frame; poll(2) in the
+//! real layer), so a read never blocks for ever:
 //! - a hang-up, `ENODEV`, `EIO` or `ENXIO` (what the kernel gives once a
 //!   UVC camera is unplugged), or a deadline passed while the device node
 //!   has gone, is `ErrorKind::Disconnected`; the source is then `Lost` and
@@ -156,6 +157,9 @@ pub fn choose_mode(modes: &[Mode], req: &StreamRequest) -> Option<Mode> {
 pub struct StreamConfig {
     /// How long one read waits for a frame.
     pub frame_timeout: Duration,
+    /// How long the first read after starting the stream waits (cameras
+    /// settle exposure before their first frame).
+    pub start_timeout: Duration,
     /// How many bad buffers in a row are dropped before a read fails.
     pub max_bad_frames: u32,
 }
@@ -164,6 +168,7 @@ impl Default for StreamConfig {
     fn default() -> Self {
         Self {
             frame_timeout: Duration::from_secs(2),
+            start_timeout: Duration::from_secs(5),
             max_bad_frames: 8,
         }
     }
@@ -318,8 +323,13 @@ impl<D: CaptureIo> FrameSource for V4l2Source<D> {
             });
         }
         let mut bad = 0u32;
+        let timeout = if self.next_index == 0 {
+            self.config.start_timeout.max(self.config.frame_timeout)
+        } else {
+            self.config.frame_timeout
+        };
         loop {
-            match self.io.wait(self.config.frame_timeout) {
+            match self.io.wait(timeout) {
                 Ok(Readiness::Ready) => {}
                 Ok(Readiness::TimedOut) => {
                     if !self.io.present() {
@@ -328,7 +338,7 @@ impl<D: CaptureIo> FrameSource for V4l2Source<D> {
                     return Err(V4l2Error {
                         kind: ErrorKind::Timeout,
                         stage: Stage::Read,
-                        cause: Cause::NoFrame(self.config.frame_timeout),
+                        cause: Cause::NoFrame(timeout),
                         source: None,
                     });
                 }
@@ -336,20 +346,21 @@ impl<D: CaptureIo> FrameSource for V4l2Source<D> {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(self.fail(Stage::Read, e)),
             }
-            let mut converted = Ok(());
+            // `None` until the ioctl layer hands over the buffer's bytes.
+            let mut converted = None;
             let conv = &mut self.converter;
             let got = self
                 .io
-                .dequeue(&mut |bytes| converted = conv.convert(bytes, buf));
+                .dequeue(&mut |bytes| converted = Some(conv.convert(bytes, buf)));
             let meta = match got {
                 Ok(m) => m,
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(self.fail(Stage::Read, e)),
             };
-            let failure = if meta.error {
-                Some(Cause::Flagged)
-            } else {
-                converted.err().map(Cause::Convert)
+            let failure = match (meta.error, converted) {
+                (false, Some(Ok(()))) => None,
+                (false, Some(Err(e))) => Some(Cause::Convert(e)),
+                (true, _) | (false, None) => Some(Cause::Flagged),
             };
             match failure {
                 None => {
@@ -764,7 +775,7 @@ mod tests {
         let mut buf = FrameBuf::new(src.format());
         let e = src.read_frame(&mut buf).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Timeout);
-        assert!(e.to_string().contains("no frame for 2000 ms"), "{e}");
+        assert!(e.to_string().contains("no frame for 5000 ms"), "{e}");
         let f = src.read_frame(&mut buf).unwrap().unwrap();
         assert_eq!((f.index, f.timestamp_us), (0, 42));
         assert_eq!(src.io.started, 1);
