@@ -1,7 +1,9 @@
-//! Camera buffer conversion at 640×480: YUYV and NV12 to luma + RGB, GREY
-//! to luma, and an MJPEG frame (quality 85, from the `image` encoder, its
+//! Camera buffer conversion at 640×480: YUYV to luma + RGB and to luma,
+//! NV12 to luma + RGB, and an MJPEG frame (quality 85, from the `image` encoder, its
 //! Huffman tables stripped as UVC cameras send it) to luma + RGB and to
 //! luma only.
+
+#![allow(clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinogram_hal::linux::v4l2_convert::{Converter, Fourcc, Layout};

@@ -5,7 +5,7 @@
 //! - `v4l2`: V4L2 capture ([`v4l2::V4l2Device`] under
 //!   [`v4l2_stream::V4l2Source`]);
 //! - `gpio`: the record button, status LED and panel pins on the GPIO
-//!   character device ([`gpio::CdevButton`], [`gpio::CdevLed`],
+//!   character device ([`gpio::CdevEdges`] under [`gpio::Button`], [`gpio::CdevLed`],
 //!   [`gpio::CdevPanelPins`]);
 //! - `libcamera`: libcamera capture (off by default).
 //!

@@ -29,9 +29,13 @@
 //!   allocation of capture). Luma-only output asks the decoder for luma,
 //!   which skips colour conversion.
 //!
-//! Numbers: `cargo bench -p kinogram-hal --bench convert` (criterion;
-//! medians on this 2-core x86 machine, one run, 640×480):
-//! see the bench output quoted in the README section of `deploy/README.md`.
+//! Numbers: `cargo bench -p kinogram-hal --bench convert -- --warm-up-time 1
+//! --measurement-time 3` (criterion medians, one run, 640×480, on the shared
+//! 2-core x86 build machine at load average ≈ 9, so absolute times are
+//! inflated; the ratios hold): YUYV to luma 0.33 ms, YUYV to luma + RGB
+//! 3.5 ms, NV12 to luma + RGB 3.6 ms, MJPEG (q85, tables stripped) to luma
+//! 1.8 ms, to luma + RGB 5.8 ms. The RGB plane costs about ten times the
+//! luma plane; the luma-only paths are what a grey pipeline pays.
 
 use core::fmt;
 
