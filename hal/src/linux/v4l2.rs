@@ -148,14 +148,17 @@ impl CaptureIo for V4l2Device {
             let Some(fourcc) = Fourcc::from_code(pf.as_fourcc()) else {
                 continue;
             };
-            let sizes: Vec<(u32, u32)> = match dev.frame_sizes(pf)? {
-                FrameSizes::Discrete(list) => {
+            let sizes: Vec<(u32, u32)> = match dev.frame_sizes(pf) {
+                Ok(FrameSizes::Discrete(list)) => {
                     list.iter().map(|s| (s.width(), s.height())).collect()
                 }
-                FrameSizes::Stepwise(s) | FrameSizes::Continuous(s) => vec![(
+                Ok(FrameSizes::Stepwise(s) | FrameSizes::Continuous(s)) => vec![(
                     snap(width, s.min_width(), s.max_width(), s.step_width()),
                     snap(height, s.min_height(), s.max_height(), s.step_height()),
                 )],
+                // Drivers without size enumeration: offer the request and
+                // let S_FMT say what it gives.
+                Err(_) => vec![(width, height)],
             };
             for (w, h) in sizes {
                 let max_fps = match dev.frame_intervals(pf, w, h) {
