@@ -161,7 +161,6 @@ pub fn open_button(board: &BoardConfig) -> Result<Option<Button<CdevEdges>>, Cde
     Ok(Some(Button::new(
         edges,
         u64::try_from(soft.as_micros()).unwrap_or(u64::MAX),
-        u64::from(b.long_press_ms) * 1000,
     )))
 }
 
@@ -345,6 +344,56 @@ impl Watchdog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A bouncy button, debounced in user space, read by the firmware's
+    /// gesture decoder: one short press, then a 1.6 s hold.
+    #[test]
+    fn bouncy_edges_become_gestures() {
+        use crate::firmware::gesture::{Gesture, GestureDecoder};
+        use kinogram_hal::linux::gpio::{Edge, EdgeSource};
+        use kinogram_hal::RecordButton;
+
+        struct Script(std::collections::VecDeque<(u64, bool)>, u64);
+        impl EdgeSource for Script {
+            type Error = std::convert::Infallible;
+            fn next_edge(&mut self) -> Result<Option<Edge>, Self::Error> {
+                Ok(match self.0.front() {
+                    Some(&(t, active)) if t <= self.1 => {
+                        self.0.pop_front();
+                        Some(Edge {
+                            active,
+                            timestamp_us: t,
+                        })
+                    }
+                    _ => None,
+                })
+            }
+            fn now_us(&mut self) -> u64 {
+                self.1
+            }
+        }
+        let ms = 1000;
+        let bouncy = |t: u64, active: bool| [(t, active), (t + ms, !active), (t + 3 * ms, active)];
+        let mut script = Vec::new();
+        script.extend(bouncy(100 * ms, true));
+        script.extend(bouncy(300 * ms, false));
+        script.extend(bouncy(1000 * ms, true));
+        script.extend(bouncy(2600 * ms, false));
+        let mut button = Button::new(Script(script.into_iter().collect(), 0), 20 * ms);
+        let mut gestures = GestureDecoder::new(1500, 400);
+        gestures.set_doubles(false);
+        let mut got = Vec::new();
+        // The firmware's loop: poll every 10 ms.
+        for step in 0..300u64 {
+            let now = step * 10 * ms;
+            button.edges_mut().1 = now;
+            while let Some(e) = button.poll_event().unwrap() {
+                got.extend(gestures.edge(e));
+            }
+            got.extend(gestures.poll(now));
+        }
+        assert_eq!(got, [Gesture::Short, Gesture::Long]);
+    }
 
     #[test]
     fn watchdog_speaks_sd_notify() {

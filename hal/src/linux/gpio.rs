@@ -3,7 +3,7 @@
 //! cargo feature `gpio`), and the logic above the button's edge events,
 //! which needs no device and is always built.
 //!
-//! # From edges to presses
+//! # From edges to debounced edges
 //!
 //! 1. [`EdgeSource`] gives raw edges with kernel timestamps, already in
 //!    logical terms (`active` = pressed: an active-low button is requested
@@ -15,13 +15,10 @@
 //!    [`Button`] debounces in user space instead: a new level counts once it
 //!    has held for the period, stamped with the edge that began it; bounces
 //!    shorter than the period vanish. With a zero period edges pass through.
-//! 3. [`PressDetector`]: a press held at least the long-press time is
-//!    reported as [`PressKind::Long`] as soon as that time has passed (from
-//!    [`Button::poll_press`]'s clock reading, so the user gets feedback while
-//!    still holding), else a [`PressKind::Short`] on release.
-//! 4. [`RecordSwitch`]: a short press starts or stops recording, a long
-//!    press while recording cancels it; the status LED is on exactly while
-//!    recording.
+//! 3. [`Button`] hands the debounced edges out as a [`RecordButton`]; short,
+//!    long and double presses are the firmware's `GestureDecoder`'s job
+//!    (`app/src/firmware/gesture.rs`), and the firmware drives the status
+//!    [`Led`] (on while recording).
 //!
 //! Clocks: edge timestamps are `CLOCK_MONOTONIC` nanoseconds (the uAPI v2
 //! default), reported in microseconds; [`EdgeSource::now_us`] reads the
@@ -108,89 +105,11 @@ impl Debouncer {
     }
 }
 
-/// Short or long.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PressKind {
-    /// Released before the long-press time.
-    Short,
-    /// Held at least the long-press time.
-    Long,
-}
-
-/// One press of the button.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Press {
-    /// Short or long.
-    pub kind: PressKind,
-    /// When the button went down, microseconds.
-    pub pressed_at_us: u64,
-}
-
-/// Tells short presses from long ones (see the module doc).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct PressDetector {
-    long_us: u64,
-    down_at: Option<u64>,
-    reported: bool,
-}
-
-impl PressDetector {
-    /// Presses held at least `long_us` are long.
-    pub fn new(long_us: u64) -> Self {
-        Self {
-            long_us,
-            down_at: None,
-            reported: false,
-        }
-    }
-
-    /// Feeds a debounced edge.
-    pub fn feed(&mut self, ev: ButtonEvent) -> Option<Press> {
-        match ev.kind {
-            ButtonEventKind::Pressed => {
-                self.down_at = Some(ev.timestamp_us);
-                self.reported = false;
-                None
-            }
-            ButtonEventKind::Released => {
-                let down = self.down_at.take()?;
-                if self.reported {
-                    return None;
-                }
-                let kind = if ev.timestamp_us.saturating_sub(down) >= self.long_us {
-                    PressKind::Long
-                } else {
-                    PressKind::Short
-                };
-                Some(Press {
-                    kind,
-                    pressed_at_us: down,
-                })
-            }
-        }
-    }
-
-    /// Reports a press still held at `now_us` once it has become long.
-    pub fn tick(&mut self, now_us: u64) -> Option<Press> {
-        let down = self.down_at?;
-        if !self.reported && now_us.saturating_sub(down) >= self.long_us {
-            self.reported = true;
-            return Some(Press {
-                kind: PressKind::Long,
-                pressed_at_us: down,
-            });
-        }
-        None
-    }
-}
-
-/// The button: debounced edges ([`RecordButton`]) and presses
-/// ([`Button::poll_press`]) over an [`EdgeSource`].
+/// The button: debounced edges ([`RecordButton`]) over an [`EdgeSource`].
 #[derive(Debug)]
 pub struct Button<E> {
     edges: E,
     debounce: Debouncer,
-    presses: PressDetector,
     /// Debounced edges not yet handed out by `poll_event` (at most two per
     /// raw edge: the committed one and, with a zero period, none).
     queued: [Option<ButtonEvent>; 2],
@@ -209,14 +128,18 @@ fn event(e: Edge) -> ButtonEvent {
 
 impl<E: EdgeSource> Button<E> {
     /// A button on `edges`; `soft_debounce_us` is 0 when the kernel
-    /// debounces, and `long_press_us` the long-press time.
-    pub fn new(edges: E, soft_debounce_us: u64, long_press_us: u64) -> Self {
+    /// debounces.
+    pub fn new(edges: E, soft_debounce_us: u64) -> Self {
         Self {
             edges,
             debounce: Debouncer::new(soft_debounce_us),
-            presses: PressDetector::new(long_press_us),
             queued: [None; 2],
         }
+    }
+
+    /// The edge source.
+    pub fn edges_mut(&mut self) -> &mut E {
+        &mut self.edges
     }
 
     /// The edge source back.
@@ -256,18 +179,6 @@ impl<E: EdgeSource> Button<E> {
             }
         }
     }
-
-    /// The next press, short (on release) or long (once held long enough).
-    /// Call it at least every few tens of milliseconds.
-    pub fn poll_press(&mut self) -> Result<Option<Press>, E::Error> {
-        while let Some(ev) = self.next_debounced()? {
-            if let Some(p) = self.presses.feed(ev) {
-                return Ok(Some(p));
-            }
-        }
-        let now = self.edges.now_us();
-        Ok(self.presses.tick(now))
-    }
 }
 
 impl<E: EdgeSource> ErrorType for Button<E> {
@@ -286,71 +197,6 @@ pub trait Led {
     type Error: Error;
     /// Turns it on or off.
     fn set(&mut self, on: bool) -> Result<(), Self::Error>;
-}
-
-/// What a press asks of the firmware.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Action {
-    /// Start recording (short press while idle).
-    Start,
-    /// Stop recording and make cards (short press while recording).
-    Stop,
-    /// Drop the recording (long press while recording).
-    Cancel,
-    /// A long press while idle (the firmware decides: reprint, status).
-    LongIdle,
-}
-
-/// Start/stop on short presses, cancel on a long one, the LED on while
-/// recording.
-#[derive(Debug)]
-pub struct RecordSwitch<L> {
-    led: Option<L>,
-    recording: bool,
-}
-
-impl<L: Led> RecordSwitch<L> {
-    /// Idle, with the LED (if any) off.
-    pub fn new(mut led: Option<L>) -> Result<Self, L::Error> {
-        if let Some(l) = led.as_mut() {
-            l.set(false)?;
-        }
-        Ok(Self {
-            led,
-            recording: false,
-        })
-    }
-
-    /// Whether recording.
-    pub fn recording(&self) -> bool {
-        self.recording
-    }
-
-    /// Sets the state from outside (the firmware stops a recording that
-    /// filled its budget).
-    pub fn set_recording(&mut self, on: bool) -> Result<(), L::Error> {
-        self.recording = on;
-        match self.led.as_mut() {
-            Some(l) => l.set(on),
-            None => Ok(()),
-        }
-    }
-
-    /// Applies a press.
-    pub fn press(&mut self, p: Press) -> Result<Action, L::Error> {
-        let action = match (p.kind, self.recording) {
-            (PressKind::Short, false) => Action::Start,
-            (PressKind::Short, true) => Action::Stop,
-            (PressKind::Long, true) => Action::Cancel,
-            (PressKind::Long, false) => Action::LongIdle,
-        };
-        match action {
-            Action::Start => self.set_recording(true)?,
-            Action::Stop | Action::Cancel => self.set_recording(false)?,
-            Action::LongIdle => {}
-        }
-        Ok(action)
-    }
 }
 
 #[cfg(feature = "gpio")]
@@ -715,13 +561,28 @@ mod tests {
 
     const MS: u64 = 1000;
 
-    /// Runs `button` over its script, polling presses after every step.
-    fn presses(script: &[(u64, Option<bool>)], debounce_ms: u64, long_ms: u64) -> Vec<Press> {
-        let mut b = Button::new(Script::new(script), debounce_ms * MS, long_ms * MS);
+    fn pressed(ms: u64) -> ButtonEvent {
+        ButtonEvent {
+            kind: ButtonEventKind::Pressed,
+            timestamp_us: ms * MS,
+        }
+    }
+
+    fn released(ms: u64) -> ButtonEvent {
+        ButtonEvent {
+            kind: ButtonEventKind::Released,
+            timestamp_us: ms * MS,
+        }
+    }
+
+    /// Runs a button over its script, polling after every step as the
+    /// firmware's loop does.
+    fn edges(script: &[(u64, Option<bool>)], debounce_ms: u64) -> Vec<ButtonEvent> {
+        let mut b = Button::new(Script::new(script), debounce_ms * MS);
         let mut out = Vec::new();
         loop {
-            while let Some(p) = b.poll_press().unwrap() {
-                out.push(p);
+            while let Some(e) = b.poll_event().unwrap() {
+                out.push(e);
             }
             if !b.edges.advance() {
                 break;
@@ -730,52 +591,25 @@ mod tests {
         out
     }
 
-    fn short(at_ms: u64) -> Press {
-        Press {
-            kind: PressKind::Short,
-            pressed_at_us: at_ms * MS,
-        }
-    }
-
-    fn long(at_ms: u64) -> Press {
-        Press {
-            kind: PressKind::Long,
-            pressed_at_us: at_ms * MS,
-        }
-    }
-
     #[test]
-    fn clean_edges_short_and_long() {
-        // Kernel-debounced edges (no user-space period).
+    fn kernel_debounced_edges_pass_through() {
         let s = [
             (100 * MS, Some(true)),
             (300 * MS, Some(false)),
             (1000 * MS, Some(true)),
             (2600 * MS, Some(false)),
         ];
-        assert_eq!(presses(&s, 0, 1500), [short(100), long(1000)]);
-    }
-
-    #[test]
-    fn long_press_is_reported_while_held() {
-        let mut b = Button::new(
-            Script::new(&[(0, Some(true)), (1499 * MS, None), (1500 * MS, None)]),
-            0,
-            1500 * MS,
-        );
-        assert_eq!(b.poll_press().unwrap(), None);
-        b.edges.advance();
-        assert_eq!(b.poll_press().unwrap(), None, "not yet at 1.499 s");
-        b.edges.advance();
         assert_eq!(
-            b.poll_press().unwrap(),
-            Some(long(0)),
-            "at 1.5 s, still held"
+            edges(&s, 0),
+            [pressed(100), released(300), pressed(1000), released(2600)]
         );
-        // The release after it reports nothing more.
-        b.edges.steps.push_back((3000 * MS, Some(false)));
-        b.edges.advance();
-        assert_eq!(b.poll_press().unwrap(), None);
+        // A repeated level (a lost edge) is not reported twice.
+        let s = [
+            (1 * MS, Some(true)),
+            (2 * MS, Some(true)),
+            (3 * MS, Some(false)),
+        ];
+        assert_eq!(edges(&s, 0), [pressed(1), released(3)]);
     }
 
     #[test]
@@ -792,9 +626,9 @@ mod tests {
             (405 * MS, Some(false)),
             (600 * MS, None),
         ];
-        assert_eq!(presses(&s, 20, 1500), [short(106)]);
-        // Without debouncing the bounces are presses.
-        assert_eq!(presses(&s, 0, 1500).len(), 4);
+        assert_eq!(edges(&s, 20), [pressed(106), released(405)]);
+        // Without debouncing every bounce is an edge.
+        assert_eq!(edges(&s, 0).len(), 8);
     }
 
     #[test]
@@ -804,63 +638,27 @@ mod tests {
             (105 * MS, Some(false)),
             (500 * MS, None),
         ];
-        assert_eq!(presses(&s, 20, 1500), []);
+        assert_eq!(edges(&s, 20), []);
     }
 
     #[test]
-    fn debounced_edges_through_record_button() {
+    fn a_held_level_commits_when_the_period_passes() {
+        // No edge after the press: the clock alone commits it.
         let mut b = Button::new(
-            Script::new(&[
-                (10 * MS, Some(true)),
-                (12 * MS, Some(false)),
-                (13 * MS, Some(true)),
-                (50 * MS, None),
-            ]),
+            Script::new(&[(10 * MS, Some(true)), (29 * MS, None), (30 * MS, None)]),
             20 * MS,
-            1500 * MS,
         );
-        let mut got = Vec::new();
-        loop {
-            while let Some(e) = b.poll_event().unwrap() {
-                got.push(e);
-            }
-            if !b.edges.advance() {
-                break;
-            }
-        }
+        assert_eq!(b.poll_event().unwrap(), None);
+        b.edges.advance();
+        assert_eq!(b.poll_event().unwrap(), None);
+        b.edges.advance();
+        assert_eq!(b.poll_event().unwrap(), None, "29 ms: not yet");
+        b.edges.advance();
         assert_eq!(
-            got,
-            [ButtonEvent {
-                kind: ButtonEventKind::Pressed,
-                timestamp_us: 13 * MS
-            }]
+            b.poll_event().unwrap(),
+            Some(pressed(10)),
+            "30 ms: held 20 ms"
         );
-    }
-
-    #[derive(Default)]
-    struct FakeLed(Vec<bool>);
-
-    impl Led for &mut FakeLed {
-        type Error = Infallible;
-        fn set(&mut self, on: bool) -> Result<(), Infallible> {
-            self.0.push(on);
-            Ok(())
-        }
-    }
-
-    #[test]
-    fn led_is_on_while_recording() {
-        let mut led = FakeLed::default();
-        let mut sw = RecordSwitch::new(Some(&mut led)).unwrap();
-        assert_eq!(sw.press(short(0)).unwrap(), Action::Start);
-        assert!(sw.recording());
-        assert_eq!(sw.press(short(1)).unwrap(), Action::Stop);
-        assert_eq!(sw.press(long(2)).unwrap(), Action::LongIdle);
-        assert_eq!(sw.press(short(3)).unwrap(), Action::Start);
-        assert_eq!(sw.press(long(4)).unwrap(), Action::Cancel);
-        assert!(!sw.recording());
-        assert_eq!(led.0, [false, true, false, true, false]);
-        let mut none: RecordSwitch<&mut FakeLed> = RecordSwitch::new(None).unwrap();
-        assert_eq!(none.press(short(0)).unwrap(), Action::Start);
+        assert!(b.debounce.level());
     }
 }

@@ -12,7 +12,7 @@
 //! What needs no device is built without any feature and tested here:
 //! pixel-format conversion ([`v4l2_convert`]), the capture state machine
 //! over a trait for the ioctl layer ([`v4l2_stream`]), and the press logic
-//! above GPIO edge events ([`gpio::PressDetector`]).
+//! above GPIO edge events ([`gpio::Debouncer`], [`gpio::Button`]).
 //!
 //! The serial drivers only encode and push bytes; they are generic over the
 //! byte transport so the same code runs on a `serialport` port on the board,
