@@ -605,7 +605,7 @@ mod tests {
         );
         // A repeated level (a lost edge) is not reported twice.
         let s = [
-            (1 * MS, Some(true)),
+            (MS, Some(true)),
             (2 * MS, Some(true)),
             (3 * MS, Some(false)),
         ];
