@@ -59,7 +59,10 @@ fn sim_board_has_no_real_devices() {
 fn plain_run_and_bad_input_exit_2() {
     let (code, _, err) = kinogram(&["--board", "board-configs/sim.toml"]);
     assert_eq!(code, 2);
-    assert!(err.contains("firmware loop is not built yet"), "{err}");
+    assert!(
+        err.contains("does not run the firmware on real devices yet"),
+        "{err}"
+    );
     let (code, _, err) = kinogram(&["--board"]);
     assert_eq!(code, 2);
     assert!(err.starts_with("usage:"), "{err}");

@@ -1,8 +1,9 @@
 //! The board binary: `kinogram --board board-configs/X.toml [--check-devices]`.
 //!
-//! It validates the board configuration. The firmware loop is not built
-//! yet: without `--check-devices` the binary says so and exits with status
-//! 2 rather than pretending to run. With `--check-devices` it opens every
+//! It validates the board configuration. Running `kinogram::firmware` on
+//! the real devices (`kinogram::devices`) is not wired yet: without
+//! `--check-devices` the binary says so and exits with status 2 rather than
+//! pretending to run. With `--check-devices` it opens every
 //! device the board file names — camera (and reads one frame), button,
 //! LED (one blink), e-paper panel (handshake), printer — prints one line
 //! per device, and exits 0 when all of them work, 1 otherwise: the first
@@ -36,7 +37,7 @@ fn main() -> ExitCode {
         return check_devices(&cfg);
     }
     eprintln!(
-        "kinogram: board {:?} configured ({} MiB budget); the firmware loop is not built yet \
+        "kinogram: board {:?} configured ({} MiB budget); this binary does not run the firmware on real devices yet \
          (`--check-devices` tests the hardware)",
         cfg.name,
         cfg.memory_budget_bytes >> 20
