@@ -10,8 +10,12 @@
 //! - [`report`]: the `report.json` that outside tools read.
 //! - [`firmware`]: the appliance loop (press to record, cards, archive),
 //!   shared by the board binary and the simulator.
+//! - `devices` (feature `board`, default): the board's real devices opened
+//!   from its configuration.
 
 pub mod config;
+#[cfg(feature = "board")]
+pub mod devices;
 pub mod firmware;
 pub mod pipeline;
 pub mod recorder;
