@@ -83,6 +83,13 @@ pub trait Platform {
     /// the clock is known to be right (synchronised, or an RTC); `None`
     /// makes cards say "time unknown".
     fn wall_time(&self) -> Option<String>;
+    /// Turns the recording indicator (the board's LED) on or off. Boards
+    /// without one need not override it.
+    fn set_recording(&mut self, _on: bool) {}
+    /// Called on every pass of the loop: the board pings its watchdog here
+    /// (at the rate it needs), so a hung loop is restarted. The simulator
+    /// needs not override it.
+    fn alive(&mut self) {}
 }
 
 /// A status screen's content.
@@ -329,6 +336,7 @@ where
             max_recording_s: self.max_recording_s(),
         });
         loop {
+            self.platform.alive();
             self.poll_button();
             self.watch_display();
             match self.state {
@@ -460,6 +468,7 @@ where
             return;
         }
         self.recorder.reset();
+        self.platform.set_recording(true);
         let now = self.platform.now_us();
         self.state = State::Recording {
             start_us: now,
@@ -474,6 +483,7 @@ where
     }
 
     fn cancel_recording(&mut self) {
+        self.platform.set_recording(false);
         let frames = self.recorder.frames();
         self.recorder.reset();
         self.outcome.cancelled += 1;
@@ -588,6 +598,7 @@ where
 
     /// Summarises what was recorded, archives it and shows the first card.
     fn finish_recording(&mut self, why: Option<String>) {
+        self.platform.set_recording(false);
         let frames = self.recorder.frames();
         if let Some(why) = &why {
             self.log(format!("recording: stopped after {frames} frames: {why}"));
