@@ -8,6 +8,7 @@
 
 pub mod background;
 pub mod budget;
+pub mod classical;
 pub mod clip;
 pub mod flow;
 pub mod fx;

@@ -1,0 +1,366 @@
+//! The classical, model-free body-part detector: ten parts per frame from
+//! the foreground silhouette alone, with no trained model (issue 4; the
+//! input of §2.2.1, standing in for the paper's trained detector [8]).
+//!
+//! DOC-PLACEHOLDER
+
+mod evidence;
+mod geometry;
+mod search;
+
+pub use evidence::{Evidence, SampleSpec};
+pub use geometry::{advance, dist_q4, sideways, turn, DIRS, DIR_Q12};
+pub use search::{Chain, ChainSpec, Root, RootSpec, SegSpec, SegState};
+
+pub use search::{score_seg, search_chain, search_heads, search_root, ChainScratch};
+
+use super::background::ForegroundFrame;
+use super::parts::{
+    Candidate, CandidateList, DetectorInput, FrameParts, PartDetector, PartType, Pt, SideHint,
+    COORD_ONE, MAX_CANDIDATES, SCORE_ONE,
+};
+
+/// Tuning of [`ClassicalDetector`]. Lengths are per mille of the stature
+/// (the standing person's box height); scores are Q8 per sample.
+#[derive(Debug, Clone)]
+pub struct ClassicalParams {
+    /// Torso and head model.
+    pub root: RootSpec,
+    /// Arm chains (shoulder → elbow → wrist).
+    pub arms: ChainSpec,
+    /// Leg chains (hip → knee → ankle).
+    pub legs: ChainSpec,
+    /// Upper segments kept per chain search before the lower ones are
+    /// searched (default 48).
+    pub keep_uppers: usize,
+    /// Chains closer than this (sum of the middle and end joint distances,
+    /// per mille of the stature) are one (default 120).
+    pub chain_nms_pm: i32,
+    /// A candidate is reported only when its Q8 score is at least this
+    /// (default 64: a quarter of a fully inside segment).
+    pub min_score: i32,
+    /// Boxes shorter than this (pixels) hold no person (default 24).
+    pub min_height: u16,
+    /// The stature follows box heights within this share (per mille) of
+    /// it, by 1/16 per frame (default 100).
+    pub stature_follow_pm: i32,
+}
+
+const fn spec(cap_pm: u16, out: i32, n: usize, taper: bool) -> SampleSpec {
+    SampleSpec {
+        cap: cap_pm,
+        out,
+        n,
+        taper,
+    }
+}
+
+impl Default for ClassicalParams {
+    fn default() -> Self {
+        let limb_scales = [(1000, 0), (620, 24), (280, 56)];
+        Self {
+            root: RootSpec {
+                torso: SegSpec {
+                    len_pm: 314,
+                    sample: spec(85, 256, 8, false),
+                    scales: [(1000, 0), (850, 16), (700, 40)],
+                    end_pm: 0,
+                    end_bonus: 0,
+                },
+                head: SegSpec {
+                    len_pm: 176,
+                    sample: spec(40, 256, 6, false),
+                    scales: [(1000, 0), (800, 24), (600, 64)],
+                    end_pm: 30,
+                    end_bonus: 48,
+                },
+                torso_spread: 6,
+                head_spread: 4,
+                step_pm: 30,
+                neck_rows_pm: 600,
+            },
+            arms: ChainSpec {
+                upper: SegSpec {
+                    len_pm: 188,
+                    sample: spec(20, 256, 6, true),
+                    scales: limb_scales,
+                    end_pm: 0,
+                    end_bonus: 0,
+                },
+                lower: SegSpec {
+                    len_pm: 156,
+                    sample: spec(15, 256, 6, true),
+                    scales: limb_scales,
+                    end_pm: 80,
+                    end_bonus: 48,
+                },
+                offsets: [-150, -100, -50, 0, 50, 100, 150],
+                along_pm: 0,
+                upper_spread: 16,
+                bend_spread: 16,
+            },
+            legs: ChainSpec {
+                upper: SegSpec {
+                    len_pm: 244,
+                    sample: spec(30, 256, 7, true),
+                    scales: limb_scales,
+                    end_pm: 0,
+                    end_bonus: 0,
+                },
+                lower: SegSpec {
+                    len_pm: 232,
+                    sample: spec(22, 256, 7, true),
+                    scales: limb_scales,
+                    end_pm: 60,
+                    end_bonus: 48,
+                },
+                offsets: [-100, -67, -33, 0, 33, 67, 100],
+                along_pm: 0,
+                upper_spread: 11,
+                bend_spread: 10,
+            },
+            keep_uppers: 48,
+            chain_nms_pm: 120,
+            min_score: 64,
+            min_height: 24,
+            stature_follow_pm: 100,
+        }
+    }
+}
+
+/// Roots kept by the torso search.
+const ROOTS: usize = 4;
+/// Coarse torso states refined.
+const COARSE: usize = 12;
+
+/// The classical detector; see the module doc.
+#[derive(Debug, Clone)]
+pub struct ClassicalDetector {
+    p: ClassicalParams,
+    w: usize,
+    h: usize,
+    ev: Evidence,
+    scratch: ChainScratch,
+    coarse: Vec<SegState>,
+    /// Stature (standing box height) in Q4; 0 until the first person.
+    stature: i32,
+    /// Last frame's best chains and roots, for inspection.
+    last: LastParse,
+}
+
+/// What the detector found in the last frame, best first (for tests and
+/// drawing).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LastParse {
+    /// Roots (torso + head).
+    pub roots: [Root; ROOTS],
+    /// Valid roots.
+    pub n_roots: usize,
+    /// Arm chains.
+    pub arms: [Chain; MAX_CANDIDATES],
+    /// Valid arm chains.
+    pub n_arms: usize,
+    /// Leg chains.
+    pub legs: [Chain; MAX_CANDIDATES],
+    /// Valid leg chains.
+    pub n_legs: usize,
+    /// Stature used, Q4.
+    pub stature: i32,
+}
+
+/// Q8 chain or segment score → Q15 candidate score, with `full` the Q8
+/// score of a perfect one.
+fn to_q15(score: i32, full: i32) -> u16 {
+    let s = i64::from(score.max(0)) * i64::from(SCORE_ONE) / i64::from(full.max(1));
+    u16::try_from(s.min(i64::from(SCORE_ONE))).unwrap_or(SCORE_ONE)
+}
+
+fn cand(a: Pt, b: Pt, score: u16) -> Candidate {
+    Candidate {
+        proximal: a,
+        distal: b,
+        score,
+        side: SideHint::Unknown,
+    }
+}
+
+impl ClassicalDetector {
+    /// A detector for `width × height` working frames; every buffer is
+    /// allocated here.
+    pub fn new(width: usize, height: usize, params: ClassicalParams) -> Self {
+        let keep = params.keep_uppers.max(MAX_CANDIDATES);
+        Self {
+            p: params,
+            w: width,
+            h: height,
+            ev: Evidence::new(width, height),
+            scratch: ChainScratch::new(keep),
+            coarse: vec![SegState::default(); COARSE],
+            stature: 0,
+            last: LastParse::default(),
+        }
+    }
+
+    /// The inside-depth evidence of the last frame.
+    pub fn evidence(&self) -> &Evidence {
+        &self.ev
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &ClassicalParams {
+        &self.p
+    }
+
+    /// The last frame's parse.
+    pub fn last_parse(&self) -> &LastParse {
+        &self.last
+    }
+
+    /// The stature estimate in Q4 pixels (0: no person seen yet).
+    pub fn stature(&self) -> i32 {
+        self.stature
+    }
+
+    /// Updates the stature from this frame's box; returns the one to use.
+    fn update_stature(&mut self, fg: &ForegroundFrame) -> i32 {
+        let Some(b) = fg.bbox else { return 0 };
+        let bh = i32::from(b.y1.saturating_sub(b.y0)) * COORD_ONE;
+        let h = i32::try_from(self.h).unwrap_or(i32::MAX);
+        let touches = b.y0 == 0 || i32::from(b.y1) >= h;
+        if self.stature == 0 {
+            if touches {
+                return bh;
+            }
+            self.stature = bh;
+        } else if !touches {
+            let d = bh - self.stature;
+            if d.abs() * 1000 <= self.stature * self.p.stature_follow_pm {
+                self.stature += d / 16;
+            }
+        }
+        self.stature
+    }
+
+    fn run(&mut self, fg: &ForegroundFrame, out: &mut FrameParts) {
+        self.last = LastParse::default();
+        let Some(b) = fg.bbox else { return };
+        if fg.width != self.w || fg.height != self.h || fg.mask.len() < self.w * self.h {
+            return;
+        }
+        if b.y1.saturating_sub(b.y0) < self.p.min_height || b.x1 <= b.x0 {
+            return;
+        }
+        let stature = self.update_stature(fg);
+        if stature < i32::from(self.p.min_height) * COORD_ONE {
+            return;
+        }
+        self.last.stature = stature;
+        self.ev.build(&fg.mask, b);
+        let bx = (
+            i32::from(b.x0),
+            i32::from(b.y0),
+            i32::from(b.x1),
+            i32::from(b.y1),
+        );
+        let mut roots = [Root::default(); ROOTS];
+        let nr = search_root(
+            &self.ev,
+            &self.p.root,
+            bx,
+            stature,
+            stature * 60 / 1000,
+            &mut self.coarse,
+            &mut roots,
+        );
+        if nr == 0 || roots[0].torso.score < self.p.min_score {
+            return;
+        }
+        self.last.roots = roots;
+        self.last.n_roots = nr;
+        let root = roots[0];
+        let min = self.p.min_score;
+
+        let tl = out.list_mut(PartType::Torso);
+        for r in &roots[..nr] {
+            if r.torso.score >= min {
+                tl.insert(cand(r.torso.a, r.torso.b, to_q15(r.score, 512 + 48)));
+            }
+        }
+        let mut heads = [SegState::default(); MAX_CANDIDATES];
+        let nh = search_heads(&self.ev, &self.p.root, &root.torso, stature, &mut heads);
+        let hl = out.list_mut(PartType::Head);
+        let mut kept: [Pt; MAX_CANDIDATES] = [Pt::default(); MAX_CANDIDATES];
+        let mut nk = 0;
+        for h in &heads[..nh] {
+            // Distinct head tops only.
+            if h.score >= min && kept[..nk].iter().all(|&k| dist_q4(k, h.b) > stature / 40) {
+                hl.insert(cand(h.a, h.b, to_q15(h.score, 256 + 48)));
+                kept[nk] = h.b;
+                nk += 1;
+            }
+        }
+
+        let nms = stature * self.p.chain_nms_pm / 1000;
+        let mut arms = [Chain::default(); MAX_CANDIDATES];
+        let na = search_chain(
+            &self.ev,
+            &self.p.arms,
+            root.torso.a,
+            root.torso.k,
+            stature,
+            nms,
+            &mut self.scratch,
+            &mut arms,
+        );
+        let mut legs = [Chain::default(); MAX_CANDIDATES];
+        let nl = search_chain(
+            &self.ev,
+            &self.p.legs,
+            root.torso.b,
+            root.torso.k,
+            stature,
+            nms,
+            &mut self.scratch,
+            &mut legs,
+        );
+        self.last.arms = arms;
+        self.last.n_arms = na;
+        self.last.legs = legs;
+        self.last.n_legs = nl;
+        let fill = |chains: &[Chain], up: &mut CandidateList, full: i32| {
+            for c in chains {
+                if c.upper.score >= min {
+                    up.insert(cand(c.upper.a, c.upper.b, to_q15(c.score, full)));
+                }
+            }
+        };
+        fill(&arms[..na], out.list_mut(PartType::UpperArm), 512 + 48);
+        fill(&legs[..nl], out.list_mut(PartType::UpperLeg), 512 + 48);
+        let fill_low = |chains: &[Chain], low: &mut CandidateList, full: i32| {
+            for c in chains {
+                if c.upper.score >= min && c.lower.score >= min {
+                    low.insert(cand(c.lower.a, c.lower.b, to_q15(c.score, full)));
+                }
+            }
+        };
+        fill_low(&arms[..na], out.list_mut(PartType::LowerArm), 512 + 48);
+        fill_low(&legs[..nl], out.list_mut(PartType::LowerLeg), 512 + 48);
+    }
+}
+
+impl PartDetector for ClassicalDetector {
+    fn detect(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
+        out.clear();
+        self.run(input.foreground, out);
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.ev.heap_bytes()
+            + self.scratch.heap_bytes()
+            + self.coarse.capacity() * std::mem::size_of::<SegState>()
+    }
+
+    fn name(&self) -> &'static str {
+        "classical"
+    }
+}

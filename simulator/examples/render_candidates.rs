@@ -1,0 +1,236 @@
+//! Draws the classical detector's candidates over the frames of a clip, as
+//! PNGs, for looking at failures frame by frame.
+//!
+//! ```text
+//! cargo run --release -p kinogram-sim --example render_candidates -- \
+//!     synth:EXERCISE:front|side:SEED | FRAMES_DIR  OUT_DIR  [EVERY=10]
+//! ```
+//!
+//! The foreground outline is grey; per part type the best candidate is
+//! drawn bright and the others dim (head white, torso yellow, upper arms
+//! red, lower arms magenta, upper legs green, lower legs cyan); truth
+//! joints (from `truth.json` beside a frames folder, or the synthetic
+//! truth) are blue dots.
+
+use std::path::{Path, PathBuf};
+
+use image::{Rgb, RgbImage};
+use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
+use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
+use kinogram::pipeline::image::Downscaler;
+use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector, PartType, COORD_ONE};
+use kinogram_hal::{Fps, FrameBuf, FrameSource};
+use kinogram_sim::imagedir::ImageDirSource;
+use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+use kinogram_sim::truth::Truth;
+
+fn colour(t: PartType) -> [u8; 3] {
+    match t {
+        PartType::Head => [255, 255, 255],
+        PartType::Torso => [255, 230, 0],
+        PartType::UpperArm => [255, 40, 40],
+        PartType::LowerArm => [255, 0, 255],
+        PartType::UpperLeg => [0, 230, 0],
+        PartType::LowerLeg => [0, 230, 230],
+    }
+}
+
+fn put(img: &mut RgbImage, x: i64, y: i64, c: [u8; 3]) {
+    if x >= 0 && y >= 0 && x < i64::from(img.width()) && y < i64::from(img.height()) {
+        img.put_pixel(x as u32, y as u32, Rgb(c));
+    }
+}
+
+fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: [u8; 3]) {
+    let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
+    for i in 0..=n {
+        let t = i as f64 / n as f64;
+        let x = a.0 + (b.0 - a.0) * t;
+        let y = a.1 + (b.1 - a.1) * t;
+        put(img, x.round() as i64, y.round() as i64, c);
+    }
+}
+
+fn draw(
+    buf: &FrameBuf,
+    fg: &ForegroundFrame,
+    parts: &FrameParts,
+    truth: Option<(&Truth, usize)>,
+    path: &Path,
+) {
+    let (w, h) = (buf.width(), buf.height());
+    let mut img = RgbImage::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let c = if buf.has_rgb() {
+                [buf.rgb[3 * i], buf.rgb[3 * i + 1], buf.rgb[3 * i + 2]]
+            } else {
+                [buf.luma[i]; 3]
+            };
+            let mut c = c.map(|v| v / 2);
+            let (xu, yu) = (x as usize, y as usize);
+            if fg.mask.len() == (w * h) as usize && fg.mask[i] != 0 {
+                let edge = xu == 0
+                    || yu == 0
+                    || xu + 1 >= w as usize
+                    || yu + 1 >= h as usize
+                    || fg.mask[i - 1] == 0
+                    || fg.mask[i + 1] == 0
+                    || fg.mask[i - w as usize] == 0
+                    || fg.mask[i + w as usize] == 0;
+                if edge {
+                    c = [160, 160, 160];
+                }
+            }
+            img.put_pixel(x, y, Rgb(c));
+        }
+    }
+    let s = f64::from(COORD_ONE);
+    for t in PartType::ALL.iter().rev() {
+        for (k, cand) in parts.of(*t).iter().enumerate().rev() {
+            let base = colour(*t);
+            let c = if k < 2 { base } else { base.map(|v| v / 2) };
+            let a = (
+                f64::from(cand.proximal.x) / s,
+                f64::from(cand.proximal.y) / s,
+            );
+            let b = (f64::from(cand.distal.x) / s, f64::from(cand.distal.y) / s);
+            line(&mut img, a, b, c);
+            put(
+                &mut img,
+                b.0.round() as i64,
+                b.1.round() as i64,
+                [255, 128, 0],
+            );
+        }
+    }
+    if let Some((t, f)) = truth {
+        for track in t.joints.values() {
+            if let Some(Some(p)) = track.get(f) {
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (-1, 0), (0, -1)] {
+                    put(
+                        &mut img,
+                        p[0].round() as i64 + dx,
+                        p[1].round() as i64 + dy,
+                        [40, 120, 255],
+                    );
+                }
+            }
+        }
+    }
+    img.save(path).expect("write png");
+}
+
+fn run<S: FrameSource>(mut src: S, truth: Option<&Truth>, out: &Path, every: usize)
+where
+    S::Error: std::fmt::Debug,
+{
+    let fmt = src.format();
+    let (w, h) = (fmt.width as usize, fmt.height as usize);
+    let down = Downscaler::new(w, h, 320, 320);
+    assert_eq!(down.factor(), 1, "drawn at the frame size");
+    let mut buf = FrameBuf::new(fmt);
+    let mut work = down.new_frame(buf.has_rgb());
+    let mut fg = Foreground::new(w, h, ForegroundParams::default());
+    let mut ff = ForegroundFrame::new(w, h);
+    let mut det = ClassicalDetector::new(w, h, ClassicalParams::default());
+    let mut parts = FrameParts::default();
+    while let Some(info) = src.read_frame(&mut buf).expect("frame") {
+        let index = info.index as usize;
+        down.downscale_mut(&buf, &mut work);
+        fg.step(&work, &mut ff);
+        det.detect(
+            &DetectorInput {
+                frame: &work,
+                foreground: &ff,
+                index,
+            },
+            &mut parts,
+        );
+        if std::env::var_os("RC_DEBUG").is_some() && index.is_multiple_of(every.max(1)) {
+            debug(&det, truth.map(|t| (t, index)));
+        }
+        if index.is_multiple_of(every.max(1)) {
+            let path = out.join(format!("{index:05}.png"));
+            draw(&buf, &ff, &parts, truth.map(|t| (t, index)), &path);
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 2 {
+        eprintln!("usage: render_candidates synth:EXERCISE:VIEW:SEED|FRAMES_DIR OUT_DIR [EVERY]");
+        std::process::exit(2);
+    }
+    let out = PathBuf::from(&args[1]);
+    std::fs::create_dir_all(&out).expect("out dir");
+    let every = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
+    if let Some(spec) = args[0].strip_prefix("synth:") {
+        let f: Vec<&str> = spec.split(':').collect();
+        let opts = SynthOptions {
+            exercises: parse_exercises(f.first().copied().unwrap_or("arm-raise"))
+                .expect("exercise"),
+            view: f.get(1).copied().unwrap_or("front").parse().expect("view"),
+            seed: f.get(2).and_then(|s| s.parse().ok()).unwrap_or(1),
+            reps: 2,
+            ..SynthOptions::default()
+        };
+        let scene = SyntheticScene::new(&opts).expect("scene");
+        let truth = scene.truth().clone();
+        run(scene, Some(&truth), &out, every);
+    } else {
+        let dir = PathBuf::from(&args[0]);
+        let frames = if dir.join("frames").is_dir() {
+            dir.join("frames")
+        } else {
+            dir.clone()
+        };
+        let truth = Truth::load(&dir.join("truth.json")).ok();
+        let fps = truth.as_ref().map_or(25.0, |t| t.fps);
+        let fps = Fps {
+            num: (fps * 1000.0).round() as u32,
+            den: 1000,
+        };
+        let src = ImageDirSource::open(&frames, fps).expect("frames");
+        run(src, truth.as_ref(), &out, every);
+    }
+}
+
+fn debug(det: &ClassicalDetector, truth: Option<(&Truth, usize)>) {
+    use kinogram::pipeline::classical::score_seg;
+    use kinogram::pipeline::parts::Pt;
+    let lp = det.last_parse();
+    let st = lp.stature;
+    let p = det.params();
+    for r in &lp.roots[..lp.n_roots] {
+        eprintln!(
+            "root score {} torso {:?}->{:?} k{} s{} head k{} s{}",
+            r.score,
+            (r.torso.a.x / 16, r.torso.a.y / 16),
+            (r.torso.b.x / 16, r.torso.b.y / 16),
+            r.torso.k,
+            r.torso.score,
+            r.head.k,
+            r.head.score
+        );
+    }
+    let Some((t, f)) = truth else { return };
+    let j = |n: &str| {
+        t.joint(n)
+            .and_then(|tr| tr[f])
+            .map(|p| Pt::new((p[0] * 16.0) as i32, (p[1] * 16.0) as i32))
+    };
+    if let (Some(n), Some(_pl)) = (j("neck"), j("pelvis")) {
+        let ts = score_seg(det.evidence(), &p.root.torso, n, 0, 0, st);
+        let hs = score_seg(det.evidence(), &p.root.head, n, 16, 0, st);
+        eprintln!(
+            "truth neck {:?}: torso {} head {} (stature {})",
+            (n.x / 16, n.y / 16),
+            ts.score,
+            hs.score,
+            st / 16
+        );
+    }
+}
