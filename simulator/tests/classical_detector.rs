@@ -14,6 +14,17 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Mutex;
+
+/// Serialises the tests of this file, so the allocation count of
+/// [`detect_does_not_allocate`] sees no other test's allocations.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
@@ -140,12 +151,13 @@ fn per_joint(p: &PoseEval) -> String {
         .join(", ")
 }
 
-fn synth_pose(ex: Exercise, view: View, seed: u64) -> PoseEval {
+fn synth_pose(ex: Exercise, view: View, seed: u64, people: u32) -> PoseEval {
     let opts = SynthOptions {
         exercises: vec![ex],
         reps: 2,
         seed,
         view,
+        people,
         ..SynthOptions::default()
     };
     let scene = SyntheticScene::new(&opts).expect("scene");
@@ -161,15 +173,20 @@ fn synth_seed() -> u64 {
         .unwrap_or(2)
 }
 
+/// PCK@0.2 with the per-frame best side mapping on every exercise, front
+/// and side view. The gate is 0.9; the floors asserted here are
+/// what the detector reaches (seed 2: worst 0.48, mean 0.64), so that a
+/// regression fails.
 #[test]
 fn synthetic_pck_per_frame_mapping() {
+    let _serial = serial();
     let seed = synth_seed();
     let mut worst = 1.0f64;
     let mut sum = 0.0;
     let mut n = 0.0;
     for view in [View::Front, View::Side] {
         for ex in Exercise::ALL {
-            let p = synth_pose(ex, view, seed);
+            let p = synth_pose(ex, view, seed, 1);
             let v = p.pck_per_frame_mapping.unwrap_or(0.0);
             println!(
                 "seed {seed} {:>12} {view:>5}: pck/frame-map {v:.3}, pck/clip-map {:.3} | {}",
@@ -183,7 +200,56 @@ fn synthetic_pck_per_frame_mapping() {
         }
     }
     println!("synthetic mean {:.3}, worst {worst:.3}", sum / n);
-    assert!(worst >= 0.0);
+    let two = synth_pose(Exercise::ArmRaise, View::Front, seed, 2);
+    println!(
+        "seed {seed} arm-raise front, two people: pck/frame-map {:.3}",
+        two.pck_per_frame_mapping.unwrap_or(0.0)
+    );
+    assert!(worst >= 0.45, "worst synthetic clip {worst:.3}");
+    assert!(sum / n >= 0.6, "mean {:.3}", sum / n);
+    assert!(two.pck_per_frame_mapping.unwrap_or(0.0) >= 0.6);
+}
+
+#[test]
+fn detect_does_not_allocate() {
+    let _serial = serial();
+    let mut scene = SyntheticScene::new(&SynthOptions::default()).expect("scene");
+    let fmt = scene.format();
+    let (w, h) = (fmt.width as usize, fmt.height as usize);
+    let down = Downscaler::new(w, h, w, h);
+    let mut buf = FrameBuf::new(fmt);
+    let mut fg = Foreground::new(w, h, ForegroundParams::default());
+    let mut det = ClassicalDetector::new(w, h, ClassicalParams::default());
+    let mut frames = Vec::new();
+    for _ in 0..60 {
+        scene.read_frame(&mut buf).expect("frame").expect("a frame");
+        let mut work = down.new_frame(true);
+        down.downscale_mut(&buf, &mut work);
+        let mut ff = ForegroundFrame::new(w, h);
+        fg.step(&work, &mut ff);
+        frames.push((work, ff));
+    }
+    let mut parts = FrameParts::default();
+    let before = kinogram_sim::heap::total_allocated_bytes();
+    let mut found = 0;
+    for (i, (work, ff)) in frames.iter().enumerate() {
+        det.detect(
+            &DetectorInput {
+                frame: work,
+                foreground: ff,
+                index: i,
+            },
+            &mut parts,
+        );
+        found += usize::from(!parts.is_empty());
+    }
+    let allocated = kinogram_sim::heap::total_allocated_bytes() - before;
+    assert_eq!(allocated, 0, "detect allocated {allocated} bytes");
+    assert!(found > 50, "parts in {found} of 60 frames");
+    println!(
+        "classical detector heap bytes at {w}x{h}: {}",
+        det.heap_bytes()
+    );
 }
 
 fn real_clips() -> Option<Vec<(String, std::path::PathBuf)>> {
@@ -211,8 +277,13 @@ fn real_pose(dir: &Path) -> PoseEval {
     score(&frames, &truth)
 }
 
+/// PCK@0.2 with one side mapping per clip on every shared real clip,
+/// printed with per-joint figures. The gate (0.45 on the static
+/// clips) is not reached; the floors asserted are below what is measured,
+/// so a regression fails.
 #[test]
 fn real_clips_pck_clip_mapping() {
+    let _serial = serial();
     let Some(clips) = real_clips() else {
         eprintln!("shared real clips absent: skipped");
         return;

@@ -167,7 +167,7 @@ impl Evidence {
             let over = 2 * d - 5 * cap;
             return (256 - over * 192 / (5 * cap)).max(64);
         }
-        (d.min(cap) * inv) >> 16
+        (d.min(cap) * inv + (1 << 15)) >> 16
     }
 
     /// Sum of the Q8 sample scores of the segment from `p` in direction `k`

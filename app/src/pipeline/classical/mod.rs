@@ -131,7 +131,7 @@ impl Default for ClassicalParams {
 /// Roots kept by the torso search.
 const ROOTS: usize = 4;
 /// Coarse torso states refined.
-const COARSE: usize = 12;
+const COARSE: usize = 8;
 
 /// The classical detector; see the module doc.
 #[derive(Debug, Clone)]
@@ -362,5 +362,179 @@ impl PartDetector for ClassicalDetector {
 
     fn name(&self) -> &'static str {
         "classical"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::background::BBox;
+    use crate::pipeline::image::{Plane, WorkingFrame};
+
+    const W: usize = 160;
+    const H: usize = 120;
+
+    fn frame() -> WorkingFrame {
+        WorkingFrame {
+            luma: Plane::new(W, H, 1),
+            rgb: None,
+        }
+    }
+
+    /// Distance² from `(x, y)` to segment `a → b` (pixels).
+    fn d2(x: i32, y: i32, a: (i32, i32), b: (i32, i32)) -> i32 {
+        let (vx, vy) = (b.0 - a.0, b.1 - a.1);
+        let l2 = (vx * vx + vy * vy).max(1);
+        let t = ((x - a.0) * vx + (y - a.1) * vy).clamp(0, l2);
+        let px = a.0 + vx * t / l2 - x;
+        let py = a.1 + vy * t / l2 - y;
+        px * px + py * py
+    }
+
+    /// A stick figure 100 px tall (head top y = 10, soles y = 110) with the
+    /// arms held out sideways, shifted by `dx`.
+    fn figure(dx: i32) -> ForegroundFrame {
+        let mut f = ForegroundFrame::new(W, H);
+        let c = 80 + dx;
+        let segs = [
+            ((c, 18), (c, 26), 49),          // head
+            ((c, 30), (c, 58), 100),         // torso
+            ((c - 12, 30), (c - 30, 30), 9), // arms
+            ((c - 30, 30), (c - 45, 30), 6),
+            ((c + 12, 30), (c + 30, 30), 9),
+            ((c + 30, 30), (c + 45, 30), 6),
+            ((c - 6, 62), (c - 7, 85), 20), // legs
+            ((c - 7, 85), (c - 7, 108), 12),
+            ((c + 6, 62), (c + 7, 85), 20),
+            ((c + 7, 85), (c + 7, 108), 12),
+        ];
+        let (mut x0, mut y0, mut x1, mut y1) = (W, H, 0, 0);
+        for y in 0..H {
+            for x in 0..W {
+                let (xi, yi) = (i32::try_from(x).unwrap(), i32::try_from(y).unwrap());
+                let torso_box = (c - 11..=c + 11).contains(&xi) && (28..=62).contains(&yi);
+                if torso_box || segs.iter().any(|&(a, b, r)| d2(xi, yi, a, b) <= r) {
+                    f.mask[y * W + x] = 1;
+                    f.area += 1;
+                    x0 = x0.min(x);
+                    y0 = y0.min(y);
+                    x1 = x1.max(x + 1);
+                    y1 = y1.max(y + 1);
+                }
+            }
+        }
+        if f.area > 0 {
+            f.bbox = Some(BBox {
+                x0: u16::try_from(x0).unwrap(),
+                y0: u16::try_from(y0).unwrap(),
+                x1: u16::try_from(x1).unwrap(),
+                y1: u16::try_from(y1).unwrap(),
+            });
+        }
+        f
+    }
+
+    fn detect(det: &mut ClassicalDetector, fg: &ForegroundFrame) -> FrameParts {
+        let wf = frame();
+        let mut out = FrameParts::default();
+        det.detect(
+            &DetectorInput {
+                frame: &wf,
+                foreground: fg,
+                index: 0,
+            },
+            &mut out,
+        );
+        out
+    }
+
+    fn near(p: Pt, x: i32, y: i32, tol: i32) -> bool {
+        dist_q4(p, Pt::px(x, y)) <= tol * COORD_ONE
+    }
+
+    #[test]
+    fn finds_a_stick_figure() {
+        let mut det = ClassicalDetector::new(W, H, ClassicalParams::default());
+        let out = detect(&mut det, &figure(0));
+        let torso = out.of(PartType::Torso)[0];
+        assert!(near(torso.proximal, 80, 30, 5), "{torso:?}");
+        let head = out.of(PartType::Head)[0];
+        assert!(near(head.distal, 80, 12, 6), "{head:?}");
+        for t in PartType::ALL {
+            if t.is_paired() {
+                assert!(out.of(t).len() >= 2, "{t:?}");
+                assert!(out.of(t).iter().all(|c| c.side == SideHint::Unknown));
+            }
+        }
+        // Both wrists among the best two lower arms, on both sides.
+        let wr: Vec<i32> = out.of(PartType::LowerArm)[..2]
+            .iter()
+            .map(|c| c.distal.x / COORD_ONE)
+            .collect();
+        assert!(
+            wr.iter().any(|&x| x < 45) && wr.iter().any(|&x| x > 115),
+            "{wr:?}"
+        );
+    }
+
+    #[test]
+    fn empty_and_bad_masks_give_nothing() {
+        let mut det = ClassicalDetector::new(W, H, ClassicalParams::default());
+        assert!(detect(&mut det, &ForegroundFrame::new(W, H)).is_empty());
+        // A box without mask pixels (inconsistent input).
+        let mut f = ForegroundFrame::new(W, H);
+        f.bbox = Some(BBox {
+            x0: 10,
+            y0: 10,
+            x1: 100,
+            y1: 100,
+        });
+        assert!(detect(&mut det, &f).is_empty());
+        // Wrong size.
+        let small = ForegroundFrame::new(8, 8);
+        assert!(detect(&mut det, &small).is_empty());
+        // A tiny blob is no person.
+        let mut t = ForegroundFrame::new(W, H);
+        t.mask[50 * W + 50] = 1;
+        t.area = 1;
+        t.bbox = Some(BBox {
+            x0: 50,
+            y0: 50,
+            x1: 51,
+            y1: 51,
+        });
+        assert!(detect(&mut det, &t).is_empty());
+    }
+
+    #[test]
+    fn partly_out_of_frame_does_not_panic() {
+        let mut det = ClassicalDetector::new(W, H, ClassicalParams::default());
+        detect(&mut det, &figure(0));
+        for dx in [-75, -60, 60, 75] {
+            let out = detect(&mut det, &figure(dx));
+            for t in PartType::ALL {
+                for c in out.of(t) {
+                    assert!(c.score <= SCORE_ONE);
+                }
+            }
+        }
+        // A mask filling the frame: a box touching every edge.
+        let mut full = ForegroundFrame::new(W, H);
+        full.mask.fill(1);
+        full.area = u32::try_from(W * H).unwrap();
+        full.bbox = Some(BBox {
+            x0: 0,
+            y0: 0,
+            x1: u16::try_from(W).unwrap(),
+            y1: u16::try_from(H).unwrap(),
+        });
+        let _ = detect(&mut det, &full);
+    }
+
+    #[test]
+    fn candidate_lists_are_bounded() {
+        let det = ClassicalDetector::new(W, H, ClassicalParams::default());
+        assert!(det.heap_bytes() >= W * H * 2);
+        assert_eq!(det.name(), "classical");
     }
 }

@@ -308,7 +308,8 @@ pub fn search_root(
                 if dir_gap(k, 0) > spec.torso_spread {
                     continue;
                 }
-                let s = best_torso(ev, spec, Pt::new(x, y), k, stature);
+                // Full length only on the coarse grid.
+                let s = score_seg(ev, &spec.torso, Pt::new(x, y), k, 0, stature);
                 if s.score > best.score {
                     best = s;
                 }
@@ -325,7 +326,7 @@ pub fn search_root(
         }
         y += step;
     }
-    // Refine each coarse state on a grid of a third of the step, ±1
+    // Refine each coarse state on a grid of a third of the step (±3), ±1
     // direction, and add its head.
     let fine = (step / 3).max(4);
     let mut heads = [SegState::default(); 1];
