@@ -1,12 +1,109 @@
 //! The classical, model-free body-part detector: ten parts per frame from
 //! the foreground silhouette alone, with no trained model (issue 4; the
-//! input of §2.2.1, standing in for the paper's trained detector [8]).
+//! input of §2.2.1, standing in for the paper's trained detector, reference \[8\]).
 //!
-//! DOC-PLACEHOLDER
+//! # What it does
+//!
+//! [`ClassicalDetector`] implements [`PartDetector`]: for each frame it
+//! reads the [`ForegroundFrame`] (mask and box) and returns, per
+//! [`PartType`], up to [`MAX_CANDIDATES`] scored segments (proximal,
+//! distal) in Q4 working pixels, never labelled left or right
+//! ([`SideHint::Unknown`]). Limb pairs get several candidates: two when
+//! both limbs are visible, more alternatives where the evidence allows.
+//!
+//! # Method (the paper is silent here: its reference \[8\] is a trained detector)
+//!
+//! A tree model (pictorial-structures style) over one kind of evidence,
+//! the **inside depth** of the silhouette ([`Evidence`]: chamfer 3-4
+//! distance to the nearest background pixel, computed in the box only). A
+//! segment of half-width `r` is scored by sampling its axis: a sample
+//! scores `min(depth, r) / r`, `−1` off the mask, and for limbs the score
+//! tapers from `2.5 r` to a quarter at `5 r` deep, so a thin limb is not
+//! placed deep inside the torso. Lengths and half-widths are fixed shares
+//! of the **stature** (the standing box height: the first box not touching
+//! the top or bottom edge, then following boxes within ±10 % by 1/16 per
+//! frame, so raised arms and squats do not change it), calibrated on the
+//! 8-head canon of the synthetic figure (seed 0 truth: head 0.176, torso
+//! 0.314, upper / lower arm 0.188 / 0.156, upper / lower leg 0.244 / 0.232
+//! of the box height).
+//!
+//! Inference ([`search`]) is exhaustive over small discrete state spaces,
+//! root first (32 directions, 11.25° apart; three lengths per segment for
+//! foreshortening, with a prior penalty):
+//!
+//! 1. **Root** = torso + head: neck on a grid of 3 % of the stature over
+//!    the top 60 % of the box, torso directions within ±67° of vertical,
+//!    each grid point scored with its best head; the 8 best are refined on
+//!    a grid of a third of the step (±3 steps, ±1 direction, all lengths).
+//! 2. **Chains** hang from the best root: arms from 7 anchors sideways of
+//!    the neck (±15 % of the stature), legs from 7 anchors sideways of the
+//!    pelvis (±10 %); the 48 best upper segments each get their best lower
+//!    segment (with a bonus when the mask ends a hand / foot length beyond
+//!    the wrist / ankle); chains whose elbow + wrist (knee + ankle) differ
+//!    by less than 12 % of the stature are merged (non-maximum
+//!    suppression) and the best 4 are the candidates. Upper candidate `i`
+//!    and lower candidate `i` come from the same chain.
+//!
+//! Choices and limits: this is a max-sum search over a tree with the
+//! children's state spaces tied to their parent's joint (no springs), so no
+//! generalised distance transform is needed; the colour and edge models
+//! the issue suggests (parse, learn each part's appearance from confident
+//! frames, parse again) are **not built** — the silhouette is the only
+//! evidence, so arms in front of the body and the exact wrist position are
+//! guesses. The foreground keeps only the larger moving body, so a second
+//! person is never parsed; the search stays inside the foreground's box.
+//!
+//! Bad input: no box, a box shorter than `min_height`, a foreground of
+//! another size, or a torso scoring under `min_score` give no candidates;
+//! candidates under `min_score` are dropped, so a person partly out of
+//! frame gives fewer. Scores are Q15 shares of a perfect segment / chain.
+//!
+//! # Bytes
+//!
+//! [`ClassicalDetector::heap_bytes`]: the depth map (2 B / px) and the
+//! chain scratch, **158 848 B at 320×240**; nothing is allocated in
+//! `detect` (`simulator/tests/classical_detector.rs`,
+//! `detect_does_not_allocate`).
+//!
+//! # Measured (branch `classical`)
+//!
+//! `cargo test --release -p kinogram-sim --test classical_detector --
+//! --nocapture` (calibrated on seed 1, scored on seed 2; 2 reps):
+//!
+//! - Synthetic, PCK@0.2 with the per-frame best side mapping, front /
+//!   side: arm-raise 0.73 / 0.59, bicep-curl 0.85 / 0.71, squat 0.60 /
+//!   0.49, jumping-jack 0.73 / 0.57, knee-raise 0.74 / 0.70, side-bend 0.63
+//!   / 0.48; mean 0.65 — **short of the 0.9 gate**. Neck, pelvis, hips and
+//!   shoulders are mostly right (0.6–1.0); wrists fail (0.01–0.46): the
+//!   hand extends the silhouette past the wrist and arms over the body are
+//!   invisible in a silhouette; in side view the far limb is hidden, and
+//!   a poster merged into the foreground behind the person (a foreground
+//!   weakness) pulls the torso and arms. Two people (arm-raise front):
+//!   0.75.
+//! - Real clips, one side mapping per clip: bicep_curl 0.13, jumping_jacks_a
+//!   0.06, taiji_hybrik 0.22, davis_dance-twirl 0.02, jhmdb 0.00 — **far
+//!   short of the 0.45 gate**. Frame by frame (`render_candidates`) the
+//!   foreground is what fails first: on jumping_jacks_a the mask holds the
+//!   red leggings and part of the top but loses skin against the beige
+//!   wall, so the legs are parsed as a torso; on bicep_curl the mask is a
+//!   patch of wall and shadow behind the man, not the man; a silhouette-only
+//!   parse cannot recover from either.
+//!
+//! `taskset -c 1 cargo bench -p kinogram --bench detector` on the shared
+//! 2-core machine under heavy load (loadavg 10.5): foreground + detector
+//! **15.3 ms** per 320×240 frame, detector alone **5.0 ms** (3.4 ms in a
+//! quieter moment) — **far over the 3 ms aim**; minutes earlier
+//! `bench/flow_vs_opencv.sh 100 3` measured OpenCV DIS-FAST at 1.71 ms
+//! (Kinogram flow 1.57 ms) on the flow pair. The time goes to the sample
+//! lookups of the exhaustive search (about 200 000 per frame: root grid
+//! and refinement about half, the two chain searches the rest); the ways
+//! down are a coarser root grid seeded from the previous frame's root, and
+//! lower segments searched only within ±8 directions of a two-level
+//! pre-search.
 
 mod evidence;
 mod geometry;
-mod search;
+pub mod search;
 
 pub use evidence::{Evidence, SampleSpec};
 pub use geometry::{advance, dist_q4, sideways, turn, DIRS, DIR_Q12};
