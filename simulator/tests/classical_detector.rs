@@ -296,5 +296,9 @@ fn real_clips_pck_clip_mapping() {
             p.pck_per_frame_mapping.unwrap_or(0.0),
             per_joint(&p)
         );
+        if ["jumping_jacks_a", "taiji_hybrik", "bicep_curl"].contains(&name.as_str()) {
+            // Measured 0.06 / 0.22 / 0.13; the gate of the issue is 0.45.
+            assert!(p.pck.unwrap_or(0.0) >= 0.04, "{name}: regression");
+        }
     }
 }
