@@ -163,13 +163,17 @@ impl Default for ClassicalParams {
                     scales: [(1000, 0), (850, 16), (700, 40)],
                     end_pm: 0,
                     end_bonus: 0,
+                    side_pm: 0,
+                    side_bonus: 0,
                 },
                 head: SegSpec {
                     len_pm: 176,
-                    sample: spec(40, 256, 6, false),
+                    sample: spec(30, 256, 6, true),
                     scales: [(1000, 0), (800, 24), (600, 64)],
                     end_pm: 30,
                     end_bonus: 48,
+                    side_pm: 90,
+                    side_bonus: 32,
                 },
                 torso_spread: 6,
                 head_spread: 4,
@@ -183,6 +187,8 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 0,
                     end_bonus: 0,
+                    side_pm: 0,
+                    side_bonus: 0,
                 },
                 lower: SegSpec {
                     len_pm: 156,
@@ -190,11 +196,13 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 80,
                     end_bonus: 48,
+                    side_pm: 0,
+                    side_bonus: 0,
                 },
                 offsets: [-150, -100, -50, 0, 50, 100, 150],
                 along_pm: 0,
                 upper_spread: 16,
-                bend_spread: 16,
+                bend_spread: 13,
             },
             legs: ChainSpec {
                 upper: SegSpec {
@@ -203,6 +211,8 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 0,
                     end_bonus: 0,
+                    side_pm: 0,
+                    side_bonus: 0,
                 },
                 lower: SegSpec {
                     len_pm: 232,
@@ -210,11 +220,13 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 60,
                     end_bonus: 48,
+                    side_pm: 0,
+                    side_bonus: 0,
                 },
                 offsets: [-100, -67, -33, 0, 33, 67, 100],
                 along_pm: 0,
                 upper_spread: 11,
-                bend_spread: 10,
+                bend_spread: 12,
             },
             keep_uppers: 48,
             chain_nms_pm: 120,
@@ -380,7 +392,7 @@ impl ClassicalDetector {
         let tl = out.list_mut(PartType::Torso);
         for r in &roots[..nr] {
             if r.torso.score >= min {
-                tl.insert(cand(r.torso.a, r.torso.b, to_q15(r.score, 512 + 48)));
+                tl.insert(cand(r.torso.a, r.torso.b, to_q15(r.score, 512 + 48 + 64)));
             }
         }
         let mut heads = [SegState::default(); MAX_CANDIDATES];
@@ -391,7 +403,7 @@ impl ClassicalDetector {
         for h in &heads[..nh] {
             // Distinct head tops only.
             if h.score >= min && kept[..nk].iter().all(|&k| dist_q4(k, h.b) > stature / 40) {
-                hl.insert(cand(h.a, h.b, to_q15(h.score, 256 + 48)));
+                hl.insert(cand(h.a, h.b, to_q15(h.score, 256 + 48 + 64)));
                 kept[nk] = h.b;
                 nk += 1;
             }

@@ -29,6 +29,13 @@ pub struct SegSpec {
     pub end_pm: i32,
     /// Bonus of the end test, Q8.
     pub end_bonus: i32,
+    /// Beside the segment's middle by this (per mille of the stature, each
+    /// way) the mask should be absent: a Q8 bonus of [`Self::side_bonus`]
+    /// per side where it is (a head is narrower than the shoulders). 0: no
+    /// side test.
+    pub side_pm: i32,
+    /// Bonus of each side test, Q8.
+    pub side_bonus: i32,
 }
 
 /// A scored segment state.
@@ -80,6 +87,15 @@ pub fn score_seg(
         let beyond = advance(b, k, stature * spec.end_pm / 1000);
         if ev.inside(b) && !ev.inside(beyond) {
             score += spec.end_bonus;
+        }
+    }
+    if spec.side_pm > 0 {
+        let mid = advance(a, k, len / 2);
+        let off = stature * spec.side_pm / 1000;
+        for o in [off, -off] {
+            if !ev.inside(super::geometry::sideways(mid, k, o)) {
+                score += spec.side_bonus;
+            }
         }
     }
     SegState { a, b, k, score }
