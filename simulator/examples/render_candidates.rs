@@ -217,7 +217,11 @@ fn debug(det: &ClassicalDetector, truth: Option<(&Truth, usize)>) {
         );
     }
     let Some((t, f)) = truth else { return };
-    let tj = |n: &str| t.joint(n).and_then(|tr| tr[f]).map(|p| (p[0].round() as i32, p[1].round() as i32));
+    let tj = |n: &str| {
+        t.joint(n)
+            .and_then(|tr| tr[f])
+            .map(|p| (p[0].round() as i32, p[1].round() as i32))
+    };
     for (name, chains, n) in [("arm", &lp.arms, lp.n_arms), ("leg", &lp.legs, lp.n_legs)] {
         for c in &chains[..n] {
             eprintln!(
@@ -233,11 +237,21 @@ fn debug(det: &ClassicalDetector, truth: Option<(&Truth, usize)>) {
     }
     eprintln!(
         "truth arms {:?} {:?} {:?} | {:?} {:?} {:?}",
-        tj("shoulder_l"), tj("elbow_l"), tj("wrist_l"), tj("shoulder_r"), tj("elbow_r"), tj("wrist_r")
+        tj("shoulder_l"),
+        tj("elbow_l"),
+        tj("wrist_l"),
+        tj("shoulder_r"),
+        tj("elbow_r"),
+        tj("wrist_r")
     );
     eprintln!(
         "truth legs {:?} {:?} {:?} | {:?} {:?} {:?}",
-        tj("hip_l"), tj("knee_l"), tj("ankle_l"), tj("hip_r"), tj("knee_r"), tj("ankle_r")
+        tj("hip_l"),
+        tj("knee_l"),
+        tj("ankle_l"),
+        tj("hip_r"),
+        tj("knee_r"),
+        tj("ankle_r")
     );
     let j = |n: &str| {
         t.joint(n)

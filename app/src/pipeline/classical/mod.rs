@@ -187,8 +187,8 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 0,
                     end_bonus: 0,
-                    side_pm: 0,
-                    side_bonus: 0,
+                    side_pm: 45,
+                    side_bonus: 16,
                 },
                 lower: SegSpec {
                     len_pm: 156,
@@ -196,8 +196,8 @@ impl Default for ClassicalParams {
                     scales: limb_scales,
                     end_pm: 80,
                     end_bonus: 48,
-                    side_pm: 0,
-                    side_bonus: 0,
+                    side_pm: 40,
+                    side_bonus: 16,
                 },
                 offsets: [-150, -100, -50, 0, 50, 100, 150],
                 along_pm: 0,
@@ -443,7 +443,7 @@ impl ClassicalDetector {
                 }
             }
         };
-        fill(&arms[..na], out.list_mut(PartType::UpperArm), 512 + 48);
+        fill(&arms[..na], out.list_mut(PartType::UpperArm), 512 + 48 + 64);
         fill(&legs[..nl], out.list_mut(PartType::UpperLeg), 512 + 48);
         let fill_low = |chains: &[Chain], low: &mut CandidateList, full: i32| {
             for c in chains {
@@ -452,7 +452,7 @@ impl ClassicalDetector {
                 }
             }
         };
-        fill_low(&arms[..na], out.list_mut(PartType::LowerArm), 512 + 48);
+        fill_low(&arms[..na], out.list_mut(PartType::LowerArm), 512 + 48 + 64);
         fill_low(&legs[..nl], out.list_mut(PartType::LowerLeg), 512 + 48);
     }
 }

@@ -320,11 +320,11 @@ pub fn search_root(
                 score: i32::MIN,
                 ..SegState::default()
             };
-            for k in 0..DIRS {
+            // Every second direction, full length only, on the coarse grid.
+            for k in (0..DIRS).step_by(2) {
                 if dir_gap(k, 0) > spec.torso_spread {
                     continue;
                 }
-                // Full length only on the coarse grid.
                 let s = score_seg(ev, &spec.torso, Pt::new(x, y), k, 0, stature);
                 if s.score > best.score {
                     best = s;
@@ -342,7 +342,7 @@ pub fn search_root(
         }
         y += step;
     }
-    // Refine each coarse state on a grid of a third of the step (±3), ±1
+    // Refine each coarse state on a grid of a third of the step (±3), ±2
     // direction, and add its head.
     let fine = (step / 3).max(4);
     let mut heads = [SegState::default(); 1];
@@ -353,7 +353,7 @@ pub fn search_root(
         let mut best = c;
         for dy in -3..=3 {
             for dx in -3..=3 {
-                for dk in -1..=1 {
+                for dk in -2..=2 {
                     let k = turn(c.k, dk);
                     if dir_gap(k, 0) > spec.torso_spread {
                         continue;
