@@ -141,6 +141,10 @@ pub struct ClassicalParams {
     /// The stature follows box heights within this share (per mille) of
     /// it, by 1/16 per frame (default 100).
     pub stature_follow_pm: i32,
+    /// Temporal prior: a neck a tenth of the stature or more from the
+    /// previous frame's pays this Q8 penalty, nearer ones proportionally
+    /// less (default 32; 0 = off).
+    pub prior_pen: i32,
 }
 
 const fn spec(cap_pm: u16, out: i32, n: usize, taper: bool) -> SampleSpec {
@@ -233,6 +237,7 @@ impl Default for ClassicalParams {
             min_score: 64,
             min_height: 24,
             stature_follow_pm: 100,
+            prior_pen: 32,
         }
     }
 }
@@ -253,6 +258,8 @@ pub struct ClassicalDetector {
     coarse: Vec<SegState>,
     /// Stature (standing box height) in Q4; 0 until the first person.
     stature: i32,
+    /// The previous frame's neck, when a person was parsed.
+    prev_neck: Option<Pt>,
     /// Last frame's best chains and roots, for inspection.
     last: LastParse,
 }
@@ -306,6 +313,7 @@ impl ClassicalDetector {
             scratch: ChainScratch::new(keep),
             coarse: vec![SegState::default(); COARSE],
             stature: 0,
+            prev_neck: None,
             last: LastParse::default(),
         }
     }
@@ -352,6 +360,8 @@ impl ClassicalDetector {
 
     fn run(&mut self, fg: &ForegroundFrame, out: &mut FrameParts) {
         self.last = LastParse::default();
+        // Set again below when this frame holds a person.
+        let prior = self.prev_neck.take();
         let Some(b) = fg.bbox else { return };
         if fg.width != self.w || fg.height != self.h || fg.mask.len() < self.w * self.h {
             return;
@@ -378,12 +388,14 @@ impl ClassicalDetector {
             bx,
             stature,
             stature * 60 / 1000,
+            (prior, self.p.prior_pen),
             &mut self.coarse,
             &mut roots,
         );
         if nr == 0 || roots[0].torso.score < self.p.min_score {
             return;
         }
+        self.prev_neck = Some(roots[0].torso.a);
         self.last.roots = roots;
         self.last.n_roots = nr;
         let root = roots[0];

@@ -295,9 +295,19 @@ pub fn search_heads(
     n
 }
 
+/// Q8 penalty of a neck at `a` given the previous frame's neck `prior`:
+/// `max_pen` at a tenth of the stature away and beyond, linear below.
+fn prior_pen(a: Pt, prior: Option<Pt>, stature: i32, max_pen: i32) -> i32 {
+    prior.map_or(0, |p| {
+        let d = dist_q4(a, p);
+        (d * max_pen / (stature / 10).max(1)).min(max_pen)
+    })
+}
+
 /// Finds the best roots (torso + head) in the box `x0..x1 × y0..y1`
 /// (pixels); returns how many were written to `out`, best first, distinct
-/// by at least `nms` (Q4) between necks.
+/// by at least `nms` (Q4) between necks. With `prior` (the previous
+/// frame's neck), necks away from it pay up to `prior_max` (Q8).
 #[allow(clippy::too_many_arguments)]
 pub fn search_root(
     ev: &Evidence,
@@ -305,6 +315,7 @@ pub fn search_root(
     (x0, y0, x1, y1): (i32, i32, i32, i32),
     stature: i32,
     nms: i32,
+    (prior, prior_max): (Option<Pt>, i32),
     coarse: &mut [SegState],
     out: &mut [Root],
 ) -> usize {
@@ -336,6 +347,7 @@ pub fn search_root(
                 if nh > 0 {
                     best.score += head[0].score;
                 }
+                best.score -= prior_pen(best.a, prior, stature, prior_max);
                 keep_top(coarse, &mut nc, best, |s| s.score);
             }
             x += step;
@@ -375,7 +387,7 @@ pub fn search_root(
         let r = Root {
             torso: best,
             head,
-            score: best.score + head.score,
+            score: best.score + head.score - prior_pen(best.a, prior, stature, prior_max),
         };
         let dup = out[..n].iter().any(|o| dist_q4(o.torso.a, r.torso.a) < nms);
         if dup {
