@@ -17,15 +17,21 @@
 //! the **inside depth** of the silhouette ([`Evidence`]: chamfer 3-4
 //! distance to the nearest background pixel, computed in the box only). A
 //! segment of half-width `r` is scored by sampling its axis: a sample
-//! scores `min(depth, r) / r`, `−1` off the mask, and for limbs the score
-//! tapers from `2.5 r` to a quarter at `5 r` deep, so a thin limb is not
-//! placed deep inside the torso. Lengths and half-widths are fixed shares
-//! of the **stature** (the standing box height: the first box not touching
-//! the top or bottom edge, then following boxes within ±10 % by 1/16 per
-//! frame, so raised arms and squats do not change it), calibrated on the
-//! 8-head canon of the synthetic figure (seed 0 truth: head 0.176, torso
-//! 0.314, upper / lower arm 0.188 / 0.156, upper / lower leg 0.244 / 0.232
-//! of the box height).
+//! scores `min(depth, r) / r`, `−1` off the mask, and for limbs and the
+//! head the score tapers from `2.5 r` to a quarter at `5 r` deep, so a thin
+//! part is not placed deep inside the torso. Two shape tests add bonuses:
+//! the mask should end a hand / foot / skull length beyond a wrist, ankle
+//! or head top, and should be absent beside the middle of the head (±9 %
+//! of the stature: a head is narrower than the shoulders) and of each arm
+//! segment (±4.5 %, an arm held away from the body). Lengths and
+//! half-widths are fixed shares of the **stature** (the standing box
+//! height: the first box not touching the top or bottom edge, then
+//! following boxes within ±10 % by 1/16 per frame, so raised arms and
+//! squats do not change it), calibrated on the 8-head canon of the
+//! synthetic figure (seed 0 truth: head 0.176, torso 0.314, upper / lower
+//! arm 0.188 / 0.156, upper / lower leg 0.244 / 0.232 of the box height).
+//! A temporal prior (causal: the previous frame only) charges necks up to
+//! 32/256 for lying a tenth of the stature or more from the last neck.
 //!
 //! Inference ([`search`]) is exhaustive over small discrete state spaces,
 //! root first (32 directions, 11.25° apart; three lengths per segment for
@@ -68,26 +74,33 @@
 //! # Measured (branch `classical`)
 //!
 //! `cargo test --release -p kinogram-sim --test classical_detector --
-//! --nocapture` (calibrated on seed 1, scored on seed 2; 2 reps):
+//! --nocapture` (calibrated on seed 1 — `KINOGRAM_PARTS_SEED=1` gives mean
+//! 0.54, worst 0.36 — and scored on seed 2, the default; 2 reps):
 //!
-//! - Synthetic, PCK@0.2 with the per-frame best side mapping, front /
-//!   side: arm-raise 0.73 / 0.59, bicep-curl 0.85 / 0.71, squat 0.60 /
-//!   0.49, jumping-jack 0.73 / 0.57, knee-raise 0.74 / 0.70, side-bend 0.63
-//!   / 0.48; mean 0.65 — **short of the 0.9 gate**. Neck, pelvis, hips and
-//!   shoulders are mostly right (0.6–1.0); wrists fail (0.01–0.46): the
-//!   hand extends the silhouette past the wrist and arms over the body are
-//!   invisible in a silhouette; in side view the far limb is hidden, and
-//!   a poster merged into the foreground behind the person (a foreground
-//!   weakness) pulls the torso and arms. Two people (arm-raise front):
-//!   0.75.
-//! - Real clips, one side mapping per clip: bicep_curl 0.13, jumping_jacks_a
-//!   0.06, taiji_hybrik 0.22, davis_dance-twirl 0.02, jhmdb 0.00 — **far
-//!   short of the 0.45 gate**. Frame by frame (`render_candidates`) the
-//!   foreground is what fails first: on jumping_jacks_a the mask holds the
-//!   red leggings and part of the top but loses skin against the beige
-//!   wall, so the legs are parsed as a torso; on bicep_curl the mask is a
-//!   patch of wall and shadow behind the man, not the man; a silhouette-only
-//!   parse cannot recover from either.
+//! - Synthetic seed 2, PCK@0.2 with the per-frame best side mapping, front
+//!   / side: arm-raise 0.66 / 0.46, bicep-curl 0.66 / 0.60, squat 0.60 /
+//!   0.57, jumping-jack 0.67 / 0.43, knee-raise 0.73 / 0.18, side-bend
+//!   0.55 / 0.54; mean 0.55 — **far short of the 0.9 gate**. Neck and
+//!   pelvis are mostly right (0.6–1.0 in most clips); the second arm and
+//!   leg of the front view (one side at 0.2–0.4 where the other is at
+//!   0.8–0.9: the non-maximum suppression keeps a variant of the first
+//!   limb instead of the other one), wrists, and head tops in side view
+//!   fail. Frame by frame (`render_candidates`), the worst clips have a
+//!   poster of the synthetic room merged into the foreground behind the
+//!   chest (a foreground weakness its module doc names), which widens the
+//!   silhouette and pulls the torso, head and arms; a silhouette shows
+//!   nothing of an arm in front of the body. Two people (arm-raise front):
+//!   0.64 — the foreground keeps the moving person and the detector
+//!   searches its box only.
+//! - Real clips, one side mapping per clip: bicep_curl 0.12,
+//!   jumping_jacks_a 0.07, taiji_hybrik 0.18, davis_dance-twirl 0.02,
+//!   jhmdb_catch_goalkeeping 0.00 — **far short of the 0.45 gate**. Frame
+//!   by frame the foreground fails first: on jumping_jacks_a the mask
+//!   holds the red leggings and part of the top but loses the skin against
+//!   the beige wall, so the legs are parsed as a torso; on bicep_curl the
+//!   mask is a patch of wall and shadow behind the man, not the man
+//!   (whose legs are also out of frame); a silhouette-only parse cannot
+//!   recover from either.
 //!
 //! `taskset -c 1 cargo bench -p kinogram --bench detector` on the shared
 //! 2-core machine under heavy load (loadavg 10.5): foreground + detector
