@@ -102,17 +102,21 @@
 //!   (whose legs are also out of frame); a silhouette-only parse cannot
 //!   recover from either.
 //!
-//! `taskset -c 1 cargo bench -p kinogram --bench detector` on the shared
-//! 2-core machine under heavy load (loadavg 10.5): foreground + detector
-//! **15.3 ms** per 320×240 frame, detector alone **5.0 ms** (3.4 ms in a
-//! quieter moment) — **far over the 3 ms aim**; minutes earlier
-//! `bench/flow_vs_opencv.sh 100 3` measured OpenCV DIS-FAST at 1.71 ms
-//! (Kinogram flow 1.57 ms) on the flow pair. The time goes to the sample
-//! lookups of the exhaustive search (about 200 000 per frame: root grid
-//! and refinement about half, the two chain searches the rest); the ways
-//! down are a coarser root grid seeded from the previous frame's root, and
-//! lower segments searched only within ±8 directions of a two-level
-//! pre-search.
+//! `taskset -c 1 cargo bench -p kinogram --bench detector --bench
+//! background` on the shared 2-core machine under heavy load (loadavg 14),
+//! in one run: foreground alone 7.0 ms, detector alone **7.6 ms**,
+//! foreground + detector 19.5 ms per 320×240 frame. The foreground's own
+//! doc measures it at 2.8 ms on a quieter machine, so the detector costs
+//! about as much as the foreground (ratio 1.08 here): about 3 ms, and
+//! foreground + detector about 6 ms — **twice the 3 ms aim**. OpenCV
+//! DIS-FAST, the yardstick, measured 1.71 ms on the flow pair minutes
+//! earlier (`bench/flow_vs_opencv.sh 100 3`, Kinogram flow 1.57 ms). The
+//! time goes to the sample lookups of the exhaustive search (about 140 000
+//! per frame: the root grid and its refinement about half, the two chain
+//! searches the rest); the ways down are a root search seeded by the
+//! previous frame's root on a small window, and lower segments searched
+//! only near the best of a coarse direction pass (tried: it cost 0.03 of
+//! PCK on seed 1, so it is not in).
 
 mod evidence;
 mod geometry;
