@@ -47,7 +47,10 @@
 //!    segment (with a bonus when the mask ends a hand / foot length beyond
 //!    the wrist / ankle); chains whose elbow + wrist (knee + ankle) differ
 //!    by less than 12 % of the stature are merged (non-maximum
-//!    suppression) and the best 4 are the candidates. Upper candidate `i`
+//!    suppression; the second is first sought twice as far from the best,
+//!    among chains within 48/256 of its score, so the other limb of the
+//!    pair is preferred to a variant of the first) and the best 4 are the
+//!    candidates. Upper candidate `i`
 //!    and lower candidate `i` come from the same chain.
 //!
 //! Choices and limits: this is a max-sum search over a tree with the
@@ -83,9 +86,9 @@
 //!   0.55 / 0.54; mean 0.55 — **far short of the 0.9 gate**. Neck and
 //!   pelvis are mostly right (0.6–1.0 in most clips); the second arm and
 //!   leg of the front view (one side at 0.2–0.4 where the other is at
-//!   0.8–0.9: the non-maximum suppression keeps a variant of the first
-//!   limb instead of the other one), wrists, and head tops in side view
-//!   fail. Frame by frame (`render_candidates`), the worst clips have a
+//!   0.8–0.9: the other limb scores too far below variants of the first
+//!   to be kept as the second candidate), wrists, and head tops in side
+//!   view fail. Frame by frame (`render_candidates`), the worst clips have a
 //!   poster of the synthetic room merged into the foreground behind the
 //!   chest (a foreground weakness its module doc names), which widens the
 //!   silhouette and pulls the torso, head and arms; a silhouette shows

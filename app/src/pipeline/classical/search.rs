@@ -216,22 +216,35 @@ pub fn search_chain(
         };
         keep_top(&mut scratch.chains, &mut nc, c, |c| c.score);
     }
+    // First a second limb well apart from the first (twice the
+    // suppression distance) when one scores within `DISTINCT_MARGIN` of
+    // the best; then the rest by the plain suppression distance.
     let mut n = 0;
-    for ci in 0..nc {
-        if n >= out.len() {
-            break;
-        }
-        let c = scratch.chains[ci];
-        let close = out[..n]
-            .iter()
-            .any(|o| dist_q4(o.upper.b, c.upper.b) + dist_q4(o.lower.b, c.lower.b) < nms);
-        if !close {
-            out[n] = c;
-            n += 1;
+    for pass in 0..2 {
+        let radius = if pass == 0 { 2 * nms } else { nms };
+        for ci in 0..nc {
+            if n >= out.len() || (pass == 0 && n >= 2) {
+                break;
+            }
+            let c = scratch.chains[ci];
+            if pass == 0 && n > 0 && c.score < out[0].score - DISTINCT_MARGIN {
+                break;
+            }
+            let close = out[..n].iter().any(|o| {
+                *o == c || dist_q4(o.upper.b, c.upper.b) + dist_q4(o.lower.b, c.lower.b) < radius
+            });
+            if !close {
+                out[n] = c;
+                n += 1;
+            }
         }
     }
     n
 }
+
+/// A well separated second limb is preferred when it scores at most this
+/// (Q8) below the best chain.
+const DISTINCT_MARGIN: i32 = 48;
 
 /// The torso and head model.
 #[derive(Debug, Clone, Copy)]
