@@ -133,7 +133,9 @@ fn score(frames: &[FrameParts], truth: &Truth) -> PoseEval {
         segments: None,
         segmentation_curve: None,
         parts: Some(parts_json(frames)),
+        parts_source: Some("classical".into()),
         cards: None,
+        physio: None,
         timing_ms: BTreeMap::new(),
         memory: MemoryJson {
             peak_heap_bytes: 0,
