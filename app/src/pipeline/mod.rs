@@ -14,3 +14,5 @@ pub mod fx;
 pub mod image;
 pub mod parts;
 pub mod segment;
+pub mod depict;
+pub mod thumbs;
