@@ -12,5 +12,6 @@
 pub mod config;
 pub mod pipeline;
 pub mod recorder;
+pub mod render;
 pub mod report;
 pub mod summarize;

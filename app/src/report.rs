@@ -37,12 +37,31 @@ pub struct SegmentJson {
 }
 
 /// One card file.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CardJson {
     /// Indices into `segments` that the card stands for.
     pub segments: Vec<usize>,
     /// File name of the PNG, relative to the report.
     pub file: String,
+    /// The card's arrows (§2.3), largest first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub arrows: Vec<ArrowJson>,
+    /// What the card says in words (no parts tracked, a part left the
+    /// picture, ...).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}
+
+/// One arrow of a card: the fitted centre line of a part's mean trajectory
+/// over the sub-action, in input pixels, and the speed at each vertex.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArrowJson {
+    /// Part name (`lower_arm_1`, ...).
+    pub part: String,
+    /// Vertices `[x, y]`, tail to head.
+    pub points: Vec<[f64; 2]>,
+    /// Speed at each vertex, input pixels per second.
+    pub speed: Vec<f64>,
 }
 
 /// Measured memory use.

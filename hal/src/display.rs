@@ -90,6 +90,13 @@ pub enum Cmd {
         /// Filled or outlined.
         fill: bool,
     },
+    /// A filled triangle (arrowheads; the module's `29` command).
+    Triangle {
+        /// The three corners.
+        points: [(i32, i32); 3],
+        /// Fill colour.
+        color: Gray,
+    },
     /// A line of text whose top-left corner is at `origin`.
     Text {
         /// Top-left corner.

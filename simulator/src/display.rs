@@ -13,6 +13,7 @@
 //! - `Rect`: filled, or a 1-pixel outline inside `origin..origin+size`;
 //! - `Circle`: the embedded-graphics circle of diameter `2 * radius + 1`
 //!   centred on `center`, filled or a 1-pixel outline;
+//! - `Triangle`: filled;
 //! - `Text`: top-left at `origin`, mono font by size class 0 `6x10`,
 //!   1 `9x18`, 2 (and above) `10x20`; characters outside ASCII draw as `?`;
 //! - `Clear`: fills the frame.
@@ -23,7 +24,7 @@ use embedded_graphics::mono_font::ascii::{FONT_10X20, FONT_6X10, FONT_9X18};
 use embedded_graphics::mono_font::{MonoFont, MonoTextStyle};
 use embedded_graphics::pixelcolor::Gray2;
 use embedded_graphics::prelude::{Point, Primitive, Size as EgSize};
-use embedded_graphics::primitives::{Circle, Line, PrimitiveStyle, Rectangle};
+use embedded_graphics::primitives::{Circle, Line, PrimitiveStyle, Rectangle, Triangle};
 use embedded_graphics::text::{Baseline, Text};
 use embedded_graphics::Drawable;
 use kinogram_hal::{
@@ -106,6 +107,12 @@ pub fn draw_vector(list: &VectorList, target: &mut EinkFrame) {
                 let diameter = radius.saturating_mul(2).saturating_add(1);
                 let Ok(()) = Circle::with_center(point(*center), diameter)
                     .into_styled(style)
+                    .draw(target);
+            }
+            Cmd::Triangle { points, color: c } => {
+                let [a, b, d] = points.map(point);
+                let Ok(()) = Triangle::new(a, b, d)
+                    .into_styled(PrimitiveStyle::with_fill(color(*c)))
                     .draw(target);
             }
             Cmd::Text {

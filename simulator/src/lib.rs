@@ -6,6 +6,7 @@
 //! board; `run` is the reference that tests and outside tools score.
 
 pub mod button;
+pub mod cards;
 pub mod display;
 pub mod error;
 pub mod eval;

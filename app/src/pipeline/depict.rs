@@ -83,6 +83,9 @@ pub struct DepictParams {
     pub particle_steps: usize,
     /// Points sampled along a segment by [`SegmentSamples`].
     pub samples_per_part: usize,
+    /// Where [`SegmentSamples`]' span starts along the segment, ‰ from the
+    /// proximal end.
+    pub samples_from_permille: u32,
     /// Grid step of the ghost contour, in working pixels.
     pub contour_step: usize,
     /// Vertices kept at most on one ghost contour.
@@ -96,6 +99,7 @@ impl Default for DepictParams {
             particle_min_permille: 50,
             particle_steps: 8,
             samples_per_part: 5,
+            samples_from_permille: 500,
             contour_step: 2,
             contour_max_points: 160,
         }
@@ -111,14 +115,17 @@ pub trait PartPoints {
     fn point(&self, part: Part, k: usize, t: usize) -> Option<Pt>;
 }
 
-/// Stand-in trajectories: `n` points evenly spaced along each part's tracked
-/// segment (proximal to distal, both ends included).
+/// Stand-in trajectories: `n` points evenly spaced along the distal part of
+/// each part's tracked segment, from `from_permille` of the way (0 the
+/// proximal end) to the distal end.
 #[derive(Debug, Clone, Copy)]
 pub struct SegmentSamples<'a> {
     /// One track per frame.
     pub tracks: &'a [FrameTrack],
-    /// Points per part (at least 1; 1 is the midpoint).
+    /// Points per part (at least 1; 1 is the middle of the span).
     pub n: usize,
+    /// Where the sampled span starts, ‰ of the way from proximal to distal.
+    pub from_permille: u32,
 }
 
 impl PartPoints for SegmentSamples<'_> {
@@ -130,7 +137,13 @@ impl PartPoints for SegmentSamples<'_> {
         let (a, b) = self.tracks.get(t)?[part.index()]?;
         let n = i64::try_from(self.n.max(1)).unwrap_or(1);
         let k = i64::try_from(k).unwrap_or(0);
-        let (num, den) = if n == 1 { (1, 2) } else { (k, n - 1) };
+        let f0 = i64::from(self.from_permille.min(1000));
+        // Fraction along the segment in ‰: f0 + (1000 - f0)·k/(n-1).
+        let (num, den) = if n == 1 {
+            (f0 * 2 + (1000 - f0), 2000)
+        } else {
+            (f0 * (n - 1) + (1000 - f0) * k, 1000 * (n - 1))
+        };
         let lerp = |p: i32, q: i32| {
             let v = i64::from(p) + div_round_i64((i64::from(q) - i64::from(p)) * num, den);
             i32::try_from(v).unwrap_or(p)
@@ -673,6 +686,7 @@ fn card(
     let samples = SegmentSamples {
         tracks: input.tracks,
         n: params.samples_per_part,
+        from_permille: params.samples_from_permille,
     };
     let points: &dyn PartPoints = match input.points {
         Some(p) => p,
@@ -1181,15 +1195,16 @@ mod tests {
         assert_eq!(c.legend, vec![Part::LowerArm1]);
         let a = &c.arrows[0];
         let (p, q) = (a.points[0], a.points[ARROW_VERTICES - 1]);
-        // Mean of the forearm moves by half the wrist's (-40, -40) px.
-        assert!((q.x - p.x + 20 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
-        assert!((q.y - p.y + 20 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
-        // Uniform motion: constant speed, 20·√2 px over 49 frames at 25 fps
-        // = 14.4 px/s = 231 in Q4.
+        // Mean of the forearm's distal half moves by 3/4 of the wrist's
+        // (-40, -40) px.
+        assert!((q.x - p.x + 30 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
+        assert!((q.y - p.y + 30 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
+        // Uniform motion: constant speed, 30·√2 px over 49 frames at 25 fps
+        // = 21.6 px/s = 346 in Q4.
         for &v in &a.speed {
-            assert!((i64::from(v) - 231).abs() <= 6, "{v}");
+            assert!((i64::from(v) - 346).abs() <= 9, "{v}");
         }
-        assert!(a.brightness.iter().all(|&b| b >= 250));
+        assert!(a.brightness.iter().all(|&b| b >= 230), "{:?}", a.brightness);
         assert_eq!(c.header.time, "time unknown");
         assert_eq!(c.header.clip, "clip 2.0 s");
         assert_eq!(c.header.title, "Card 1 of 1");

@@ -1020,6 +1020,20 @@ fn plan(
                 fill: *fill,
             })?;
         }
+        Cmd::Triangle { points, color: c } => {
+            let off = |&(x, y): &(i32, i32)| {
+                x < 0 || y < 0 || i64::from(x) > MAX_X || i64::from(y) > MAX_Y
+            };
+            if points.iter().all(off) {
+                return Ok(0);
+            }
+            color(state, *c, state.bg, send)?;
+            let [(x0, y0), (x1, y1), (x2, y2)] = points.map(|(x, y)| (u16c(i64::from(x)), u16c(i64::from(y))));
+            send(PanelCmd::Triangle {
+                points: [x0, y0, x1, y1, x2, y2],
+                fill: true,
+            })?;
+        }
         Cmd::Text {
             origin,
             text: s,

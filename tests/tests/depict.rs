@@ -1,0 +1,211 @@
+//! Depiction (§2.3) against the synthetic generator's exact truth: the
+//! arrows of cards made from truth part tracks (the input association and
+//! trajectories will hand over) point the way the parts truly moved, and
+//! parts that truly stayed still get none.
+//!
+//! Gates (issue 7), over every exercise, both views, seeds 2–4 (seed 1 was
+//! used to choose [`DepictParams::default`]):
+//! - for ≥ 90 % of arrows, the angle between the arrow's chord and the true
+//!   displacement of its part's distal joint over the sub-action is ≤ 30°;
+//! - no arrow for a part whose distal joint truly moved (farthest from its
+//!   start position during the sub-action) less than 5 % of the torso.
+//!
+//! `cargo test --release -p kinogram-tests --test depict -- --nocapture`
+//! prints the counts. Set `KINOGRAM_CARDS_OUT=DIR` to keep the cards of one
+//! clip per exercise as PNG for looking at.
+
+// Helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used)]
+
+use kinogram::pipeline::depict::{depict, DepictInput, DepictParams};
+use kinogram::pipeline::parts::{FrameTrack, Part, COORD_ONE};
+use kinogram::summarize::Segment;
+use kinogram_sim::cards::{distal_joint, tracks_from_truth, truth_segments, MaskMotion};
+use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
+use kinogram_sim::truth::Truth;
+
+const EXERCISES: [&str; 6] = [
+    "arm-raise",
+    "bicep-curl",
+    "squat",
+    "jumping-jack",
+    "knee-raise",
+    "side-bend",
+];
+
+fn scene(ex: &str, seed: u64, view: View) -> SyntheticScene {
+    let opts = SynthOptions {
+        exercises: parse_exercises(ex).unwrap(),
+        reps: 2,
+        seed,
+        view,
+        ..SynthOptions::default()
+    };
+    SyntheticScene::new(&opts).unwrap()
+}
+
+#[derive(Default, Debug)]
+struct Tally {
+    arrows: usize,
+    within_30: usize,
+    /// Arrows whose part's distal joint truly moved < 5 % of the torso.
+    still_with_arrow: usize,
+    /// Parts that truly moved ≥ 5 % but got no arrow (not a gate: the
+    /// clutter threshold drops short ones on purpose).
+    moved_without_arrow: usize,
+    /// Arrows whose distal joint ends where it started (net displacement
+    /// < 5 % of the torso, an out-and-back or a part turning about its
+    /// distal end): the angle is undefined and not counted.
+    undefined: usize,
+    worst: Vec<String>,
+}
+
+fn torso_px(truth: &Truth, t: usize) -> Option<f64> {
+    let n = truth.joint("neck")?[t]?;
+    let p = truth.joint("pelvis")?[t]?;
+    Some((n[0] - p[0]).hypot(n[1] - p[1]))
+}
+
+#[allow(clippy::float_arithmetic)]
+fn score(truth: &Truth, tracks: &[FrameTrack], segs: &[Segment], label: &str, tally: &mut Tally) {
+    let input = DepictInput {
+        frames: truth.frames,
+        working: (truth.width as usize, truth.height as usize),
+        fps_milli: (truth.fps * 1000.0).round() as u64,
+        segments: segs,
+        tracks,
+        points: None,
+        motion: None,
+        thumbs: None,
+        time: None,
+        curve: None,
+    };
+    let cards = depict(&input, &DepictParams::default());
+    for (card, seg) in cards.iter().zip(segs) {
+        let mut torso: Vec<f64> = (seg.start..seg.end)
+            .filter_map(|t| torso_px(truth, t))
+            .collect();
+        torso.sort_by(f64::total_cmp);
+        let Some(&torso) = torso.get(torso.len() / 2) else {
+            continue;
+        };
+        for part in Part::ALL {
+            let track = truth.joint(distal_joint(part)).unwrap();
+            let Some(p0) = track[seg.start] else { continue };
+            let moved = (seg.start..seg.end)
+                .filter_map(|t| track[t])
+                .map(|p| (p[0] - p0[0]).hypot(p[1] - p0[1]))
+                .fold(0.0, f64::max);
+            let arrow = card.arrows.iter().find(|a| a.part == part);
+            match arrow {
+                Some(a) => {
+                    tally.arrows += 1;
+                    if moved < 0.05 * torso {
+                        tally.arrows -= 1;
+                        tally.still_with_arrow += 1;
+                        tally.worst.push(format!(
+                            "{label} {}..{} {}: arrow, moved {moved:.1} px",
+                            seg.start,
+                            seg.end,
+                            part.name()
+                        ));
+                        continue;
+                    }
+                    let Some(p1) = track[seg.end - 1] else {
+                        continue;
+                    };
+                    let (tx, ty) = (p1[0] - p0[0], p1[1] - p0[1]);
+                    if tx.hypot(ty) < 0.05 * torso {
+                        tally.arrows -= 1;
+                        tally.undefined += 1;
+                        continue;
+                    }
+                    let (q0, q1) = (a.points[0], a.points[a.points.len() - 1]);
+                    let c = f64::from(COORD_ONE);
+                    let (ax, ay) = (f64::from(q1.x - q0.x) / c, f64::from(q1.y - q0.y) / c);
+                    let cos = (tx * ax + ty * ay) / (tx.hypot(ty) * ax.hypot(ay)).max(1e-9);
+                    let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+                    if angle <= 30.0 {
+                        tally.within_30 += 1;
+                    } else {
+                        tally.worst.push(format!(
+                            "{label} {}..{} {}: {angle:.0}° (true {tx:.1},{ty:.1}; arrow {ax:.1},{ay:.1})",
+                            seg.start,
+                            seg.end,
+                            part.name()
+                        ));
+                    }
+                }
+                None if moved >= 0.05 * torso => tally.moved_without_arrow += 1,
+                None => {}
+            }
+        }
+    }
+}
+
+fn run_seeds(seeds: &[u64]) -> Tally {
+    if let Some(s) = std::env::var_os("KINOGRAM_DEPICT_SEEDS") {
+        let seeds: Vec<u64> = s
+            .to_string_lossy()
+            .split(',')
+            .filter_map(|v| v.trim().parse().ok())
+            .collect();
+        return run_seeds_inner(&seeds);
+    }
+    run_seeds_inner(seeds)
+}
+
+fn run_seeds_inner(seeds: &[u64]) -> Tally {
+    let mut tally = Tally::default();
+    for ex in EXERCISES {
+        for view in [View::Front, View::Side] {
+            for &seed in seeds {
+                let sc = scene(ex, seed, view);
+                let truth = sc.truth().clone();
+                let tracks = tracks_from_truth(&truth, 1);
+                let segs = truth_segments(&truth);
+                score(&truth, &tracks, &segs, &format!("{ex}/{view}/{seed}"), &mut tally);
+            }
+        }
+    }
+    tally
+}
+
+#[test]
+#[allow(clippy::float_arithmetic)]
+fn arrows_follow_the_true_motion() {
+    let t = run_seeds(&[2, 3, 4]);
+    for w in &t.worst {
+        eprintln!("  {w}");
+    }
+    let frac = t.within_30 as f64 / t.arrows.max(1) as f64;
+    eprintln!(
+        "arrows {}, within 30°: {} ({:.1} %), angle undefined: {}, still parts with an arrow: {}, moving parts without: {}",
+        t.arrows,
+        t.within_30,
+        100.0 * frac,
+        t.undefined,
+        t.still_with_arrow,
+        t.moved_without_arrow
+    );
+    assert!(t.arrows > 50, "{t:?}");
+    assert!(frac >= 0.9, "{:.3} of arrows within 30°", frac);
+    assert_eq!(t.still_with_arrow, 0, "{:?}", t.worst);
+}
+
+#[test]
+fn cards_of_synthetic_clips_render_everywhere() {
+    let keep = std::env::var_os("KINOGRAM_CARDS_OUT").map(std::path::PathBuf::from);
+    let tmp = tempfile::tempdir().unwrap();
+    for ex in EXERCISES {
+        let sc = scene(ex, 2, View::Front);
+        let dir = keep
+            .as_ref()
+            .map_or_else(|| tmp.path().join(ex), |k| k.join(ex));
+        let motion = MaskMotion::from_scene(&sc);
+        let written = kinogram_sim::cards::write_truth_cards(&sc, &motion, &dir).unwrap();
+        assert!(written >= 3, "{ex}: {written}");
+        assert!(dir.join("card-01.png").is_file());
+        assert!(dir.join("overview.png").is_file());
+    }
+}
