@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use kinogram::config::BoardConfig;
 use kinogram_hal::{ErrorKind, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
-use kinogram_sim::run::{parse_fps, run_source, sim_board};
+use kinogram_sim::run::{parse_fps, run_source, run_source_with, sim_board, RunOptions};
 use kinogram_sim::synth::{parse_exercises, write_clip, SynthOptions};
 use kinogram_sim::y4m::Y4mSource;
 use kinogram_sim::{eval, SimError};
@@ -115,6 +115,16 @@ struct RunArgs {
     /// Board configuration (default: the built-in sim board).
     #[arg(long)]
     board: Option<PathBuf>,
+    /// Also write the e-ink renderings of the cards as PNG.
+    #[arg(long)]
+    eink: bool,
+    /// Also write the 58 mm thermal prints of the cards as PNG.
+    #[arg(long)]
+    print: bool,
+    /// Date and time of the recording for the card headers (default:
+    /// "time unknown").
+    #[arg(long)]
+    time: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -199,7 +209,12 @@ fn load_board(board: Option<&Path>) -> Result<BoardConfig, SimError> {
 fn run(a: &RunArgs) -> Result<(), SimError> {
     let board = load_board(a.board.as_deref())?;
     let mut src = open_input(&a.input, &a.fps)?;
-    let report = run_source(src.as_mut(), &a.input, &board, &a.out, true)?;
+    let opts = RunOptions {
+        eink: a.eink,
+        print: a.print,
+        time: a.time.clone(),
+    };
+    let report = run_source_with(src.as_mut(), &a.input, &board, &a.out, true, &opts)?;
     let segments = report.segments.as_ref().map_or(0, Vec::len);
     println!(
         "{}: {} frames, {} segments -> {}",
@@ -257,6 +272,8 @@ fn demo(out: &Path) -> Result<(), SimError> {
         "  eval.json    scored against the truth: boundary F1 {f1} at 0.1 s (even spacing {:.2})",
         b.chance_f1
     );
-    println!("Cards are not drawn yet: depiction (paper section 2.3) is still to be built.");
+    println!(
+        "  card-NN.png  one card per sub-action, overview.png (no arrows until body parts are tracked)"
+    );
     Ok(())
 }

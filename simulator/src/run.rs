@@ -60,16 +60,39 @@ pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
     fps.filter(|f| f.num / f.den <= 240).ok_or_else(bad)
 }
 
-/// Feeds every frame of `src` (named `input` in messages) through the
-/// recorder, summarises, and writes `out_dir/report.json`. With `progress`,
-/// prints a line to stderr every few hundred frames. A clip longer than the
-/// board allows is cut cleanly at the limit, with a message.
+/// What `run` writes besides `report.json` and the colour cards.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Also write the e-ink renderings of every card as PNG.
+    pub eink: bool,
+    /// Also write the 58 mm print of every card as PNG.
+    pub print: bool,
+    /// The recording's date and time for the card headers (`--time`).
+    pub time: Option<String>,
+}
+
+/// [`run_source_with`] with the default [`RunOptions`].
 pub fn run_source<S: FrameSource<Error = SimError> + ?Sized>(
     src: &mut S,
     input: &str,
     board: &BoardConfig,
     out_dir: &Path,
     progress: bool,
+) -> Result<Report, SimError> {
+    run_source_with(src, input, board, out_dir, progress, &RunOptions::default())
+}
+
+/// Feeds every frame of `src` (named `input` in messages) through the
+/// recorder, summarises, writes the cards and `out_dir/report.json`. With
+/// `progress`, prints a line to stderr every few hundred frames. A clip
+/// longer than the board allows is cut cleanly at the limit, with a message.
+pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
+    src: &mut S,
+    input: &str,
+    board: &BoardConfig,
+    out_dir: &Path,
+    progress: bool,
+    opts: &RunOptions,
 ) -> Result<Report, SimError> {
     let t0 = Instant::now();
     let fmt = src.format();
@@ -103,12 +126,47 @@ pub fn run_source<S: FrameSource<Error = SimError> + ?Sized>(
             budget_bytes: board.memory_budget_bytes,
         },
     );
+    if let Some(segments) = summary.segments.as_ref() {
+        // Part tracks, trajectories, foreground and thumbnails are not kept
+        // by the recorder yet: the cards say so until they are wired.
+        let input = kinogram::pipeline::depict::DepictInput {
+            frames: rec.records().len(),
+            working: rec.working_size(),
+            fps_milli: fmt.fps.millis(),
+            segments,
+            tracks: &[],
+            points: None,
+            motion: None,
+            thumbs: None,
+            time: opts.time.as_deref(),
+            curve: summary.segmentation_curve.as_deref(),
+        };
+        let (cards, _) = crate::cards::write_cards(
+            out_dir,
+            &input,
+            &kinogram::pipeline::depict::DepictParams::default(),
+            crate::cards::CardOptions {
+                eink: opts.eink,
+                print: opts.print,
+            },
+        )?;
+        let factor = (fmt.width as usize / rec.working_size().0.max(1)).max(1);
+        report.cards = Some(
+            cards
+                .iter()
+                .enumerate()
+                .map(|(i, c)| crate::cards::card_json(c, i, factor))
+                .collect(),
+        );
+    }
+    let t_cards = t0.elapsed();
     let ms = |d: std::time::Duration| d.as_secs_f64() * 1000.0;
     report.timing_ms.insert("record".into(), ms(t_record));
     report
         .timing_ms
         .insert("summarize".into(), ms(t_total - t_record));
-    report.timing_ms.insert("total".into(), ms(t_total));
+    report.timing_ms.insert("cards".into(), ms(t_cards - t_total));
+    report.timing_ms.insert("total".into(), ms(t_cards));
     write_report(&report, out_dir)?;
     Ok(report)
 }

@@ -90,6 +90,10 @@ impl Style {
     /// The fill of `part` at `brightness` (0..=255).
     fn part_fill(&self, part: Part, brightness: u8) -> Rgba {
         let st = part_style(part);
+        if self.target == Target::Print {
+            // One bit: light parts white, dark parts black (both outlined).
+            return Rgba::grey(if st.grey >= 2 { 255 } else { 0 });
+        }
         if self.grey() {
             return Rgba::grey(st.grey * 85);
         }
@@ -401,11 +405,13 @@ fn ghost(
     if let (Some((slot, _)), Some(ring)) = (g.thumb, thumbs) {
         if ring.get(slot).is_some() {
             let k = ring.factor() as f32;
-            let alpha = match (end, st.grey()) {
-                (true, false) => 150,
-                (false, false) => 80,
-                (true, true) => 110,
-                (false, true) => 60,
+            let alpha = match (end, st.target) {
+                (true, Target::Colour) => 150,
+                (false, Target::Colour) => 80,
+                (true, Target::Print) => 70,
+                (false, Target::Print) => 35,
+                (true, _) => 110,
+                (false, _) => 60,
             };
             p.push(Prim::Image {
                 slot,
