@@ -80,8 +80,12 @@ pub fn write_cards(
         files += 1;
         if opts.eink {
             let path = dir.join(format!("{name}-eink.png"));
-            let f = eink_frame(&layout(sheet, &Profile::eink(800, 600), thumbs), thumbs, false)
-                .map_err(|e| raster_err(&path, e))?;
+            let f = eink_frame(
+                &layout(sheet, &Profile::eink(800, 600), thumbs),
+                thumbs,
+                false,
+            )
+            .map_err(|e| raster_err(&path, e))?;
             write_eink_png(&f, &path, &mut scratch)?;
             let path = dir.join(format!("{name}-eink-vector.png"));
             let list = to_vector(&layout(sheet, &Profile::vector(), None));
@@ -171,7 +175,10 @@ pub fn tracks_from_truth(truth: &Truth, factor: usize) -> Vec<FrameTrack> {
     let q = f64::from(COORD_ONE) / factor.max(1) as f64;
     let at = |name: &str, t: usize| -> Option<Pt> {
         let p = (*truth.joint(name)?.get(t)?)?;
-        Some(Pt::new((p[0] * q).round() as i32, (p[1] * q).round() as i32))
+        Some(Pt::new(
+            (p[0] * q).round() as i32,
+            (p[1] * q).round() as i32,
+        ))
     };
     (0..truth.frames)
         .map(|t| {

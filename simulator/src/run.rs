@@ -165,7 +165,9 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
     report
         .timing_ms
         .insert("summarize".into(), ms(t_total - t_record));
-    report.timing_ms.insert("cards".into(), ms(t_cards - t_total));
+    report
+        .timing_ms
+        .insert("cards".into(), ms(t_cards - t_total));
     report.timing_ms.insert("total".into(), ms(t_cards));
     write_report(&report, out_dir)?;
     Ok(report)

@@ -164,7 +164,13 @@ fn run_seeds_inner(seeds: &[u64]) -> Tally {
                 let truth = sc.truth().clone();
                 let tracks = tracks_from_truth(&truth, 1);
                 let segs = truth_segments(&truth);
-                score(&truth, &tracks, &segs, &format!("{ex}/{view}/{seed}"), &mut tally);
+                score(
+                    &truth,
+                    &tracks,
+                    &segs,
+                    &format!("{ex}/{view}/{seed}"),
+                    &mut tally,
+                );
             }
         }
     }

@@ -61,8 +61,8 @@ use super::clip::ClipMotion;
 use super::fx::div_round_i64;
 use super::parts::{FrameTrack, Part, PartType, Pt, COORD_ONE};
 use super::segment::isqrt_u64;
-use crate::summarize::Segment;
 use super::thumbs::ThumbRing;
+use crate::summarize::Segment;
 
 /// Vertices of an arrow's centre line.
 pub const ARROW_VERTICES: usize = 16;
@@ -480,7 +480,9 @@ fn torso_length(input: &DepictInput<'_>, s: usize, e: usize) -> u32 {
     let collect = |s: usize, e: usize| -> Vec<u32> {
         let mut v: Vec<u32> = (s..e)
             .filter_map(|t| input.track(t, Part::Torso))
-            .map(|(a, b)| u32::try_from(isqrt_u64(u64::try_from(a.dist2(b)).unwrap_or(0))).unwrap_or(0))
+            .map(|(a, b)| {
+                u32::try_from(isqrt_u64(u64::try_from(a.dist2(b)).unwrap_or(0))).unwrap_or(0)
+            })
             .collect();
         v.sort_unstable();
         v
@@ -625,7 +627,7 @@ fn binned_mean(
     seen: &mut usize,
 ) -> (Vec<(i64, Pt)>, usize) {
     let n = e - s;
-    let bins = n.min(FIT_BINS).max(1);
+    let bins = n.clamp(1, FIT_BINS);
     let mut out = Vec::with_capacity(bins);
     for b in 0..bins {
         let (f0, f1) = (s + b * n / bins, s + (b + 1) * n / bins);
@@ -751,10 +753,7 @@ fn card(
             continue;
         }
         let Some(q) = Quad::fit(&bins) else { continue };
-        let (b0, b1) = (
-            i128::from(bins[0].0),
-            i128::from(bins[bins.len() - 1].0),
-        );
+        let (b0, b1) = (i128::from(bins[0].0), i128::from(bins[bins.len() - 1].0));
         let den = i128::try_from(ARROW_VERTICES - 1).unwrap_or(1);
         // Seconds per bin: (n / nbins) frames per bin at fps_milli / 1000.
         let scale_num = i128::try_from(nbins).unwrap_or(1) * i128::from(input.fps_milli);
@@ -838,7 +837,10 @@ fn card(
         notes.push(format!("Left the picture for a while: {}.", names(&left)));
     }
     if !unseen.is_empty() {
-        notes.push(format!("Not seen for part of the time: {}.", names(&unseen)));
+        notes.push(format!(
+            "Not seen for part of the time: {}.",
+            names(&unseen)
+        ));
     }
 
     let mut ghosts = Vec::new();
@@ -917,7 +919,14 @@ fn ghost(input: &DepictInput<'_>, params: &DepictParams, role: GhostRole, frame:
         .map(|t| (t.slot, t.frame));
     let outline = input
         .motion
-        .map(|m| contour(m, frame, params.contour_step.max(1), params.contour_max_points))
+        .map(|m| {
+            contour(
+                m,
+                frame,
+                params.contour_step.max(1),
+                params.contour_max_points,
+            )
+        })
         .unwrap_or_default();
     Ghost {
         role,
@@ -1178,8 +1187,7 @@ mod tests {
                 f[Part::Head.index()] = Some((Pt::px(160, 80), Pt::px(160, 50)));
                 f[Part::UpperArm1.index()] = Some((Pt::px(140, 85), Pt::px(130, 120)));
                 let k = i32::try_from(t).unwrap() * 40 / i32::try_from(n - 1).unwrap();
-                f[Part::LowerArm1.index()] =
-                    Some((Pt::px(130, 120), Pt::px(130 - k, 160 - k)));
+                f[Part::LowerArm1.index()] = Some((Pt::px(130, 120), Pt::px(130 - k, 160 - k)));
                 f
             })
             .collect()
@@ -1197,8 +1205,14 @@ mod tests {
         let (p, q) = (a.points[0], a.points[ARROW_VERTICES - 1]);
         // Mean of the forearm's distal half moves by 3/4 of the wrist's
         // (-40, -40) px.
-        assert!((q.x - p.x + 30 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
-        assert!((q.y - p.y + 30 * COORD_ONE).abs() <= COORD_ONE, "{p:?} {q:?}");
+        assert!(
+            (q.x - p.x + 30 * COORD_ONE).abs() <= COORD_ONE,
+            "{p:?} {q:?}"
+        );
+        assert!(
+            (q.y - p.y + 30 * COORD_ONE).abs() <= COORD_ONE,
+            "{p:?} {q:?}"
+        );
         // Uniform motion: constant speed, 30·√2 px over 49 frames at 25 fps
         // = 21.6 px/s = 346 in Q4.
         for &v in &a.speed {
@@ -1216,7 +1230,12 @@ mod tests {
     #[test]
     fn quadratic_fit_is_exact_on_a_parabola() {
         let samples: Vec<(i64, Pt)> = (0..20)
-            .map(|s| (s, Pt::new(i32::try_from(3 * s * s - 5 * s + 7).unwrap(), 11)))
+            .map(|s| {
+                (
+                    s,
+                    Pt::new(i32::try_from(3 * s * s - 5 * s + 7).unwrap(), 11),
+                )
+            })
             .collect();
         let q = Quad::fit(&samples).unwrap();
         assert_eq!(q.at(10, 1), Pt::new(257, 11));
@@ -1243,13 +1262,16 @@ mod tests {
         let mut out = swing(40);
         for (t, f) in out.iter_mut().enumerate() {
             let k = i32::try_from(t).unwrap() * 8;
-            f[Part::LowerArm1.index()] = (t < 20).then(|| (Pt::px(130 - k, 120), Pt::px(5 + 120 - k, 120)));
+            f[Part::LowerArm1.index()] =
+                (t < 20).then(|| (Pt::px(130 - k, 120), Pt::px(5 + 120 - k, 120)));
         }
         out[19][Part::LowerArm1.index()] = Some((Pt::px(4, 120), Pt::px(2, 120)));
         let segs = [Segment { start: 0, end: 40 }];
         let c = &depict(&input(&segs, &out), &DepictParams::default())[0];
         assert!(
-            c.notes.iter().any(|n| n.contains("Left the picture") && n.contains("forearm 1")),
+            c.notes
+                .iter()
+                .any(|n| n.contains("Left the picture") && n.contains("forearm 1")),
             "{:?}",
             c.notes
         );

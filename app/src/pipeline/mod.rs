@@ -9,10 +9,10 @@
 pub mod background;
 pub mod budget;
 pub mod clip;
+pub mod depict;
 pub mod flow;
 pub mod fx;
 pub mod image;
 pub mod parts;
 pub mod segment;
-pub mod depict;
 pub mod thumbs;

@@ -176,13 +176,13 @@ impl ThumbRing {
         if (frame.luma.width(), frame.luma.height()) != self.working {
             return;
         }
-        if index % self.period == 0 {
+        if index.is_multiple_of(self.period) {
             if self.sched_used == self.sched_slots {
                 self.halve();
             }
             // After halving, the period doubled: the frame may now be off
             // the schedule.
-            if index % self.period == 0 && self.sched_used < self.sched_slots {
+            if index.is_multiple_of(self.period) && self.sched_used < self.sched_slots {
                 let slot = self.sched_used;
                 self.sched_used += 1;
                 self.store(slot, index, frame);
@@ -247,7 +247,7 @@ impl ThumbRing {
         let new_period = self.period.saturating_mul(2);
         for slot in 0..self.sched_used {
             let f = self.frame_of[slot];
-            if f != EMPTY && f % new_period == 0 {
+            if f != EMPTY && f.is_multiple_of(new_period) {
                 if slot != kept {
                     self.data
                         .copy_within(slot * bytes..(slot + 1) * bytes, kept * bytes);

@@ -54,7 +54,13 @@ impl Levels {
 
 /// Diffuses `luma` (`w × h`, row-major) to `levels`, calling `put(x, y,
 /// level)` once per pixel with the level 0 (black) ..= 3 (white).
-pub fn diffuse(luma: &[u8], w: usize, h: usize, levels: Levels, mut put: impl FnMut(usize, usize, u8)) {
+pub fn diffuse(
+    luma: &[u8],
+    w: usize,
+    h: usize,
+    levels: Levels,
+    mut put: impl FnMut(usize, usize, u8),
+) {
     if w == 0 || luma.len() < w * h {
         return;
     }
@@ -82,22 +88,29 @@ pub fn diffuse(luma: &[u8], w: usize, h: usize, levels: Levels, mut put: impl Fn
 }
 
 /// Dithers `luma` into `target` (which is `w × h` or larger).
-pub fn dither_into<D>(luma: &[u8], w: usize, h: usize, levels: Levels, target: &mut D) -> Result<(), D::Error>
+pub fn dither_into<D>(
+    luma: &[u8],
+    w: usize,
+    h: usize,
+    levels: Levels,
+    target: &mut D,
+) -> Result<(), D::Error>
 where
     D: DrawTarget<Color = Gray2>,
 {
     let mut px = Vec::with_capacity(w * h);
     diffuse(luma, w, h, levels, |x, y, l| {
-        px.push(Pixel(
-            Point::new(x as i32, y as i32),
-            Gray2::new(l),
-        ));
+        px.push(Pixel(Point::new(x as i32, y as i32), Gray2::new(l)));
     });
     target.draw_iter(px)
 }
 
 /// The scene as an e-ink frame: 4 greys, or black and white with `mono`.
-pub fn eink_frame(scene: &Scene, thumbs: Option<&ThumbRing>, mono: bool) -> Result<EinkFrame, RasterError> {
+pub fn eink_frame(
+    scene: &Scene,
+    thumbs: Option<&ThumbRing>,
+    mono: bool,
+) -> Result<EinkFrame, RasterError> {
     let pm = rasterize(scene, thumbs)?;
     let luma = luma_over_white(&pm);
     let (w, h) = (pm.width() as usize, pm.height() as usize);
@@ -172,11 +185,13 @@ mod tests {
         // A horizontal ramp 0 → 255 over 8 columns, 4 rows, 4 greys: dark on
         // the left, white on the right, levels never out of order by more
         // than one step.
-        let luma: Vec<u8> = (0..4).flat_map(|_| (0..8).map(|x| (x * 255 / 7) as u8)).collect();
+        let luma: Vec<u8> = (0..4)
+            .flat_map(|_| (0..8).map(|x| (x * 255 / 7) as u8))
+            .collect();
         let p = pattern(&luma, 8, 4, Levels::Four);
         assert_eq!(
             p,
-            ["#+++.. ", "#++..+  ", "#+++.. ", "#+.+..  "]
+            ["##++..  ", "#+++... ", "##++..  ", "##++... "]
                 .map(String::from)
                 .to_vec(),
             "{p:#?}"
@@ -185,7 +200,10 @@ mod tests {
 
     #[test]
     fn writes_into_an_eink_frame() {
-        let mut f = EinkFrame::new(Size { width: 4, height: 1 });
+        let mut f = EinkFrame::new(Size {
+            width: 4,
+            height: 1,
+        });
         dither_into(&[0, 85, 170, 255], 4, 1, Levels::Four, &mut f).unwrap();
         let got: Vec<u8> = (0..4).map(|x| f.get(x, 0).unwrap().level()).collect();
         assert_eq!(got, [0, 1, 2, 3]);

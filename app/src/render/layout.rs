@@ -142,6 +142,7 @@ pub fn layout(sheet: Sheet<'_>, profile: &Profile, thumbs: Option<&ThumbRing>) -
     out
 }
 
+#[allow(clippy::too_many_arguments)]
 fn text(p: &mut Vec<Prim>, x: f32, y: f32, t: String, px: f32, bold: bool, c: Rgba, a: Align) {
     p.push(Prim::Text {
         x,
@@ -179,7 +180,11 @@ fn header(st: &Style, title: &str, range: &str, sub: &str, p: &mut Vec<Prim>) ->
     y += m * 0.4;
     p.push(Prim::Rect {
         rect: [m, y, st.w - 2.0 * m, st.thin.max(2.0)],
-        color: if st.grey() { INK } else { MUTED.with_alpha(120) },
+        color: if st.grey() {
+            INK
+        } else {
+            MUTED.with_alpha(120)
+        },
     });
     y + st.thin.max(2.0) + m * 0.6
 }
@@ -235,7 +240,10 @@ impl Map {
 
     fn pt(&self, p: Pt) -> (f32, f32) {
         let q = COORD_ONE as f32;
-        (self.ox + p.x as f32 / q * self.s, self.oy + p.y as f32 / q * self.s)
+        (
+            self.ox + p.x as f32 / q * self.s,
+            self.oy + p.y as f32 / q * self.s,
+        )
     }
 }
 
@@ -342,7 +350,16 @@ fn card(st: &Style, c: &Card, thumbs: Option<&ThumbRing>, p: &mut Vec<Prim>) {
         st.w
     };
     if c.legend.is_empty() {
-        text(p, lx, ly, "no arrows".to_string(), st.normal, false, MUTED, Align::Left);
+        text(
+            p,
+            lx,
+            ly,
+            "no arrows".to_string(),
+            st.normal,
+            false,
+            MUTED,
+            Align::Left,
+        );
         ly += row;
     }
     for (i, part) in c.legend.iter().enumerate() {
@@ -372,7 +389,16 @@ fn card(st: &Style, c: &Card, thumbs: Option<&ThumbRing>, p: &mut Vec<Prim>) {
     // Notes.
     let mut ny = bottom + m * 0.5;
     for line in note_lines {
-        text(p, m, ny, line, st.normal, true, if st.grey() { INK } else { NOTE }, Align::Left);
+        text(
+            p,
+            m,
+            ny,
+            line,
+            st.normal,
+            true,
+            if st.grey() { INK } else { NOTE },
+            Align::Left,
+        );
         ny += st.normal * 1.15;
     }
 }
@@ -386,7 +412,11 @@ fn frame_rect(st: &Style, r: [f32; 4], p: &mut Vec<Prim>) {
             (r[0], r[1] + r[3]),
         ],
         width: st.thin,
-        color: if st.grey() { INK } else { MUTED.with_alpha(140) },
+        color: if st.grey() {
+            INK
+        } else {
+            MUTED.with_alpha(140)
+        },
         closed: true,
     });
 }
@@ -511,7 +541,10 @@ fn arrow(st: &Style, a: &Arrow, map: &Map, p: &mut Vec<Prim>) {
         let l = (wn[1].0 - wn[0].0).hypot(wn[1].1 - wn[0].1);
         if run + l >= cut {
             let t = ((cut - run) / l.max(1e-3)).clamp(0.0, 1.0);
-            body.push((wn[0].0 + (wn[1].0 - wn[0].0) * t, wn[0].1 + (wn[1].1 - wn[0].1) * t));
+            body.push((
+                wn[0].0 + (wn[1].0 - wn[0].0) * t,
+                wn[0].1 + (wn[1].1 - wn[0].1) * t,
+            ));
             bright.push(a.brightness[i + 1]);
             break;
         }
@@ -592,7 +625,10 @@ fn swatch_arrow(st: &Style, part: Part, at: (f32, f32), len: f32, p: &mut Vec<Pr
         color: fill,
         closed: false,
     });
-    p.push(Prim::Triangle { pts: tri, color: fill });
+    p.push(Prim::Triangle {
+        pts: tri,
+        color: fill,
+    });
 }
 
 /// The overview: curve with boundaries, then the thumbnail strip.
@@ -608,7 +644,16 @@ fn overview(st: &Style, o: &Overview, thumbs: Option<&ThumbRing>, p: &mut Vec<Pr
     let mut note_y = st.h - m;
     for n in o.notes.iter().rev() {
         note_y -= st.normal * 1.2;
-        text(p, m, note_y, st.s(n), st.normal, true, if st.grey() { INK } else { NOTE }, Align::Left);
+        text(
+            p,
+            m,
+            note_y,
+            st.s(n),
+            st.normal,
+            true,
+            if st.grey() { INK } else { NOTE },
+            Align::Left,
+        );
     }
     let avail = note_y - top - m * 0.5;
     let plot = [m, top, st.w - 2.0 * m, avail * 0.42];
@@ -625,7 +670,16 @@ fn overview(st: &Style, o: &Overview, thumbs: Option<&ThumbRing>, p: &mut Vec<Pr
     // Sub-action numbers centred in their spans, boundaries as lines.
     for (i, s) in o.strip.iter().enumerate() {
         let cx = x_of((s.frames.0 + s.frames.1) as f32 / 2.0);
-        text(p, cx, plot[1] + m * 0.2, format!("{}", i + 1), st.small, true, INK, Align::Center);
+        text(
+            p,
+            cx,
+            plot[1] + m * 0.2,
+            format!("{}", i + 1),
+            st.small,
+            true,
+            INK,
+            Align::Center,
+        );
     }
     for &b in &o.boundaries {
         let x = x_of(b as f32);
@@ -652,12 +706,25 @@ fn overview(st: &Style, o: &Overview, thumbs: Option<&ThumbRing>, p: &mut Vec<Pr
         p.push(Prim::Polyline {
             pts,
             width: (st.arrow_w * 0.3).max(2.0),
-            color: if st.grey() { INK } else { Rgba::rgb(0x15, 0x65, 0xC0) },
+            color: if st.grey() {
+                INK
+            } else {
+                Rgba::rgb(0x15, 0x65, 0xC0)
+            },
             closed: false,
         });
     }
     // Time ticks.
-    text(p, plot[0] + m * 0.3, inner_bottom + m * 0.15, "0 s".to_string(), st.small, false, MUTED, Align::Left);
+    text(
+        p,
+        plot[0] + m * 0.3,
+        inner_bottom + m * 0.15,
+        "0 s".to_string(),
+        st.small,
+        false,
+        MUTED,
+        Align::Left,
+    );
     text(
         p,
         plot[0] + plot[2] - m * 0.3,
@@ -690,7 +757,10 @@ fn overview(st: &Style, o: &Overview, thumbs: Option<&ThumbRing>, p: &mut Vec<Pr
     let cell_h = strip_h / rows as f32;
     let lab = st.small * 1.25;
     for (i, s) in o.strip.iter().enumerate().take(cols * rows) {
-        let (cx, cy) = (m + (i % cols) as f32 * cell_w, strip_top + (i / cols) as f32 * cell_h);
+        let (cx, cy) = (
+            m + (i % cols) as f32 * cell_w,
+            strip_top + (i / cols) as f32 * cell_h,
+        );
         let bw = cell_w - m * 0.5;
         let bh = cell_h - lab - m * 0.4;
         let mut drew = false;
@@ -712,9 +782,27 @@ fn overview(st: &Style, o: &Overview, thumbs: Option<&ThumbRing>, p: &mut Vec<Pr
         }
         if !drew {
             frame_rect(st, [cx, cy, bw, bh], p);
-            text(p, cx + bw / 2.0, cy + bh / 2.0 - st.large / 2.0, format!("{}", i + 1), st.large, true, MUTED, Align::Center);
+            text(
+                p,
+                cx + bw / 2.0,
+                cy + bh / 2.0 - st.large / 2.0,
+                format!("{}", i + 1),
+                st.large,
+                true,
+                MUTED,
+                Align::Center,
+            );
         }
-        text(p, cx + bw / 2.0, cy + bh + m * 0.15, st.s(&s.label), st.small, false, INK, Align::Center);
+        text(
+            p,
+            cx + bw / 2.0,
+            cy + bh + m * 0.15,
+            st.s(&s.label),
+            st.small,
+            false,
+            INK,
+            Align::Center,
+        );
     }
 }
 
@@ -730,7 +818,13 @@ fn status(st: &Style, s: &StatusScreen, p: &mut Vec<Prim>) {
     for l in &s.lines {
         lines.extend(wrap(st.target, &st.s(l), st.normal, false, st.w - 4.0 * m));
     }
-    let total = big * 1.3 + lines.len() as f32 * st.normal * 1.3 + if s.progress.is_some() { st.normal * 2.0 } else { 0.0 };
+    let total = big * 1.3
+        + lines.len() as f32 * st.normal * 1.3
+        + if s.progress.is_some() {
+            st.normal * 2.0
+        } else {
+            0.0
+        };
     let mut y = (st.h - total) / 2.0;
     let error = matches!(s.kind, StatusKind::Error(_));
     if error {
@@ -749,7 +843,16 @@ fn status(st: &Style, s: &StatusScreen, p: &mut Vec<Prim>) {
             fill: true,
         });
     }
-    text(p, st.w / 2.0, y, st.s(&s.title), big, true, INK, Align::Center);
+    text(
+        p,
+        st.w / 2.0,
+        y,
+        st.s(&s.title),
+        big,
+        true,
+        INK,
+        Align::Center,
+    );
     y += big * 1.3;
     for l in lines {
         text(p, st.w / 2.0, y, l, st.normal, false, INK, Align::Center);
@@ -762,7 +865,11 @@ fn status(st: &Style, s: &StatusScreen, p: &mut Vec<Prim>) {
         let bh = st.normal * 0.8;
         p.push(Prim::Rect {
             rect: [bx, by, bw * f32::from(pc.min(100)) / 100.0, bh],
-            color: if st.grey() { Rgba::grey(85) } else { Rgba::rgb(0x15, 0x65, 0xC0) },
+            color: if st.grey() {
+                Rgba::grey(85)
+            } else {
+                Rgba::rgb(0x15, 0x65, 0xC0)
+            },
         });
         frame_rect(st, [bx, by, bw, bh], p);
     }

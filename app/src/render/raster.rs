@@ -134,7 +134,11 @@ fn draw(pm: &mut Pixmap, prim: &Prim, thumbs: Option<&ThumbRing>) {
             let Some(mut img) = Pixmap::new(t.width as u32, t.height as u32) else {
                 return;
             };
-            for (dst, src) in img.data_mut().chunks_exact_mut(4).zip(t.rgb.chunks_exact(3)) {
+            for (dst, src) in img
+                .data_mut()
+                .chunks_exact_mut(4)
+                .zip(t.rgb.chunks_exact(3))
+            {
                 dst.copy_from_slice(&[src[0], src[1], src[2], 255]);
             }
             let mut mask = Mask::new(pm.width(), pm.height());

@@ -113,7 +113,13 @@ mod tests {
         assert!(raster_width("Card", 20.0, true) > raster_width("Card", 20.0, false));
         assert_eq!(module_width("abcd", 32.0), 64.0);
         assert_eq!(module_width("ab", 64.0), 48.0);
-        let lines = wrap(Target::Vector, "one two three four", 32.0, false, 16.0 * 9.0);
+        let lines = wrap(
+            Target::Vector,
+            "one two three four",
+            32.0,
+            false,
+            16.0 * 9.0,
+        );
         assert_eq!(lines, ["one two", "three", "four"]);
     }
 }

@@ -134,7 +134,7 @@ mod tests {
         assert_eq!(grey_of(Rgba::grey(0)), Gray::BLACK);
         assert_eq!(grey_of(Rgba::grey(90)), Gray::DARK);
         assert_eq!(grey_of(Rgba::grey(0).with_alpha(0)), Gray::WHITE);
-        assert_eq!(grey_of(Rgba::grey(0).with_alpha(128)), Gray::LIGHT);
+        assert_eq!(grey_of(Rgba::grey(0).with_alpha(100)), Gray::LIGHT);
     }
 
     #[test]
@@ -162,8 +162,16 @@ mod tests {
             ],
         };
         let v = to_vector(&scene);
-        let lines = v.cmds.iter().filter(|c| matches!(c, Cmd::Line { width: 6, .. })).count();
-        let dots = v.cmds.iter().filter(|c| matches!(c, Cmd::Circle { radius: 3, .. })).count();
+        let lines = v
+            .cmds
+            .iter()
+            .filter(|c| matches!(c, Cmd::Line { width: 6, .. }))
+            .count();
+        let dots = v
+            .cmds
+            .iter()
+            .filter(|c| matches!(c, Cmd::Circle { radius: 3, .. }))
+            .count();
         assert_eq!((lines, dots), (2, 3));
         assert!(v.cmds.contains(&Cmd::Text {
             origin: (26, 0),

@@ -1028,7 +1028,8 @@ fn plan(
                 return Ok(0);
             }
             color(state, *c, state.bg, send)?;
-            let [(x0, y0), (x1, y1), (x2, y2)] = points.map(|(x, y)| (u16c(i64::from(x)), u16c(i64::from(y))));
+            let [(x0, y0), (x1, y1), (x2, y2)] =
+                points.map(|(x, y)| (u16c(i64::from(x)), u16c(i64::from(y))));
             send(PanelCmd::Triangle {
                 points: [x0, y0, x1, y1, x2, y2],
                 fill: true,
