@@ -53,9 +53,21 @@
 //! the cards (and the arrows in `report.json`) are bit-identical on every
 //! machine.
 //!
+//! The stand-in samples the distal half of each part (from 500 ‰ of the
+//! way to the distal end), so an arrow shows where the part's end goes (the
+//! hand, the knee, the hips for the trunk): sampling the whole segment put
+//! the thigh's arrow of a side-view squat along the hip's drop, 79° off the
+//! knee's path (seed 2).
+//!
 //! Measured (`cargo test --release -p kinogram-tests --test depict -- --nocapture`,
-//! truth tracks of synthetic clips, calibrated on seed 1, scored on seeds
-//! 2–4): see the numbers in `tests/tests/depict.rs`' doc.
+//! truth tracks of the six synthetic exercises, front and side view,
+//! `DepictParams::default()` chosen on seed 1): seed 1, 200 of 208 arrows
+//! (96.2 %) within 30° of their distal joint's true displacement; seeds
+//! 2–4, 600 of 624 (96.2 %), 72 arrows whose distal joint ends where it
+//! started (angle undefined, not counted), and no arrow for a part whose
+//! distal joint moved less than 5 % of the torso. The misses are the
+//! thighs of the side-view squat (39°: the arrow follows the thigh's distal
+//! half, which drops with the hips while the knee goes forward).
 
 use super::clip::ClipMotion;
 use super::fx::div_round_i64;

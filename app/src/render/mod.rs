@@ -21,8 +21,12 @@
 //! Floats are allowed here (rendering is not part of the bit-exact
 //! pipeline; `report.json` carries only the integer card model).
 //!
-//! Measured (`cargo bench -p kinogram --bench render`, this 2-core machine,
-//! medians): see `app/benches/render.rs`' doc.
+//! Measured (`cargo bench -p kinogram --bench render`, this 2-core machine
+//! shared with other jobs, medians of one run): one 800×600 card with two
+//! thumbnail ghosts, layout + raster 82 ms; the e-ink error diffusion of an
+//! 800×600 raster to 4 greys 51 ms. PNG encoding depends on the content:
+//! the bench's noise-textured ghosts take 0.78 s, while `kinogram-sim demo`
+//! writes its 19 flat cards (no ghosts yet) in 1.23 s in all, 65 ms each.
 
 pub mod dither;
 pub mod layout;
