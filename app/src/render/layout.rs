@@ -452,11 +452,14 @@ fn ghost(
             return;
         }
     }
-    let col = match (end, st.grey()) {
-        (true, false) => MUTED.with_alpha(150),
-        (false, false) => MUTED.with_alpha(90),
-        (true, true) => Rgba::grey(85),
-        (false, true) => Rgba::grey(170),
+    // One bit cannot fade: the print draws both poses in black, the
+    // middle one thinner.
+    let col = match (end, st.target) {
+        (true, Target::Colour) => MUTED.with_alpha(150),
+        (false, Target::Colour) => MUTED.with_alpha(90),
+        (_, Target::Print) => Rgba::grey(0),
+        (true, _) => Rgba::grey(85),
+        (false, _) => Rgba::grey(170),
     };
     if g.outline.len() >= 3 {
         p.push(Prim::Polyline {
@@ -466,7 +469,11 @@ fn ghost(
             closed: true,
         });
     }
-    let w = (st.arrow_w * 0.45).max(2.0);
+    let w = if st.target == Target::Print && !end {
+        st.thin
+    } else {
+        (st.arrow_w * 0.45).max(2.0)
+    };
     for (i, seg) in g.stick.iter().enumerate() {
         let Some((a, b)) = seg else { continue };
         if i == Part::Head.index() {
