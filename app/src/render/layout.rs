@@ -83,6 +83,15 @@ impl Style {
         self.target != Target::Colour
     }
 
+    /// Secondary text: grey, or black where one bit would dither it.
+    fn muted(&self) -> Rgba {
+        match self.target {
+            Target::Colour => MUTED,
+            Target::Print => INK,
+            _ => Rgba::grey(85),
+        }
+    }
+
     fn text_w(&self, text: &str, px: f32, bold: bool) -> f32 {
         width(self.target, text, px, bold)
     }
@@ -174,7 +183,7 @@ fn header(st: &Style, title: &str, range: &str, sub: &str, p: &mut Vec<Prim>) ->
     }
     let sub = st.s(sub);
     for line in wrap(st.target, &sub, st.small, false, st.w - 2.0 * m) {
-        text(p, m, y, line, st.small, false, MUTED, Align::Left);
+        text(p, m, y, line, st.small, false, st.muted(), Align::Left);
         y += st.small * 1.15;
     }
     y += m * 0.4;
@@ -382,7 +391,16 @@ fn card(st: &Style, c: &Card, thumbs: Option<&ThumbRing>, p: &mut Vec<Prim>) {
     }
     ly += c.legend.len().div_ceil(legend_cols) as f32 * row + m * 0.3;
     for h in hints {
-        text(p, lx, ly, st.s(&h), st.small, false, MUTED, Align::Left);
+        text(
+            p,
+            lx,
+            ly,
+            st.s(&h),
+            st.small,
+            false,
+            st.muted(),
+            Align::Left,
+        );
         ly += st.small * 1.2;
     }
 
