@@ -7,6 +7,7 @@
 
 pub mod button;
 pub mod cards;
+pub mod device;
 pub mod display;
 pub mod error;
 pub mod eval;

@@ -107,7 +107,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             eprintln!("{input}: {} frames", info.index + 1);
         }
     }
-    if rec.records().is_empty() {
+    if rec.frames() == 0 {
         return Err(SimError::format(input, "the clip has no frames"));
     }
     let t_record = t0.elapsed();
@@ -118,7 +118,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             width: fmt.width,
             height: fmt.height,
             fps: f64::from(fmt.fps.num) / f64::from(fmt.fps.den),
-            frames: rec.records().len(),
+            frames: rec.frames(),
         },
         &summary,
         MemoryJson {
@@ -127,16 +127,16 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
         },
     );
     if let Some(segments) = summary.segments.as_ref() {
-        // Part tracks, trajectories, foreground and thumbnails are not kept
-        // by the recorder yet: the cards say so until they are wired.
+        // Thumbnails are not kept by the recorder yet: ghosts are drawn as
+        // the foreground's outline and the stick figure until they are.
         let input = kinogram::pipeline::depict::DepictInput {
-            frames: rec.records().len(),
+            frames: rec.frames(),
             working: rec.working_size(),
             fps_milli: fmt.fps.millis(),
             segments,
-            tracks: &[],
+            tracks: summary.parts.as_deref().unwrap_or(&[]),
             points: None,
-            motion: None,
+            motion: Some(rec.store()),
             thumbs: None,
             time: opts.time.as_deref(),
             curve: summary.segmentation_curve.as_deref(),
@@ -150,7 +150,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
                 print: opts.print,
             },
         )?;
-        let factor = (fmt.width as usize / rec.working_size().0.max(1)).max(1);
+        let factor = summary.scale.max(1);
         report.cards = Some(
             cards
                 .iter()

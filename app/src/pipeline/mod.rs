@@ -15,4 +15,5 @@ pub mod fx;
 pub mod image;
 pub mod parts;
 pub mod segment;
+pub mod store;
 pub mod thumbs;
