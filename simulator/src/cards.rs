@@ -25,7 +25,7 @@ use kinogram::render::vector::to_vector;
 use kinogram::render::{Profile, Sheet};
 use kinogram::report::{ArrowJson, CardJson};
 use kinogram::summarize::Segment;
-use kinogram_hal::{EinkFrame, FrameBuf, PrintRaster, Size};
+use kinogram_hal::{EinkFrame, FrameBuf, FrameSource, PrintRaster, Size};
 
 use crate::display::{draw_vector, write_eink_png, write_grey_png};
 use crate::synth::SyntheticScene;
@@ -287,8 +287,22 @@ pub fn write_truth_cards(
     motion: &MaskMotion,
     dir: &Path,
 ) -> Result<usize, SimError> {
-    let truth = scene.truth();
-    let fmt = kinogram_hal::FrameSource::format(scene);
+    let mut src = scene.clone();
+    write_cards_from_truth(&mut src, scene.truth(), Some(motion), dir, "synthetic clip")
+}
+
+/// Cards of any clip with a `truth.json` (its joints as the part tracks,
+/// its boundaries as the sub-actions), thumbnails from the clip's frames,
+/// ghost outlines from `motion` when given; every rendering into `dir`.
+/// Returns the number of files written.
+pub fn write_cards_from_truth<S: FrameSource<Error = SimError> + ?Sized>(
+    src: &mut S,
+    truth: &Truth,
+    motion: Option<&dyn ClipMotion>,
+    dir: &Path,
+    time: &str,
+) -> Result<usize, SimError> {
+    let fmt = src.format();
     let (w, h) = (fmt.width as usize, fmt.height as usize);
     let down = Downscaler::new(w, h, w, h);
     let mut ring = ThumbRing::new(
@@ -301,23 +315,25 @@ pub fn write_truth_cards(
     );
     let mut buf = FrameBuf::new(fmt);
     let mut work = down.new_frame(true);
-    for i in 0..truth.frames {
-        scene.render_frame(i, &mut buf)?;
+    let mut i = 0;
+    while let Some(_info) = src.read_frame(&mut buf)? {
         down.downscale_mut(&buf, &mut work);
         ring.push(i, &work);
+        i += 1;
     }
+    let frames = truth.frames.min(i.max(1));
     let tracks = tracks_from_truth(truth, down.factor());
-    let segs = truth_segments(truth);
+    let segs = kinogram::pipeline::segment::segments_from_boundaries(&truth.boundaries, frames);
     let input = DepictInput {
-        frames: truth.frames,
+        frames,
         working: down.working_size(),
         fps_milli: fmt.fps.millis(),
         segments: &segs,
         tracks: &tracks,
         points: None,
-        motion: Some(motion),
+        motion,
         thumbs: Some(&ring),
-        time: Some("synthetic clip"),
+        time: Some(time),
         curve: None,
     };
     let (_, files) = write_cards(
