@@ -551,7 +551,8 @@ fn arrow(st: &Style, a: &Arrow, map: &Map, p: &mut Vec<Prim>) {
     if total < 1.0 {
         return;
     }
-    let w = st.arrow_w;
+    // Short arrows get thinner, so the head does not swallow them.
+    let w = st.arrow_w.min((total / 4.0).max(st.arrow_w * 0.4));
     let head_len = (w * 2.6).min(total * 0.6);
     let half = w * 1.5;
     // Cut the body where the head starts; the head points along the chord of
