@@ -19,5 +19,6 @@ pub mod devices;
 pub mod firmware;
 pub mod pipeline;
 pub mod recorder;
+pub mod render;
 pub mod report;
 pub mod summarize;

@@ -647,6 +647,8 @@ where
                 .map(|(i, c)| crate::report::CardJson {
                     segments: vec![i],
                     file: c.file.clone(),
+                    arrows: Vec::new(),
+                    notes: Vec::new(),
                 })
                 .collect(),
         );
