@@ -1,0 +1,692 @@
+//! Body-part association over time (Lu & Jiang §2.2.1, eq. (1)): turns the
+//! per-frame, side-blind part candidates ([`FrameParts`]) into ten tracks
+//! ([`FrameTrack`]) whose index 1/2 is consistent over the whole clip.
+//!
+//! # The problem
+//!
+//! The paper builds, for each limb pair, two trellises (one per limb) whose
+//! nodes `xy` hold a limb's candidate at two instants, links `xy → yz`, puts
+//! eq. (1) on the edges and forbids two limbs to take one candidate
+//! (conflict sets); it solves the LP relaxation by simplex. Here the same
+//! problem is solved **exactly by dynamic programming over the joint
+//! assignment**: the state of frame `m` is `s_m = (a_m, b_m)`, the candidate
+//! taken by limb 1 and by limb 2 (or *missing*, code 0), `a_m ≠ b_m` unless
+//! both are missing (the conflict sets). Because eq. (1) is second order,
+//! the DP runs over pairs of consecutive states — exactly the paper's `xy`
+//! nodes, for both limbs at once — so its cost is linear in the number of
+//! frames and integer only. A test checks that the paper's LP relaxation
+//! (solved by `good_lp`/microlp) is integral on the paper's two-candidate
+//! instances and reaches the same optimum; another compares with brute force
+//! for `K > 2` candidates and missing parts.
+//!
+//! # The objective (pinned)
+//!
+//! For one part type with candidates `c_{m,i} = (p, d)` (proximal and distal
+//! end, Q4 working pixels) in frame `m`, `f_m(x)` the flow of frame `m` at
+//! `x` ([`ClipMotion::flow`]), and `N(v)` the capped octagonal norm of a 2-D
+//! vector, `N(v) = min(cap, max(|vx|,|vy|) + ⌊3·min(|vx|,|vy|)/8⌋)` (within
+//! −2.8 % / +6.8 % of the Euclidean norm, and no square root), the cost of an
+//! assignment `s_0 … s_{T−1}` is
+//!
+//! ```text
+//! E = Σ_m Σ_limbs  U_m(limb, c)                               unary
+//!   + Σ_m Σ_limbs  P_m(c_m, c_{m+1})                          first order + flow
+//!   + Σ_m Σ_limbs  A_m(c_{m−1}, c_m, c_{m+1})                 second order
+//!
+//! U_m(l, c)   = miss                                   if c is missing
+//!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
+//! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
+//! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j)
+//! ```
+//!
+//! `P` and `A` are 0 whenever a candidate they name is missing (a track
+//! ends and restarts without a smoothness cost, so a person who leaves and
+//! comes back is picked up again; the `miss` term makes staying missing
+//! cost more than a plausible candidate). `w_pos · N(e_i − e_j)` is eq.
+//! (1)'s first term and `w_acc · N(2 e_i − e_j − e_h)` its second; the flow
+//! term is the paper's "flow continuity" made explicit (a candidate's end
+//! points moved by the flow should land on the next choice), which lets
+//! a limb move fast without paying the position term. The unary term is not
+//! in the paper, whose detector gives exactly two unscored candidates: with
+//! up to [`MAX_CANDIDATES`] scored ones, a static false positive would
+//! otherwise cost nothing under eq. (1).
+//!
+//! # Chains (choice)
+//!
+//! `lower_arm_1` hangs from `upper_arm_1`. The part types are solved in the
+//! order torso, head, upper arm, lower arm, upper leg, lower leg; a child
+//! type's limb `l` has the *anchor* `anchor_m(l)` = the distal end of its
+//! parent's limb `l` as associated in frame `m` (the torso's neck for the
+//! head), and pays `w_attach · N(proximal − anchor)`; with the parent
+//! missing the anchor term is 0. This is a conditional model (the child's
+//! state given the parent's solution) rather than a joint one: a joint
+//! trellis over upper and lower pairs would have `21² = 441` states per
+//! frame and `441³` second-order transitions, which is not linear-time
+//! practical, while the conditional one keeps the index of a lower limb
+//! tied to the upper limb it hangs from — a swap of the lower pair alone
+//! costs two attachment distances in every frame.
+//!
+//! # Cost of the DP
+//!
+//! With `n = K + 1` limb states, a pair of limbs has `n²` joint states and
+//! the second-order step `n² · n² · n²` transitions; the minimum over the
+//! previous state is split as `min_{a0} (A(a0,·,·) + min_{b0} (V + A(b0,·,·)))`,
+//! which makes it `2 · n⁷`-ish rather than `n⁸` (see [`Associator::run`]).
+//! Backpointers take `n² · n²` bytes per frame (625 B at `K = 4`), the
+//! only clip-long buffer. The min is taken with a strict `<` in a fixed
+//! order, so ties resolve the same way on every machine.
+//!
+//! # Numbers
+//!
+//! Measured with `cargo bench -p kinogram --bench associate` (criterion
+//! median, this 2-core machine, one core): see the README table of the
+//! branch report; the module-level gates are in `tests/tests/associate.rs`
+//! (`cargo test --release -p kinogram-tests --test associate -- --nocapture`).
+
+use super::clip::ClipMotion;
+use super::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, MAX_CANDIDATES};
+
+/// Limb states: missing (0) and one per candidate.
+const NS: usize = MAX_CANDIDATES + 1;
+/// Cost of an impossible state (a conflict), and the clamp of every DP
+/// value. With the [`AssocParams::sanitised`] bounds one frame's terms sum
+/// to less than 2^20, so a valid state is never within 2^22 of the
+/// clamp after renormalisation, and `(INF + 2^21) << ARG_BITS` fits `i32`.
+const INF: i32 = 1 << 24;
+/// Low bits of a DP key that hold the argmin (a limb state, `< 8`).
+const ARG_BITS: u32 = 3;
+/// Mask of [`ARG_BITS`].
+const ARG_MASK: i32 = (1 << ARG_BITS) - 1;
+/// Largest joint state count of one frame.
+const SMAX: usize = NS * NS;
+
+/// Weights of the association objective (see the module doc). Norms are in
+/// Q4 working pixels, so a weight of 1 costs 16 per pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AssocParams {
+    /// First-order (position) weight, eq. (1)'s first term.
+    pub w_pos: i32,
+    /// Second-order (speed) weight, eq. (1)'s second term.
+    pub w_acc: i32,
+    /// Flow-continuity weight.
+    pub w_flow: i32,
+    /// Cost of a score-0 candidate relative to a score-1 one (cost units).
+    pub w_score: i32,
+    /// Weight of the distance of a child's proximal end to its anchor.
+    pub w_attach: i32,
+    /// Cost of one limb missing in one frame (cost units).
+    pub miss: i32,
+    /// Cap of every norm, Q4 pixels: one wild jump costs at most this.
+    pub norm_cap: i32,
+}
+
+impl Default for AssocParams {
+    /// Calibrated on synthetic seed 1 (`tests/tests/associate.rs`).
+    fn default() -> Self {
+        Self {
+            w_pos: 1,
+            w_acc: 2,
+            w_flow: 2,
+            w_score: 16 * 24,
+            w_attach: 2,
+            miss: 16 * 40,
+            norm_cap: 16 * 48,
+        }
+    }
+}
+
+impl AssocParams {
+    /// The weights clamped so that no sum of one frame's terms can overflow
+    /// (weights ≤ 16, `miss` and `w_score` ≤ 2^16, `norm_cap` ≤ 2^12 =
+    /// 256 px, all ≥ 0).
+    pub fn sanitised(self) -> Self {
+        let w = |x: i32| x.clamp(0, 16);
+        Self {
+            w_pos: w(self.w_pos),
+            w_acc: w(self.w_acc),
+            w_flow: w(self.w_flow),
+            w_attach: w(self.w_attach),
+            w_score: self.w_score.clamp(0, 1 << 16),
+            miss: self.miss.clamp(0, 1 << 16),
+            norm_cap: self.norm_cap.clamp(0, 1 << 12),
+        }
+    }
+}
+
+/// The candidate index (into [`FrameParts::of`]) each limb took in one
+/// frame, per [`PartType`]: `[limb 1, limb 2]` (limb 2 is always `None` for
+/// the head and the torso).
+pub type FramePicks = [[Option<u8>; 2]; 6];
+
+/// What [`Associator::run`] returns.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Association {
+    /// One entry per frame: the ten associated segments.
+    pub tracks: Vec<FrameTrack>,
+    /// One entry per frame: which candidate each limb took.
+    pub picks: Vec<FramePicks>,
+    /// The minimised objective of each part type (index [`PartType::index`]).
+    pub cost: [i64; 6],
+}
+
+/// The capped octagonal norm `N` of the module doc.
+#[inline]
+fn norm(dx: i32, dy: i32, cap: i32) -> i32 {
+    let (ax, ay) = (dx.unsigned_abs(), dy.unsigned_abs());
+    let (hi, lo) = if ax > ay { (ax, ay) } else { (ay, ax) };
+    let n = u64::from(hi) + ((3 * u64::from(lo)) >> 3);
+    i32::try_from(n).unwrap_or(i32::MAX).min(cap)
+}
+
+/// A candidate's two ends and their flow-moved positions.
+#[derive(Debug, Clone, Copy, Default)]
+struct Ends {
+    e: [Pt; 2],
+    moved: [Pt; 2],
+}
+
+/// Per-frame data of the part type being solved.
+#[derive(Debug, Clone, Copy, Default)]
+struct FrameData {
+    /// Limb-1 states (`K + 1`).
+    na: u8,
+    /// Limb-2 states (`K + 1`, or 1 for an unpaired type).
+    nb: u8,
+    ends: [Ends; MAX_CANDIDATES],
+    /// Unary costs per limb and state (state 0 = missing).
+    u: [[i32; NS]; 2],
+}
+
+/// Exact association by dynamic programming. Buffers grow to the longest
+/// clip seen and are reused.
+#[derive(Debug, Clone)]
+pub struct Associator {
+    params: AssocParams,
+    data: Vec<FrameData>,
+    /// Backpointers, one block per layer `m ≥ 1`.
+    bp: Vec<u8>,
+    bp_off: Vec<usize>,
+    v_old: Vec<i32>,
+    v_new: Vec<i32>,
+    states: Vec<u8>,
+}
+
+impl Associator {
+    /// An associator with room for `frames` frames (it grows if needed).
+    pub fn new(params: AssocParams, frames: usize) -> Self {
+        Self {
+            params: params.sanitised(),
+            data: Vec::with_capacity(frames),
+            bp: Vec::with_capacity(frames.saturating_mul(SMAX * 4)),
+            bp_off: Vec::with_capacity(frames),
+            v_old: vec![0; SMAX * SMAX],
+            v_new: vec![0; SMAX * SMAX],
+            states: Vec::with_capacity(frames),
+        }
+    }
+
+    /// The weights.
+    pub fn params(&self) -> &AssocParams {
+        &self.params
+    }
+
+    /// Associates every part type over the clip `parts` (one entry per
+    /// frame) with the motion `motion`. No detection at all gives tracks of
+    /// `None`; an empty clip gives empty vectors.
+    pub fn run<M: ClipMotion + ?Sized>(&mut self, parts: &[FrameParts], motion: &M) -> Association {
+        let t_len = parts.len();
+        let mut out = Association {
+            tracks: vec![[None; 10]; t_len],
+            picks: vec![[[None; 2]; 6]; t_len],
+            cost: [0; 6],
+        };
+        const ORDER: [PartType; 6] = [
+            PartType::Torso,
+            PartType::Head,
+            PartType::UpperArm,
+            PartType::LowerArm,
+            PartType::UpperLeg,
+            PartType::LowerLeg,
+        ];
+        for t in ORDER {
+            out.cost[t.index()] = self.solve_type(t, parts, motion, &mut out);
+        }
+        out
+    }
+
+    /// The anchors of type `t`'s limbs in frame `m`: the parent's
+    /// associated distal end (the torso's neck for the head).
+    fn anchors(t: PartType, m: usize, tracks: &[FrameTrack]) -> [Option<Pt>; 2] {
+        let tr = &tracks[m];
+        match t {
+            PartType::Head => [tr[Part::Torso.index()].map(|s| s.0), None],
+            PartType::LowerArm | PartType::LowerLeg => {
+                let parent = if t == PartType::LowerArm {
+                    PartType::UpperArm
+                } else {
+                    PartType::UpperLeg
+                };
+                [0, 1].map(|slot| tr[Part::of(parent, slot).index()].map(|s| s.1))
+            }
+            _ => [None, None],
+        }
+    }
+
+    /// Fills `self.data` for type `t`.
+    fn prepare<M: ClipMotion + ?Sized>(
+        &mut self,
+        t: PartType,
+        parts: &[FrameParts],
+        motion: &M,
+        tracks: &[FrameTrack],
+    ) {
+        let p = self.params;
+        self.data.clear();
+        for (m, fp) in parts.iter().enumerate() {
+            let cands = fp.of(t);
+            let k = cands.len().min(MAX_CANDIDATES);
+            let mut d = FrameData {
+                na: u8::try_from(k + 1).unwrap_or(1),
+                nb: if t.is_paired() {
+                    u8::try_from(k + 1).unwrap_or(1)
+                } else {
+                    1
+                },
+                ..FrameData::default()
+            };
+            let anchors = Self::anchors(t, m, tracks);
+            d.u[0][0] = p.miss;
+            d.u[1][0] = if t.is_paired() { p.miss } else { 0 };
+            for (i, c) in cands.iter().take(k).enumerate() {
+                d.ends[i] = ends_of(c, m, motion);
+                let miss_score = i64::from(super::parts::SCORE_ONE.saturating_sub(c.score));
+                let su = (i64::from(p.w_score) * miss_score) >> 15;
+                let su = i32::try_from(su).unwrap_or(INF);
+                for (limb, anchor) in anchors.iter().enumerate() {
+                    let att = anchor.map_or(0, |a| {
+                        p.w_attach.saturating_mul(norm(
+                            c.proximal.x - a.x,
+                            c.proximal.y - a.y,
+                            p.norm_cap,
+                        ))
+                    });
+                    d.u[limb][i + 1] = su.saturating_add(att).min(INF);
+                }
+            }
+            self.data.push(d);
+        }
+    }
+
+    /// `P_m(i, j)` of the module doc (0 when either is missing).
+    #[inline]
+    fn pair(&self, m: usize, i: usize, j: usize) -> i32 {
+        if i == 0 || j == 0 {
+            return 0;
+        }
+        let p = &self.params;
+        let (a, b) = (&self.data[m].ends[i - 1], &self.data[m + 1].ends[j - 1]);
+        let mut c = 0i32;
+        for e in 0..2 {
+            let pos = norm(a.e[e].x - b.e[e].x, a.e[e].y - b.e[e].y, p.norm_cap);
+            let fl = norm(a.moved[e].x - b.e[e].x, a.moved[e].y - b.e[e].y, p.norm_cap);
+            c += p.w_pos * pos + p.w_flow * fl;
+        }
+        c
+    }
+
+    /// `A_m(h, i, j)` over frames `m − 1, m, m + 1` (0 when one is missing).
+    #[inline]
+    fn acc(&self, m: usize, h: usize, i: usize, j: usize) -> i32 {
+        if h == 0 || i == 0 || j == 0 {
+            return 0;
+        }
+        let p = &self.params;
+        let (a, b, c) = (
+            &self.data[m - 1].ends[h - 1],
+            &self.data[m].ends[i - 1],
+            &self.data[m + 1].ends[j - 1],
+        );
+        let mut s = 0i32;
+        for e in 0..2 {
+            let dx = a.e[e].x - 2 * b.e[e].x + c.e[e].x;
+            let dy = a.e[e].y - 2 * b.e[e].y + c.e[e].y;
+            s += p.w_acc * norm(dx, dy, p.norm_cap);
+        }
+        s
+    }
+
+    /// Unary cost of joint state `s` in frame `m` (INF for a conflict).
+    #[inline]
+    fn unary(&self, m: usize, a: usize, b: usize) -> i32 {
+        if a != 0 && a == b {
+            return INF;
+        }
+        let d = &self.data[m];
+        d.u[0][a] + d.u[1][b]
+    }
+
+    /// Solves one part type and writes its picks and tracks; returns the
+    /// optimum.
+    #[allow(clippy::needless_range_loop)] // indices are trellis states
+    fn solve_type<M: ClipMotion + ?Sized>(
+        &mut self,
+        t: PartType,
+        parts: &[FrameParts],
+        motion: &M,
+        out: &mut Association,
+    ) -> i64 {
+        let t_len = parts.len();
+        if t_len == 0 {
+            return 0;
+        }
+        self.prepare(t, parts, motion, &out.tracks);
+        self.states.clear();
+        self.states.resize(t_len, 0);
+        let total = if t_len == 1 {
+            self.solve_single()
+        } else {
+            self.solve_chain()
+        };
+        for m in 0..t_len {
+            let d = &self.data[m];
+            let s = usize::from(self.states[m]);
+            let nb = usize::from(d.nb);
+            let (a, b) = (s / nb, s % nb);
+            let cands = parts[m].of(t);
+            for (slot, c) in [a, b].into_iter().enumerate() {
+                if c == 0 || (slot == 1 && !t.is_paired()) {
+                    continue;
+                }
+                out.picks[m][t.index()][slot] = u8::try_from(c - 1).ok();
+                let cand = &cands[c - 1];
+                out.tracks[m][Part::of(t, slot).index()] = Some((cand.proximal, cand.distal));
+            }
+        }
+        total
+    }
+
+    /// One frame: the best unary state.
+    fn solve_single(&mut self) -> i64 {
+        let d = self.data[0];
+        let (na, nb) = (usize::from(d.na), usize::from(d.nb));
+        let mut best = (i32::MAX, 0usize);
+        for a in 0..na {
+            for b in 0..nb {
+                let c = self.unary(0, a, b);
+                if c < best.0 {
+                    best = (c, a * nb + b);
+                }
+            }
+        }
+        self.states[0] = state_u8(best.1);
+        i64::from(best.0)
+    }
+
+    /// Two or more frames: the second-order DP over pairs of joint states.
+    ///
+    /// `V[s1 · SMAX + s0]` is the best cost of frames `0..=m` ending in
+    /// states `(s0, s1)` at frames `(m − 1, m)`. One step is, for each `s1 =
+    /// (a1, b1)`, two min-plus products over `LANES`-wide rows (lanes run
+    /// over `b2`, so the compiler vectorises them):
+    /// `W[a0][b2] = min_b0 V[s1][(a0, b0)] + A(b0, b1, b2)` and
+    /// `R[a2][b2] = min_a0 W[a0][b2] + A(a0, a1, a2)`.
+    #[allow(clippy::needless_range_loop)] // indices are trellis states
+    fn solve_chain(&mut self) -> i64 {
+        let t_len = self.data.len();
+        let mut offset: i64 = 0;
+        // Layer 0: frames (0, 1).
+        let (d0, d1) = (self.data[0], self.data[1]);
+        let (na0, nb0, na1, nb1) = (
+            usize::from(d0.na),
+            usize::from(d0.nb),
+            usize::from(d1.na),
+            usize::from(d1.nb),
+        );
+        for a0 in 0..na0 {
+            for b0 in 0..nb0 {
+                let u0 = self.unary(0, a0, b0);
+                for a1 in 0..na1 {
+                    for b1 in 0..nb1 {
+                        let v = u0
+                            + self.unary(1, a1, b1)
+                            + self.pair(0, a0, a1)
+                            + self.pair(0, b0, b1);
+                        self.v_old[(a1 * nb1 + b1) * SMAX + a0 * nb0 + b0] = v.min(INF);
+                    }
+                }
+            }
+        }
+        offset += renormalise(&mut self.v_old, na1 * nb1, na0 * nb0);
+        self.bp.clear();
+        self.bp_off.clear();
+        let mut pc = [[0i32; NS]; NS];
+        // tc[h][i][j] = A(h, i, j), j in lanes.
+        let mut tc = [[[0i32; LANES]; NS]; NS];
+        for m in 1..t_len - 1 {
+            // Frames m-1 (0), m (1), m+1 (2).
+            let (dp, dc, dn) = (self.data[m - 1], self.data[m], self.data[m + 1]);
+            let (na0, nb0) = (usize::from(dp.na), usize::from(dp.nb));
+            let (na1, nb1) = (usize::from(dc.na), usize::from(dc.nb));
+            let (na2, nb2) = (usize::from(dn.na), usize::from(dn.nb));
+            let (s1n, s2n) = (na1 * nb1, na2 * nb2);
+            let (n0, n1, n2) = (na0.max(nb0), na1.max(nb1), na2.max(nb2));
+            for i in 0..n1 {
+                for j in 0..n2 {
+                    pc[i][j] = self.pair(m, i, j);
+                }
+            }
+            for h in 0..n0 {
+                for i in 0..n1 {
+                    for j in 0..n2 {
+                        tc[h][i][j] = self.acc(m, h, i, j) << ARG_BITS;
+                    }
+                }
+            }
+            let mut u2 = [[0i32; NS]; NS];
+            for a2 in 0..na2 {
+                for b2 in 0..nb2 {
+                    u2[a2][b2] = self.unary(m + 1, a2, b2);
+                }
+            }
+            let base = self.bp.len();
+            self.bp_off.push(base);
+            self.bp.resize(base + s1n * s2n, 0);
+            let dims = StepDims {
+                na0,
+                nb0,
+                na1,
+                nb1,
+                na2,
+                nb2,
+            };
+            let bp = &mut self.bp[base..];
+            if nb2 <= 4 {
+                step::<4>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
+            } else {
+                step::<LANES>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
+            }
+            offset += renormalise(&mut self.v_new, s2n, s1n);
+            std::mem::swap(&mut self.v_old, &mut self.v_new);
+        }
+        // The last layer covers frames (T-2, T-1): V[s_{T-1}][s_{T-2}].
+        let (dl, dz) = (self.data[t_len - 2], self.data[t_len - 1]);
+        let s1n = usize::from(dl.na) * usize::from(dl.nb);
+        let s2n = usize::from(dz.na) * usize::from(dz.nb);
+        let mut best = (i32::MAX, 0usize, 0usize);
+        for s1 in 0..s1n {
+            for s2 in 0..s2n {
+                let v = self.v_old[s2 * SMAX + s1];
+                if v < best.0 {
+                    best = (v, s1, s2);
+                }
+            }
+        }
+        let (mut s1, mut s2) = (best.1, best.2);
+        self.states[t_len - 1] = state_u8(s2);
+        self.states[t_len - 2] = state_u8(s1);
+        for m in (1..t_len - 1).rev() {
+            let s1n = usize::from(self.data[m].na) * usize::from(self.data[m].nb);
+            let key = usize::from(self.bp[self.bp_off[m - 1] + s2 * s1n + s1]);
+            let nb0 = usize::from(self.data[m - 1].nb);
+            let s0 = (key >> ARG_BITS) * nb0 + (key & 7);
+            self.states[m - 1] = state_u8(s0);
+            s2 = s1;
+            s1 = s0;
+        }
+        offset + i64::from(best.0)
+    }
+
+    /// The objective of the module doc for the given per-frame candidate
+    /// choice of type `t` (`picks[m] = [limb 1, limb 2]`, candidate indices),
+    /// with the anchors taken from `tracks`; a direct sum, independent of
+    /// the DP, for tests and diagnostics. `None` when a pick is out of range.
+    pub fn objective<M: ClipMotion + ?Sized>(
+        &mut self,
+        t: PartType,
+        parts: &[FrameParts],
+        motion: &M,
+        tracks: &[FrameTrack],
+        picks: &[[Option<u8>; 2]],
+    ) -> Option<i64> {
+        if picks.len() != parts.len() {
+            return None;
+        }
+        self.prepare(t, parts, motion, tracks);
+        let mut st = Vec::with_capacity(picks.len());
+        for (m, p) in picks.iter().enumerate() {
+            let k = parts[m].of(t).len();
+            let code = |c: Option<u8>| {
+                c.map_or(Some(0), |c| {
+                    (usize::from(c) < k).then_some(usize::from(c) + 1)
+                })
+            };
+            let a = code(p[0])?;
+            let b = if t.is_paired() { code(p[1])? } else { 0 };
+            st.push([a, b]);
+        }
+        let mut e = 0i64;
+        for m in 0..st.len() {
+            e += i64::from(self.unary(m, st[m][0], st[m][1]));
+            for l in 0..2 {
+                if m + 1 < st.len() {
+                    e += i64::from(self.pair(m, st[m][l], st[m + 1][l]));
+                }
+                if m >= 1 && m + 1 < st.len() {
+                    e += i64::from(self.acc(m, st[m - 1][l], st[m][l], st[m + 1][l]));
+                }
+            }
+        }
+        Some(e)
+    }
+}
+
+/// The ends of `c` and where the flow of frame `m` moves them.
+fn ends_of<M: ClipMotion + ?Sized>(c: &Candidate, m: usize, motion: &M) -> Ends {
+    let e = [c.proximal, c.distal];
+    let moved = e.map(|p| {
+        let f = motion.flow(m, p);
+        Pt::new(p.x.saturating_add(f.x), p.y.saturating_add(f.y))
+    });
+    Ends { e, moved }
+}
+
+/// Lanes of the DP rows (over the next frame's limb-2 state).
+const LANES: usize = 8;
+
+/// State counts of the three frames of one DP step.
+struct StepDims {
+    na0: usize,
+    nb0: usize,
+    na1: usize,
+    nb1: usize,
+    na2: usize,
+    nb2: usize,
+}
+
+/// One second-order DP step (see [`Associator::solve_chain`]) with `L`
+/// lanes (`nb2 ≤ L ≤ LANES`). `tc` holds `A << ARG_BITS`.
+#[allow(clippy::needless_range_loop)] // indices are trellis states
+#[inline]
+fn step<const L: usize>(
+    d: &StepDims,
+    v_old: &[i32],
+    v_new: &mut [i32],
+    bp: &mut [u8],
+    tc: &[[[i32; LANES]; NS]; NS],
+    pc: &[[i32; NS]; NS],
+    u2: &[[i32; NS]; NS],
+) {
+    let s1n = d.na1 * d.nb1;
+    for a1 in 0..d.na1 {
+        for b1 in 0..d.nb1 {
+            let s1 = a1 * d.nb1 + b1;
+            let row = &v_old[s1 * SMAX..s1 * SMAX + SMAX];
+            // Keys pack a cost and its argmin, `cost << 3 | arg`, so a
+            // plain lane-wise min finds both (ties: the smallest arg).
+            let mut w = [[i32::MAX; L]; NS];
+            for a0 in 0..d.na0 {
+                let mut wr = [i32::MAX; L];
+                for b0 in 0..d.nb0 {
+                    let v = (row[a0 * d.nb0 + b0] << ARG_BITS) | i32::try_from(b0).unwrap_or(0);
+                    let t = &tc[b0][b1];
+                    for l in 0..L {
+                        wr[l] = wr[l].min(v + t[l]);
+                    }
+                }
+                w[a0] = wr;
+            }
+            for a2 in 0..d.na2 {
+                let mut r = [i32::MAX; L];
+                for a0 in 0..d.na0 {
+                    let t = tc[a0][a1][a2] | i32::try_from(a0).unwrap_or(0);
+                    let wr = &w[a0];
+                    for l in 0..L {
+                        r[l] = r[l].min((wr[l] & !ARG_MASK) + t);
+                    }
+                }
+                let (ua, pa, pb) = (&u2[a2], pc[a1][a2], &pc[b1]);
+                let out = &mut v_new[s1..];
+                let bpo = &mut bp[s1..];
+                for b2 in 0..d.nb2.min(L) {
+                    let key = r[b2];
+                    let v = (key >> ARG_BITS) + ua[b2] + pa + pb[b2];
+                    let s2 = a2 * d.nb2 + b2;
+                    out[s2 * SMAX] = v.min(INF);
+                    let a0 = key & ARG_MASK;
+                    let b0 = w[usize::try_from(a0).unwrap_or(0)][b2] & ARG_MASK;
+                    // Backpointer: (a0, b0) packed as a0 << 3 | b0.
+                    bpo[s2 * s1n] = u8::try_from((a0 << ARG_BITS) | b0).unwrap_or(0);
+                }
+            }
+        }
+    }
+}
+
+/// A joint state index (`< 25`) as a byte.
+#[inline]
+fn state_u8(s: usize) -> u8 {
+    u8::try_from(s).unwrap_or(0)
+}
+
+/// Subtracts the minimum of the `rows × cols` block of `v` (row stride
+/// `SMAX`) from it, keeping entries at most INF; returns the minimum.
+fn renormalise(v: &mut [i32], rows: usize, cols: usize) -> i64 {
+    let mut lo = i32::MAX;
+    for r in 0..rows {
+        for &x in &v[r * SMAX..r * SMAX + cols] {
+            lo = lo.min(x);
+        }
+    }
+    if lo == i32::MAX {
+        return 0;
+    }
+    for r in 0..rows {
+        for x in &mut v[r * SMAX..r * SMAX + cols] {
+            *x = (*x - lo).min(INF);
+        }
+    }
+    i64::from(lo)
+}
+
+#[cfg(test)]
+mod tests;

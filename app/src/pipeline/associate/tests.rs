@@ -1,0 +1,461 @@
+//! Association: exactness against brute force and the paper's LP
+//! relaxation, and the bad-input cases of the issue.
+
+#![allow(clippy::needless_range_loop)] // index loops mirror the trellis notation
+
+use super::*;
+use crate::pipeline::parts::{SideHint, SCORE_ONE};
+
+/// A uniform flow field over a `w × h` clip.
+pub(crate) struct ConstFlow {
+    pub frames: usize,
+    pub f: Pt,
+}
+
+impl ClipMotion for ConstFlow {
+    fn frames(&self) -> usize {
+        self.frames
+    }
+    fn size(&self) -> (usize, usize) {
+        (160, 120)
+    }
+    fn flow(&self, t: usize, _p: Pt) -> Pt {
+        if t + 1 < self.frames {
+            self.f
+        } else {
+            Pt::default()
+        }
+    }
+    fn g_plane(&self, _t: usize, out: &mut [u16]) {
+        out.fill(0);
+    }
+    fn is_foreground(&self, _t: usize, _x: usize, _y: usize) -> bool {
+        true
+    }
+}
+
+/// SplitMix64, for reproducible random instances.
+pub(crate) struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `lo..=hi`.
+    pub fn range(&mut self, lo: i32, hi: i32) -> i32 {
+        let span = u64::try_from(hi - lo + 1).unwrap();
+        lo + i32::try_from(self.next() % span).unwrap()
+    }
+}
+
+fn cand(p: Pt, d: Pt, score: u16) -> Candidate {
+    Candidate {
+        proximal: p,
+        distal: d,
+        score,
+        side: SideHint::Unknown,
+    }
+}
+
+/// Random candidates of type `t`: `k[m]` per frame, near two slowly moving
+/// segments, with random scores.
+fn random_clip(rng: &mut Rng, t: PartType, k: &[usize]) -> Vec<FrameParts> {
+    let mut out = Vec::new();
+    for (m, &km) in k.iter().enumerate() {
+        let mut fp = FrameParts::default();
+        let mi = i32::try_from(m).unwrap();
+        for i in 0..km {
+            let base = if i % 2 == 0 { 40 } else { 90 };
+            let p = Pt::px(base + 2 * mi + rng.range(-6, 6), 50 + rng.range(-6, 6));
+            let d = Pt::px(base + 2 * mi + rng.range(-6, 6), 80 + rng.range(-6, 6));
+            let score = u16::try_from(rng.range(8000, i32::from(SCORE_ONE))).unwrap();
+            fp.list_mut(t).insert(cand(p, d, score));
+        }
+        out.push(fp);
+    }
+    out
+}
+
+/// Every joint state sequence of type `t`, by brute force: the minimum of
+/// [`Associator::objective`].
+fn brute_force(
+    a: &mut Associator,
+    t: PartType,
+    parts: &[FrameParts],
+    motion: &ConstFlow,
+    tracks: &[FrameTrack],
+) -> i64 {
+    let opts: Vec<Vec<[Option<u8>; 2]>> = parts
+        .iter()
+        .map(|fp| {
+            let k = u8::try_from(fp.of(t).len()).unwrap();
+            let mut v = Vec::new();
+            let choices: Vec<Option<u8>> = std::iter::once(None).chain((0..k).map(Some)).collect();
+            for &x in &choices {
+                if t.is_paired() {
+                    for &y in &choices {
+                        if x.is_none() || x != y {
+                            v.push([x, y]);
+                        }
+                    }
+                } else {
+                    v.push([x, None]);
+                }
+            }
+            v
+        })
+        .collect();
+    let mut idx = vec![0usize; parts.len()];
+    let mut best = i64::MAX;
+    loop {
+        let picks: Vec<[Option<u8>; 2]> = idx.iter().zip(&opts).map(|(&i, o)| o[i]).collect();
+        let e = a.objective(t, parts, motion, tracks, &picks).unwrap();
+        best = best.min(e);
+        let mut m = 0;
+        loop {
+            if m == idx.len() {
+                return best;
+            }
+            idx[m] += 1;
+            if idx[m] < opts[m].len() {
+                break;
+            }
+            idx[m] = 0;
+            m += 1;
+        }
+    }
+}
+
+fn picks_of(a: &Association, t: PartType) -> Vec<[Option<u8>; 2]> {
+    a.picks.iter().map(|p| p[t.index()]).collect()
+}
+
+#[test]
+fn dp_equals_brute_force_with_missing_and_k_above_two() {
+    let mut rng = Rng(7);
+    let motion = ConstFlow {
+        frames: 5,
+        f: Pt::px(2, 0),
+    };
+    for trial in 0..40 {
+        let t_len = 2 + trial % 4;
+        let k: Vec<usize> = (0..t_len)
+            .map(|_| usize::try_from(rng.range(0, 3)).unwrap())
+            .collect();
+        let ty = if trial % 5 == 4 {
+            PartType::Torso
+        } else {
+            PartType::UpperArm
+        };
+        let parts = random_clip(&mut rng, ty, &k);
+        // Small miss penalty, so that missing states are optimal sometimes.
+        let params = AssocParams {
+            miss: if trial % 2 == 0 { 16 * 4 } else { 16 * 60 },
+            ..AssocParams::default()
+        };
+        let mut a = Associator::new(params, t_len);
+        let got = a.run(&parts, &motion);
+        let empty = vec![[None; 10]; t_len];
+        let bf = brute_force(&mut a, ty, &parts, &motion, &empty);
+        assert_eq!(got.cost[ty.index()], bf, "trial {trial} k {k:?}");
+        let again = a
+            .objective(ty, &parts, &motion, &empty, &picks_of(&got, ty))
+            .unwrap();
+        assert_eq!(again, bf, "the DP's picks cost its optimum (trial {trial})");
+    }
+}
+
+#[test]
+fn lower_limbs_follow_their_upper_limb_exactly() {
+    // Lower arms conditioned on the associated upper arms: brute force with
+    // the same anchors agrees with the DP.
+    let mut rng = Rng(11);
+    let motion = ConstFlow {
+        frames: 4,
+        f: Pt::default(),
+    };
+    for trial in 0..20 {
+        let t_len = 2 + trial % 3;
+        let k: Vec<usize> = (0..t_len)
+            .map(|_| usize::try_from(rng.range(1, 3)).unwrap())
+            .collect();
+        let mut parts = random_clip(&mut rng, PartType::UpperArm, &[2; 4][..t_len]);
+        let lower = random_clip(&mut rng, PartType::LowerArm, &k);
+        for (p, l) in parts.iter_mut().zip(&lower) {
+            for c in l.of(PartType::LowerArm) {
+                p.list_mut(PartType::LowerArm).insert(*c);
+            }
+        }
+        let mut a = Associator::new(AssocParams::default(), t_len);
+        let got = a.run(&parts, &motion);
+        let bf = brute_force(&mut a, PartType::LowerArm, &parts, &motion, &got.tracks);
+        assert_eq!(got.cost[PartType::LowerArm.index()], bf, "trial {trial}");
+    }
+}
+
+#[test]
+fn lower_arm_index_follows_the_upper_arm() {
+    // Two arms hanging at x = 40 and x = 100; the lower arms come in random
+    // order and with the worse score on the right one half the time.
+    let mut rng = Rng(3);
+    let t_len = 30;
+    let mut parts = Vec::new();
+    for _ in 0..t_len {
+        let mut fp = FrameParts::default();
+        let sc = |r: &mut Rng| u16::try_from(r.range(20000, 32000)).unwrap();
+        for x in [40, 100] {
+            fp.list_mut(PartType::UpperArm).insert(cand(
+                Pt::px(x, 30),
+                Pt::px(x, 60),
+                sc(&mut rng),
+            ));
+            fp.list_mut(PartType::LowerArm).insert(cand(
+                Pt::px(x, 60),
+                Pt::px(x, 90),
+                sc(&mut rng),
+            ));
+        }
+        parts.push(fp);
+    }
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    let got = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+    let x_of = |tr: &FrameTrack, p: Part| tr[p.index()].unwrap().0.x;
+    let up1 = x_of(&got.tracks[0], Part::UpperArm1);
+    for tr in &got.tracks {
+        assert_eq!(x_of(tr, Part::UpperArm1), up1);
+        assert_eq!(x_of(tr, Part::LowerArm1), up1);
+        assert_ne!(x_of(tr, Part::LowerArm2), up1);
+    }
+}
+
+/// The paper's LP relaxation (§2.2.1) of one limb pair with exactly two
+/// candidates per frame and both limbs present: edge variables of the two
+/// trellises, flow conservation, conflict sets. Returns the optimum and
+/// the largest distance of a variable from {0, 1}.
+#[allow(clippy::float_arithmetic)]
+fn paper_lp(a: &Associator, t_len: usize) -> (f64, f64) {
+    use good_lp::{microlp, variable, Expression, ProblemVariables, Solution, SolverModel};
+    let mut vars = ProblemVariables::new();
+    let mut obj = Expression::from(0.0);
+    // src[n][x][y], e[n][m][x][y][z] with x, y, z in {1, 2}.
+    let mut src = vec![[[None; 3]; 3]; 2];
+    let mut e = vec![vec![[[[None; 3]; 3]; 3]; t_len.saturating_sub(2)]; 2];
+    for n in 0..2 {
+        for x in 1..3 {
+            for y in 1..3 {
+                let v = vars.add(variable().min(0.0).max(1.0));
+                let c = a.data[0].u[n][x] + a.data[1].u[n][y] + a.pair(0, x, y);
+                obj += f64::from(c) * v;
+                src[n][x][y] = Some(v);
+            }
+        }
+        for (m, layer) in e[n].iter_mut().enumerate() {
+            for x in 1..3 {
+                for y in 1..3 {
+                    for z in 1..3 {
+                        let v = vars.add(variable().min(0.0).max(1.0));
+                        let c = a.data[m + 2].u[n][z] + a.pair(m + 1, y, z) + a.acc(m + 1, x, y, z);
+                        obj += f64::from(c) * v;
+                        layer[x][y][z] = Some(v);
+                    }
+                }
+            }
+        }
+    }
+    let all: Vec<good_lp::Variable> = src
+        .iter()
+        .flat_map(|s| s.iter().flatten().flatten().copied())
+        .chain(e.iter().flat_map(|l| {
+            l.iter()
+                .flat_map(|q| q.iter().flatten().flatten().flatten().copied())
+        }))
+        .collect();
+    let mut model = vars.minimise(obj.clone()).using(microlp);
+    // Inflow of node (m, x, y) of limb n.
+    let inflow = |n: usize, m: usize, x: usize, y: usize| -> Expression {
+        if m == 0 {
+            Expression::from(src[n][x][y].unwrap())
+        } else {
+            (1..3).map(|w| e[n][m - 1][w][x][y].unwrap()).sum()
+        }
+    };
+    for n in 0..2 {
+        let s: Expression = (1..3)
+            .flat_map(|x| (1..3).map(move |y| (x, y)))
+            .map(|(x, y)| src[n][x][y].unwrap())
+            .sum();
+        model.add_constraint(s.eq(1.0));
+        for m in 0..t_len.saturating_sub(2) {
+            for x in 1..3 {
+                for y in 1..3 {
+                    let out: Expression = (1..3).map(|z| e[n][m][x][y][z].unwrap()).sum();
+                    model.add_constraint(inflow(n, m, x, y).eq(out));
+                }
+            }
+        }
+    }
+    for m in 0..t_len - 1 {
+        for c in 1..3 {
+            let first: Expression = (0..2)
+                .flat_map(|n| (1..3).map(move |y| (n, y)))
+                .map(|(n, y)| inflow(n, m, c, y))
+                .sum();
+            model.add_constraint(first.leq(1.0));
+            if m == t_len - 2 {
+                let second: Expression = (0..2)
+                    .flat_map(|n| (1..3).map(move |x| (n, x)))
+                    .map(|(n, x)| inflow(n, m, x, c))
+                    .sum();
+                model.add_constraint(second.leq(1.0));
+            }
+        }
+    }
+    let sol = model.solve().expect("the LP is feasible");
+    let frac = all
+        .iter()
+        .map(|&v| {
+            let x = sol.value(v);
+            x.min(1.0 - x).abs()
+        })
+        .fold(0.0, f64::max);
+    (sol.eval(&obj), frac)
+}
+
+#[test]
+#[allow(clippy::float_arithmetic)]
+fn paper_lp_relaxation_is_integral_and_equals_the_dp() {
+    let mut rng = Rng(5);
+    for trial in 0..30 {
+        let t_len = 2 + trial % 6;
+        let parts = random_clip(&mut rng, PartType::UpperArm, &vec![2; t_len]);
+        let motion = ConstFlow {
+            frames: t_len,
+            f: Pt::new(rng.range(-40, 40), rng.range(-40, 40)),
+        };
+        // Missing never pays: the paper's instance has both limbs present.
+        let params = AssocParams {
+            miss: 1 << 16,
+            ..AssocParams::default()
+        };
+        let mut a = Associator::new(params, t_len);
+        let got = a.run(&parts, &motion);
+        a.prepare(PartType::UpperArm, &parts, &motion, &got.tracks);
+        let (lp, frac) = paper_lp(&a, t_len);
+        let dp = got.cost[PartType::UpperArm.index()] as f64;
+        assert!(frac < 1e-6, "trial {trial}: fractional LP optimum ({frac})");
+        assert!(
+            (lp - dp).abs() <= 1e-6 * dp.max(1.0),
+            "trial {trial}: LP {lp} vs DP {dp}"
+        );
+    }
+}
+
+#[test]
+fn no_detections_single_frame_and_empty_clip() {
+    let motion = ConstFlow {
+        frames: 10,
+        f: Pt::default(),
+    };
+    let mut a = Associator::new(AssocParams::default(), 10);
+    let none = a.run(&[FrameParts::default(); 10], &motion);
+    assert_eq!(none.tracks.len(), 10);
+    assert!(none.tracks.iter().all(|t| t.iter().all(Option::is_none)));
+    assert!(a.run(&[], &motion).tracks.is_empty());
+    let mut one = FrameParts::default();
+    one.list_mut(PartType::Torso)
+        .insert(cand(Pt::px(80, 30), Pt::px(80, 80), SCORE_ONE));
+    for x in [60, 100] {
+        one.list_mut(PartType::UpperLeg)
+            .insert(cand(Pt::px(x, 80), Pt::px(x, 100), SCORE_ONE / 2));
+    }
+    let r = a.run(&[one], &motion);
+    assert_eq!(r.tracks.len(), 1);
+    assert!(r.tracks[0][Part::Torso.index()].is_some());
+    assert!(r.tracks[0][Part::UpperLeg1.index()].is_some());
+    assert!(r.tracks[0][Part::UpperLeg2.index()].is_some());
+    assert!(r.tracks[0][Part::Head.index()].is_none());
+}
+
+#[test]
+fn tracks_end_and_restart_when_the_person_leaves() {
+    let t_len = 40;
+    let present = |m: usize| !(15..25).contains(&m);
+    let mut parts = Vec::new();
+    for m in 0..t_len {
+        let mut fp = FrameParts::default();
+        if present(m) {
+            let dx = i32::try_from(m / 4).unwrap();
+            for (t, xs, y0, y1) in [
+                (PartType::Torso, &[80][..], 30, 70),
+                (PartType::Head, &[80][..], 30, 12),
+                (PartType::UpperArm, &[60, 100][..], 30, 50),
+                (PartType::LowerArm, &[60, 100][..], 50, 70),
+                (PartType::UpperLeg, &[70, 90][..], 70, 90),
+                (PartType::LowerLeg, &[70, 90][..], 90, 110),
+            ] {
+                for &x in xs {
+                    fp.list_mut(t).insert(cand(
+                        Pt::px(x + dx, y0),
+                        Pt::px(x + dx, y1),
+                        SCORE_ONE - 100,
+                    ));
+                }
+            }
+        }
+        parts.push(fp);
+    }
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    let r = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+    for (m, tr) in r.tracks.iter().enumerate() {
+        for p in Part::ALL {
+            assert_eq!(
+                tr[p.index()].is_some(),
+                present(m),
+                "{} frame {m}",
+                p.name()
+            );
+        }
+    }
+    // After the return, each index sits on one side for good.
+    let side = |tr: &FrameTrack, p: Part| {
+        tr[p.index()].unwrap().0.x < tr[Part::Torso.index()].unwrap().0.x
+    };
+    for p in [
+        Part::UpperArm1,
+        Part::LowerArm1,
+        Part::UpperLeg1,
+        Part::LowerLeg1,
+    ] {
+        let s0 = side(&r.tracks[25], p);
+        assert!(
+            r.tracks[25..].iter().all(|tr| side(tr, p) == s0),
+            "{}",
+            p.name()
+        );
+        let s1 = side(&r.tracks[0], p);
+        assert!(
+            r.tracks[..15].iter().all(|tr| side(tr, p) == s1),
+            "{}",
+            p.name()
+        );
+    }
+}
+
+#[test]
+fn norm_is_octagonal_and_capped() {
+    assert_eq!(norm(0, 0, 100), 0);
+    assert_eq!(norm(-16, 0, 100), 16);
+    assert_eq!(norm(8, 16, 100), 19);
+    assert_eq!(norm(1000, 1000, 100), 100);
+    assert_eq!(norm(i32::MIN, i32::MIN, 1 << 14), 1 << 14);
+}
