@@ -36,13 +36,15 @@
 //! U_m(l, c)   = miss                                   if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
-//! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j)
+//! P_m(i, ∅) = P_m(∅, j) = gap,   P_m(∅, ∅) = 0
+//! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j),   0 if one is missing
 //! ```
 //!
-//! `P` and `A` are 0 whenever a candidate they name is missing (a track
-//! ends and restarts without a smoothness cost, so a person who leaves and
-//! comes back is picked up again; the `miss` term makes staying missing
-//! cost more than a plausible candidate). `w_pos · N(e_i − e_j)` is eq.
+//! A track that ends or starts pays `gap` once (so a person who leaves and
+//! comes back is picked up again at a fixed price), and every frame a limb
+//! stays missing pays `miss`. Without `gap` the DP would drop a limb every
+//! other frame on noisy detections, because a missing frame erases two
+//! first-order and three second-order terms. `w_pos · N(e_i − e_j)` is eq.
 //! (1)'s first term and `w_acc · N(2 e_i − e_j − e_h)` its second; the flow
 //! term is the paper's "flow continuity" made explicit (a candidate's end
 //! points moved by the flow should land on the next choice), which lets
@@ -50,6 +52,18 @@
 //! in the paper, whose detector gives exactly two unscored candidates: with
 //! up to [`MAX_CANDIDATES`] scored ones, a static false positive would
 //! otherwise cost nothing under eq. (1).
+//!
+//! # Run stitching
+//!
+//! After a frame where both limbs of a pair are missing (the person left,
+//! or both detections dropped) the objective is symmetric in the index of
+//! the returning limbs, and the DP's tie-break would pick one at random.
+//! For the root pairs (upper arms, upper legs), each such run is flipped,
+//! if that brings each limb's first position nearer to where the same
+//! index was last seen; the objective is unchanged (a run bounded by
+//! all-missing frames shares no term with its neighbours that depends on
+//! the index), so the result is still an optimum. The lower limbs follow
+//! through their anchors.
 //!
 //! # Chains (choice)
 //!
@@ -90,9 +104,9 @@ use super::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, MAX_CA
 const NS: usize = MAX_CANDIDATES + 1;
 /// Cost of an impossible state (a conflict), and the clamp of every DP
 /// value. With the [`AssocParams::sanitised`] bounds one frame's terms sum
-/// to less than 2^20, so a valid state is never within 2^22 of the
-/// clamp after renormalisation, and `(INF + 2^21) << ARG_BITS` fits `i32`.
-const INF: i32 = 1 << 24;
+/// to less than 2^23, so a valid state is never within 2^25 of the
+/// clamp after renormalisation, and `(INF + 2^22) << ARG_BITS` fits `i32`.
+const INF: i32 = 1 << 26;
 /// Low bits of a DP key that hold the argmin (a limb state, `< 8`).
 const ARG_BITS: u32 = 3;
 /// Mask of [`ARG_BITS`].
@@ -118,37 +132,44 @@ pub struct AssocParams {
     pub miss: i32,
     /// Cap of every norm, Q4 pixels: one wild jump costs at most this.
     pub norm_cap: i32,
+    /// Cost of a track ending or starting (a limb going from a candidate
+    /// to missing or back), cost units.
+    pub gap: i32,
 }
 
 impl Default for AssocParams {
-    /// Calibrated on synthetic seed 1 (`tests/tests/associate.rs`).
+    /// Calibrated on synthetic seed 1 (`calibrate_on_seed_1` in
+    /// `tests/tests/associate.rs`; end points with σ = 2.5 px noise, 10 %
+    /// dropped, 30 % false positives, 3 % gross errors).
     fn default() -> Self {
         Self {
             w_pos: 1,
-            w_acc: 2,
+            w_acc: 1,
             w_flow: 2,
-            w_score: 16 * 24,
-            w_attach: 2,
-            miss: 16 * 40,
+            w_score: 1600,
+            w_attach: 1,
+            miss: 16000,
             norm_cap: 16 * 48,
+            gap: 24000,
         }
     }
 }
 
 impl AssocParams {
     /// The weights clamped so that no sum of one frame's terms can overflow
-    /// (weights ≤ 16, `miss` and `w_score` ≤ 2^16, `norm_cap` ≤ 2^12 =
-    /// 256 px, all ≥ 0).
+    /// (weights ≤ 4, `miss`, `gap` and `w_score` ≤ 2^18, `norm_cap` ≤
+    /// 2^10 = 64 px so that one `N` ≤ 2^16; all ≥ 0).
     pub fn sanitised(self) -> Self {
-        let w = |x: i32| x.clamp(0, 16);
+        let w = |x: i32| x.clamp(0, 4);
         Self {
             w_pos: w(self.w_pos),
             w_acc: w(self.w_acc),
             w_flow: w(self.w_flow),
             w_attach: w(self.w_attach),
-            w_score: self.w_score.clamp(0, 1 << 16),
-            miss: self.miss.clamp(0, 1 << 16),
-            norm_cap: self.norm_cap.clamp(0, 1 << 12),
+            w_score: self.w_score.clamp(0, 1 << 18),
+            miss: self.miss.clamp(0, 1 << 18),
+            norm_cap: self.norm_cap.clamp(0, 1 << 10),
+            gap: self.gap.clamp(0, 1 << 18),
         }
     }
 }
@@ -169,13 +190,14 @@ pub struct Association {
     pub cost: [i64; 6],
 }
 
-/// The capped octagonal norm `N` of the module doc.
+/// The truncated square `N` of the module doc: `min(|v|, cap)² / 16`
+/// for `v` and `cap` in Q4 pixels (so in 1/16 px², 16 per px²).
 #[inline]
 fn norm(dx: i32, dy: i32, cap: i32) -> i32 {
-    let (ax, ay) = (dx.unsigned_abs(), dy.unsigned_abs());
-    let (hi, lo) = if ax > ay { (ax, ay) } else { (ay, ax) };
-    let n = u64::from(hi) + ((3 * u64::from(lo)) >> 3);
-    i32::try_from(n).unwrap_or(i32::MAX).min(cap)
+    let (x, y) = (i64::from(dx), i64::from(dy));
+    let c = i64::from(cap);
+    let d2 = (x * x).saturating_add(y * y).min(c * c);
+    i32::try_from(d2 >> 4).unwrap_or(i32::MAX)
 }
 
 /// A candidate's two ends and their flow-moved positions.
@@ -317,11 +339,12 @@ impl Associator {
         }
     }
 
-    /// `P_m(i, j)` of the module doc (0 when either is missing).
+    /// `P_m(i, j)` of the module doc: 0 when both are missing, `gap` when
+    /// one is (a track ends or starts).
     #[inline]
     fn pair(&self, m: usize, i: usize, j: usize) -> i32 {
         if i == 0 || j == 0 {
-            return 0;
+            return if i == j { 0 } else { self.params.gap };
         }
         let p = &self.params;
         let (a, b) = (&self.data[m].ends[i - 1], &self.data[m + 1].ends[j - 1]);
@@ -387,6 +410,9 @@ impl Associator {
         } else {
             self.solve_chain()
         };
+        if t.is_paired() && t.parent() == Some(PartType::Torso) {
+            self.stitch();
+        }
         for m in 0..t_len {
             let d = &self.data[m];
             let s = usize::from(self.states[m]);
@@ -403,6 +429,54 @@ impl Associator {
             }
         }
         total
+    }
+
+    /// Run stitching (see the module doc): after a frame where both limbs
+    /// are missing, the DP's objective does not care which index the
+    /// returning limbs take; keep the index whose last position (before
+    /// the gap) is nearer. Flipping a run bounded by all-missing frames
+    /// leaves the objective unchanged.
+    fn stitch(&mut self) {
+        let cap = self.params.norm_cap;
+        let mut last: [Option<Ends>; 2] = [None; 2];
+        let (mut flip, mut in_gap) = (false, false);
+        for m in 0..self.states.len() {
+            let d = &self.data[m];
+            let nb = usize::from(d.nb);
+            let s = usize::from(self.states[m]);
+            let (mut a, mut b) = (s / nb, s % nb);
+            if a == 0 && b == 0 {
+                in_gap = true;
+                continue;
+            }
+            if flip {
+                std::mem::swap(&mut a, &mut b);
+            }
+            let cur = [a, b].map(|c| (c > 0).then(|| d.ends[c - 1]));
+            if in_gap {
+                let dist = |x: &Option<Ends>, y: &Option<Ends>| -> i64 {
+                    match (x, y) {
+                        (Some(x), Some(y)) => (0..2)
+                            .map(|e| i64::from(norm(x.e[e].x - y.e[e].x, x.e[e].y - y.e[e].y, cap)))
+                            .sum(),
+                        _ => 0,
+                    }
+                };
+                let same = dist(&last[0], &cur[0]) + dist(&last[1], &cur[1]);
+                let cross = dist(&last[0], &cur[1]) + dist(&last[1], &cur[0]);
+                if cross < same {
+                    flip = !flip;
+                    std::mem::swap(&mut a, &mut b);
+                }
+                in_gap = false;
+            }
+            for (l, c) in [a, b].into_iter().enumerate() {
+                if c > 0 {
+                    last[l] = Some(d.ends[c - 1]);
+                }
+            }
+            self.states[m] = state_u8(a * nb + b);
+        }
     }
 
     /// One frame: the best unary state.

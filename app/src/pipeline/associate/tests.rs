@@ -341,7 +341,8 @@ fn paper_lp_relaxation_is_integral_and_equals_the_dp() {
         };
         // Missing never pays: the paper's instance has both limbs present.
         let params = AssocParams {
-            miss: 1 << 16,
+            miss: 1 << 18,
+            gap: 1 << 18,
             ..AssocParams::default()
         };
         let mut a = Associator::new(params, t_len);
@@ -452,10 +453,10 @@ fn tracks_end_and_restart_when_the_person_leaves() {
 }
 
 #[test]
-fn norm_is_octagonal_and_capped() {
+fn norm_is_a_truncated_square() {
     assert_eq!(norm(0, 0, 100), 0);
     assert_eq!(norm(-16, 0, 100), 16);
-    assert_eq!(norm(8, 16, 100), 19);
-    assert_eq!(norm(1000, 1000, 100), 100);
-    assert_eq!(norm(i32::MIN, i32::MIN, 1 << 14), 1 << 14);
+    assert_eq!(norm(12, 16, 100), 25);
+    assert_eq!(norm(1000, 1000, 100), 625);
+    assert_eq!(norm(i32::MIN, i32::MIN, 1 << 10), 1 << 16);
 }
