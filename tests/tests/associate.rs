@@ -15,6 +15,7 @@ use std::collections::BTreeMap;
 use kinogram::pipeline::associate::{AssocParams, Associator};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, SideHint};
+use kinogram::pipeline::trajectory::{refine_parts, TrajParams};
 use kinogram::report::{InputInfo, MemoryJson, Report};
 use kinogram_sim::eval::{evaluate, Evaluation};
 use kinogram_sim::synth::{Exercise, SynthOptions, SyntheticScene};
@@ -413,4 +414,32 @@ fn calibrate_on_seed_1() {
         raw_sum / 6.0,
         worst
     );
+}
+
+#[test]
+fn end_point_trajectories_do_not_lose_pck() {
+    let (mut sum_a, mut sum_r) = (0.0, 0.0);
+    for seed in [2, 3] {
+        for ex in Exercise::ALL {
+            let c = clip(ex, seed);
+            let m = motion(&c);
+            let assoc = Associator::new(AssocParams::default(), c.parts.len()).run(&c.parts, &m);
+            let refined = refine_parts(&assoc.tracks, &m, TrajParams::default());
+            let (ea, er) = (score(&c, &assoc.tracks), score(&c, &refined));
+            let (pa, pr) = (ea.pose.pck.unwrap(), er.pose.pck.unwrap());
+            eprintln!(
+                "seed {seed} {:12} associated PCK {pa:.3}, refined by end-point trajectories {pr:.3}, side swaps {:.2} %",
+                ex.name(),
+                100.0 * er.pose.side_swap_rate.overall.rate.unwrap()
+            );
+            sum_a += pa;
+            sum_r += pr;
+        }
+    }
+    eprintln!(
+        "mean PCK associated {:.3}, refined {:.3}",
+        sum_a / 12.0,
+        sum_r / 12.0
+    );
+    assert!(sum_r >= sum_a, "refined {sum_r} < associated {sum_a}");
 }

@@ -15,3 +15,4 @@ pub mod fx;
 pub mod image;
 pub mod parts;
 pub mod segment;
+pub mod trajectory;

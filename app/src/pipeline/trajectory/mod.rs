@@ -1,0 +1,324 @@
+//! Point trajectories, first stage (Lu & Jiang §2.2.2, Fig. 4): the
+//! dynamic-programming error correction that gives every point its initial
+//! trajectory from the associated parts and the flow, and the part
+//! segments refined by the trajectories of their end points.
+//!
+//! # Points
+//!
+//! A point lives on one associated [`Part`] and is given by its *local*
+//! coordinates in that part's frame: `u` along the segment (proximal = 0,
+//! distal = 1, Q12) and `w` across it (signed distance, Q4 px, positive to
+//! the left of proximal → distal). [`seed_points`] draws points on the
+//! foreground of the first frame where the person is seen (a seeded
+//! SplitMix64, so the same clip gives the same points) and hangs each on
+//! the nearest part; [`end_point_seeds`] gives each part's two ends.
+//!
+//! # The trellis of Fig. 4
+//!
+//! In frame `n` a point has up to `S + 1` candidate positions (`S` =
+//! [`TrajParams::steps`]): slot 0 is where the part detection of frame `n`
+//! puts it (the white nodes), slot `s ≥ 1` is the detection of frame
+//! `n − s` carried `s` frames by the flow (blue nodes for `s = 1`, red for
+//! more). An edge joins every candidate of frame `n` to every candidate of
+//! frame `n + 1` and weighs their Euclidean distance (integer square root of
+//! Q4 squared distances); the trajectory is the shortest path, found by DP
+//! over `(S + 1)` states per frame. A wrong jump of the detection in a few
+//! frames is bypassed through the predictions; a run of up to `S` bad or
+//! missing detections is bridged. A frame with no candidate at all (the
+//! part missing for more than `S` frames) ends the path, and a new one
+//! starts at the next detection (the person left and came back).
+//!
+//! The energy refinement of §2.2.2 (flow fit, λ1 smoothness, λ2 Delaunay
+//! rigidity, λ3 prior, λ4 `g`) is not built yet: see the branch report.
+//!
+//! # Refined parts
+//!
+//! [`refine_parts`] runs the DP for the two end points of every part and
+//! returns the segments between them; frames where the part was missing but
+//! a prediction bridges the gap get a segment too.
+//!
+//! Integer only; each DP is linear in frames, `O(N · (S + 1)²)`.
+
+use super::clip::ClipMotion;
+use super::parts::{FrameTrack, Part, PartSeg, Pt};
+
+/// Q12: `u = 1` (the distal end).
+pub const U_ONE: i32 = 1 << 12;
+/// Largest number of prediction steps.
+pub const MAX_STEPS: usize = 8;
+
+/// Parameters of the initial trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrajParams {
+    /// Prediction steps `S` (1..=[`MAX_STEPS`]): how many frames back a
+    /// detection is carried by the flow.
+    pub steps: usize,
+}
+
+impl Default for TrajParams {
+    fn default() -> Self {
+        Self { steps: 3 }
+    }
+}
+
+/// A point on a part, in the part's local frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PointSeed {
+    /// The part it lives on.
+    pub part: Part,
+    /// Along the segment, Q12 (0 = proximal, [`U_ONE`] = distal).
+    pub u: i32,
+    /// Across the segment, Q4 px, positive to the left of proximal → distal.
+    pub w: i32,
+}
+
+/// One point's trajectory: a position per frame, `None` where the point is
+/// not tracked (before its part is first seen, or in a long gap).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Trajectory {
+    /// Where the point was seeded.
+    pub seed: PointSeed,
+    /// One entry per frame.
+    pub points: Vec<Option<Pt>>,
+}
+
+/// Integer square root of a non-negative `i64`.
+#[inline]
+fn isqrt(x: i64) -> i64 {
+    i64::try_from(u64::try_from(x).unwrap_or(0).isqrt()).unwrap_or(i64::MAX)
+}
+
+/// Where `seed` lies on the segment `(a, b)`.
+pub fn place(seed: &PointSeed, a: Pt, b: Pt) -> Pt {
+    let (dx, dy) = (i64::from(b.x - a.x), i64::from(b.y - a.y));
+    let len = isqrt(dx * dx + dy * dy).max(1);
+    let (u, w) = (i64::from(seed.u), i64::from(seed.w));
+    // Left normal of (dx, dy) in image coordinates (y down): (dy, -dx).
+    let x = i64::from(a.x) + ((u * dx) >> 12) + w * dy / len;
+    let y = i64::from(a.y) + ((u * dy) >> 12) - w * dx / len;
+    Pt::new(
+        i32::try_from(x).unwrap_or(a.x),
+        i32::try_from(y).unwrap_or(a.y),
+    )
+}
+
+/// The local coordinates of `p` on segment `(a, b)` (`u` clamped to
+/// `[−1, 2]`).
+pub fn local(p: Pt, a: Pt, b: Pt) -> (i32, i32) {
+    let (dx, dy) = (i64::from(b.x - a.x), i64::from(b.y - a.y));
+    let (px, py) = (i64::from(p.x - a.x), i64::from(p.y - a.y));
+    let len2 = (dx * dx + dy * dy).max(1);
+    let len = isqrt(len2).max(1);
+    let u = ((px * dx + py * dy) << 12) / len2;
+    let w = (px * dy - py * dx) / len;
+    (
+        i32::try_from(u.clamp(-i64::from(U_ONE), 2 * i64::from(U_ONE))).unwrap_or(0),
+        i32::try_from(w).unwrap_or(0),
+    )
+}
+
+/// Squared distance from `p` to segment `(a, b)`, Q8.
+fn seg_dist2(p: Pt, a: Pt, b: Pt) -> i64 {
+    let (dx, dy) = (i64::from(b.x - a.x), i64::from(b.y - a.y));
+    let (px, py) = (i64::from(p.x - a.x), i64::from(p.y - a.y));
+    let len2 = dx * dx + dy * dy;
+    if len2 == 0 {
+        return px * px + py * py;
+    }
+    let t = (px * dx + py * dy).clamp(0, len2);
+    let (qx, qy) = (px * len2 - t * dx, py * len2 - t * dy);
+    // |q|² / len2², kept in range by dividing first.
+    let (qx, qy) = (qx / len2, qy / len2);
+    qx * qx + qy * qy
+}
+
+/// The two ends of every part: 20 seeds.
+pub fn end_point_seeds() -> Vec<PointSeed> {
+    Part::ALL
+        .iter()
+        .flat_map(|&part| [0, U_ONE].map(|u| PointSeed { part, u, w: 0 }))
+        .collect()
+}
+
+/// Up to `count` points on the foreground of the first frame that has an
+/// associated torso, each hung on the nearest part of that frame; drawn by
+/// a SplitMix64 seeded with `seed` (at most `64 · count` draws).
+pub fn seed_points<M: ClipMotion + ?Sized>(
+    tracks: &[FrameTrack],
+    motion: &M,
+    count: usize,
+    seed: u64,
+) -> Vec<PointSeed> {
+    let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) else {
+        return Vec::new();
+    };
+    let (w, h) = motion.size();
+    let mut state = seed;
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let mut out = Vec::with_capacity(count);
+    if w == 0 || h == 0 {
+        return out;
+    }
+    let (wu, hu) = (u64::try_from(w).unwrap_or(1), u64::try_from(h).unwrap_or(1));
+    for _ in 0..count.saturating_mul(64) {
+        if out.len() == count {
+            break;
+        }
+        let r = next();
+        let (x, y) = (
+            usize::try_from(r % wu).unwrap_or(0),
+            usize::try_from((r >> 32) % hu).unwrap_or(0),
+        );
+        if !motion.is_foreground(first, x, y) {
+            continue;
+        }
+        let p = Pt::px(i32::try_from(x).unwrap_or(0), i32::try_from(y).unwrap_or(0));
+        let best = Part::ALL
+            .iter()
+            .filter_map(|&part| {
+                let (a, b) = tracks[first][part.index()]?;
+                Some((seg_dist2(p, a, b), part, a, b))
+            })
+            .min_by_key(|c| c.0);
+        if let Some((_, part, a, b)) = best {
+            let (u, wv) = local(p, a, b);
+            out.push(PointSeed { part, u, w: wv });
+        }
+    }
+    out
+}
+
+/// The DP of Fig. 4 for many points; buffers are sized once and reused.
+#[derive(Debug, Clone)]
+pub struct TrajectoryDp {
+    params: TrajParams,
+    /// Per frame, the `S + 1` candidates.
+    cands: Vec<[Option<Pt>; MAX_STEPS + 1]>,
+    /// Per frame, the best predecessor slot of each slot.
+    bp: Vec<[u8; MAX_STEPS + 1]>,
+}
+
+impl TrajectoryDp {
+    /// A DP with room for `frames` frames.
+    pub fn new(params: TrajParams, frames: usize) -> Self {
+        let steps = params.steps.clamp(1, MAX_STEPS);
+        Self {
+            params: TrajParams { steps },
+            cands: Vec::with_capacity(frames),
+            bp: Vec::with_capacity(frames),
+        }
+    }
+
+    /// The initial trajectory of `seed` over the clip.
+    pub fn run<M: ClipMotion + ?Sized>(
+        &mut self,
+        seed: &PointSeed,
+        tracks: &[FrameTrack],
+        motion: &M,
+    ) -> Trajectory {
+        let n = tracks.len();
+        let s_max = self.params.steps;
+        self.cands.clear();
+        for (m, tr) in tracks.iter().enumerate() {
+            let mut c = [None; MAX_STEPS + 1];
+            c[0] = tr[seed.part.index()].map(|(a, b)| place(seed, a, b));
+            if m > 0 {
+                let prev = self.cands[m - 1];
+                for s in 1..=s_max {
+                    c[s] = prev[s - 1].map(|p| {
+                        let f = motion.flow(m - 1, p);
+                        Pt::new(p.x.saturating_add(f.x), p.y.saturating_add(f.y))
+                    });
+                }
+            }
+            self.cands.push(c);
+        }
+        let mut points = vec![None; n];
+        // Independent pieces between frames without any candidate.
+        let mut m = 0;
+        while m < n {
+            if self.cands[m].iter().all(Option::is_none) {
+                m += 1;
+                continue;
+            }
+            let start = m;
+            while m < n && self.cands[m].iter().any(Option::is_some) {
+                m += 1;
+            }
+            self.solve_piece(start, m, &mut points);
+        }
+        Trajectory {
+            seed: *seed,
+            points,
+        }
+    }
+
+    /// Shortest path over frames `start..end` (every frame has a candidate).
+    fn solve_piece(&mut self, start: usize, end: usize, out: &mut [Option<Pt>]) {
+        const UNREACHED: i64 = i64::MAX / 4;
+        let ns = self.params.steps + 1;
+        self.bp.clear();
+        self.bp.resize(end - start, [0; MAX_STEPS + 1]);
+        let mut cost = [UNREACHED; MAX_STEPS + 1];
+        for (c, cand) in cost.iter_mut().zip(&self.cands[start]).take(ns) {
+            if cand.is_some() {
+                *c = 0;
+            }
+        }
+        for m in start + 1..end {
+            let (prev, cur) = (self.cands[m - 1], self.cands[m]);
+            let mut next = [UNREACHED; MAX_STEPS + 1];
+            for j in 0..ns {
+                let Some(q) = cur[j] else { continue };
+                for i in 0..ns {
+                    let Some(p) = prev[i] else { continue };
+                    if cost[i] >= UNREACHED {
+                        continue;
+                    }
+                    let c = cost[i] + isqrt(p.dist2(q));
+                    if c < next[j] {
+                        next[j] = c;
+                        self.bp[m - start][j] = u8::try_from(i).unwrap_or(0);
+                    }
+                }
+            }
+            cost = next;
+        }
+        let mut s = (0..ns).min_by_key(|&s| (cost[s], s)).unwrap_or(0);
+        for m in (start..end).rev() {
+            out[m] = self.cands[m][s];
+            s = usize::from(self.bp[m - start][s]);
+        }
+    }
+}
+
+/// Parts refined by the initial trajectories of their end points
+/// ([`end_point_seeds`]): one [`FrameTrack`] per frame.
+pub fn refine_parts<M: ClipMotion + ?Sized>(
+    tracks: &[FrameTrack],
+    motion: &M,
+    params: TrajParams,
+) -> Vec<FrameTrack> {
+    let mut dp = TrajectoryDp::new(params, tracks.len());
+    let mut out: Vec<FrameTrack> = vec![[None; 10]; tracks.len()];
+    for part in Part::ALL {
+        let [a, b] = [0, U_ONE].map(|u| dp.run(&PointSeed { part, u, w: 0 }, tracks, motion));
+        for (m, o) in out.iter_mut().enumerate() {
+            let seg: PartSeg = match (a.points[m], b.points[m]) {
+                (Some(p), Some(d)) => Some((p, d)),
+                _ => None,
+            };
+            o[part.index()] = seg;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;
