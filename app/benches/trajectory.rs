@@ -9,6 +9,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{FrameTrack, Part, Pt};
+use kinogram::pipeline::trajectory::refine::{RefineParams, Refinement};
 use kinogram::pipeline::trajectory::{refine_parts, seed_points, TrajParams, TrajectoryDp};
 
 const FRAMES: usize = 450;
@@ -85,6 +86,54 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("refine_parts", |b| {
         b.iter(|| refine_parts(&tracks, &motion, TrajParams::default()).len())
+    });
+    g.finish();
+
+    // Refinement of the 200 DP trajectories: gradient descent with the best
+    // fixed step (of those tried) for 1000 iterations, and as many block
+    // Gauss–Seidel sweeps as it takes to reach at most that energy.
+    let trajs: Vec<_> = seeds.iter().map(|s| dp.run(s, &tracks, &motion)).collect();
+    let r = Refinement::new(&trajs, &motion, 0, RefineParams::default());
+    let e0 = r.energy(&r.initial());
+    let mut best = (i128::MAX, 0);
+    for step in [500, 1000, 1500, 2000, 2500, 3000] {
+        let mut x = r.initial();
+        r.gradient_descent(&mut x, 1000, step);
+        let e = r.energy(&x);
+        eprintln!("gradient descent, step {step}/2^24: energy {e}");
+        if e < best.0 {
+            best = (e, step);
+        }
+    }
+    let mut sweeps = 0;
+    let mut e_gs = e0;
+    while e_gs > best.0 && sweeps < 100 {
+        sweeps += 1;
+        let mut x = r.initial();
+        r.gauss_seidel(&mut x, sweeps);
+        e_gs = r.energy(&x);
+    }
+    eprintln!(
+        "energy: initial {e0}, GD 1000 × step {} → {}, GS {sweeps} sweeps → {e_gs} ({} edges)",
+        best.1,
+        best.0,
+        r.edges().len()
+    );
+    let mut g = c.benchmark_group("refine_200_points_450_frames");
+    g.sample_size(10);
+    g.bench_function(format!("gauss_seidel_{sweeps}_sweeps"), |b| {
+        b.iter(|| {
+            let mut x = r.initial();
+            r.gauss_seidel(&mut x, sweeps);
+            x.len()
+        })
+    });
+    g.bench_function("gradient_descent_1000", |b| {
+        b.iter(|| {
+            let mut x = r.initial();
+            r.gradient_descent(&mut x, 1000, best.1);
+            x.len()
+        })
     });
     g.finish();
 }

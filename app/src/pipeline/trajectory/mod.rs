@@ -39,6 +39,8 @@
 //!
 //! Integer only; each DP is linear in frames, `O(N · (S + 1)²)`.
 
+pub mod refine;
+
 use super::clip::ClipMotion;
 use super::parts::{FrameTrack, Part, PartSeg, Pt};
 
