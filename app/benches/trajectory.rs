@@ -96,7 +96,7 @@ fn bench(c: &mut Criterion) {
     let r = Refinement::new(&trajs, &motion, 0, RefineParams::default());
     let e0 = r.energy(&r.initial());
     let mut best = (i128::MAX, 0);
-    for step in [500, 1000, 1500, 2000, 2500, 3000] {
+    for step in [1000, 2000, 3000, 3500, 4000, 4400] {
         let mut x = r.initial();
         r.gradient_descent(&mut x, 1000, step);
         let e = r.energy(&x);

@@ -199,13 +199,20 @@ impl ClipMotion for SkeletonMotion {
         Pt::new(q4(nx - x), q4(ny - y))
     }
     fn g_plane(&self, t: usize, out: &mut [u16]) {
+        // Sampled at the centre of 4 × 4 blocks (g is smooth; this keeps
+        // the tests fast).
         let (w, h) = self.size;
-        for yy in 0..h {
-            for xx in 0..w {
+        for by in (0..h).step_by(4) {
+            for bx in (0..w).step_by(4) {
                 let d = self
-                    .nearest(t, xx as f64, yy as f64)
+                    .nearest(t, bx as f64 + 1.5, by as f64 + 1.5)
                     .map_or(f64::from(u16::MAX), |n| 3.0 * (n.1 - RADIUS).max(0.0));
-                out[yy * w + xx] = d.min(f64::from(u16::MAX)) as u16;
+                let v = d.min(f64::from(u16::MAX)) as u16;
+                for yy in by..(by + 4).min(h) {
+                    for xx in bx..(bx + 4).min(w) {
+                        out[yy * w + xx] = v;
+                    }
+                }
             }
         }
     }
@@ -418,28 +425,47 @@ fn calibrate_on_seed_1() {
 
 #[test]
 fn end_point_trajectories_do_not_lose_pck() {
-    let (mut sum_a, mut sum_r) = (0.0, 0.0);
+    let (mut sum_a, mut sum_d, mut sum_r) = (0.0, 0.0, 0.0);
+    let dp_only = TrajParams {
+        sweeps: 0,
+        ..TrajParams::default()
+    };
     for seed in [2, 3] {
         for ex in Exercise::ALL {
             let c = clip(ex, seed);
             let m = motion(&c);
             let assoc = Associator::new(AssocParams::default(), c.parts.len()).run(&c.parts, &m);
+            let by_dp = refine_parts(&assoc.tracks, &m, dp_only);
             let refined = refine_parts(&assoc.tracks, &m, TrajParams::default());
-            let (ea, er) = (score(&c, &assoc.tracks), score(&c, &refined));
-            let (pa, pr) = (ea.pose.pck.unwrap(), er.pose.pck.unwrap());
+            let (ea, ed, er) = (
+                score(&c, &assoc.tracks),
+                score(&c, &by_dp),
+                score(&c, &refined),
+            );
+            let (pa, pd, pr) = (
+                ea.pose.pck.unwrap(),
+                ed.pose.pck.unwrap(),
+                er.pose.pck.unwrap(),
+            );
             eprintln!(
-                "seed {seed} {:12} associated PCK {pa:.3}, refined by end-point trajectories {pr:.3}, side swaps {:.2} %",
+                "seed {seed} {:12} PCK associated {pa:.3}, DP trajectories {pd:.3}, refined {pr:.3}; side swaps {:.2} %",
                 ex.name(),
                 100.0 * er.pose.side_swap_rate.overall.rate.unwrap()
             );
+            assert!(
+                pr >= pa,
+                "{} seed {seed}: refined {pr} < associated {pa}",
+                ex.name()
+            );
             sum_a += pa;
+            sum_d += pd;
             sum_r += pr;
         }
     }
     eprintln!(
-        "mean PCK associated {:.3}, refined {:.3}",
+        "mean PCK associated {:.3}, DP trajectories {:.3}, refined {:.3}",
         sum_a / 12.0,
+        sum_d / 12.0,
         sum_r / 12.0
     );
-    assert!(sum_r >= sum_a, "refined {sum_r} < associated {sum_a}");
 }

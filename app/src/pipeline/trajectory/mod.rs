@@ -55,11 +55,20 @@ pub struct TrajParams {
     /// Prediction steps `S` (1..=[`MAX_STEPS`]): how many frames back a
     /// detection is carried by the flow.
     pub steps: usize,
+    /// Block Gauss–Seidel sweeps of the energy refinement in
+    /// [`refine_parts`] (0: the DP trajectories as they are).
+    pub sweeps: usize,
+    /// Weights of the refinement energy.
+    pub energy: refine::RefineParams,
 }
 
 impl Default for TrajParams {
     fn default() -> Self {
-        Self { steps: 3 }
+        Self {
+            steps: 3,
+            sweeps: 10,
+            energy: refine::RefineParams::default(),
+        }
     }
 }
 
@@ -211,7 +220,7 @@ impl TrajectoryDp {
     pub fn new(params: TrajParams, frames: usize) -> Self {
         let steps = params.steps.clamp(1, MAX_STEPS);
         Self {
-            params: TrajParams { steps },
+            params: TrajParams { steps, ..params },
             cands: Vec::with_capacity(frames),
             bp: Vec::with_capacity(frames),
         }
@@ -300,17 +309,33 @@ impl TrajectoryDp {
     }
 }
 
-/// Parts refined by the initial trajectories of their end points
-/// ([`end_point_seeds`]): one [`FrameTrack`] per frame.
+/// Parts refined by the trajectories of their end points
+/// ([`end_point_seeds`]): the DP of Fig. 4 for each of the 20 end points,
+/// then `params.sweeps` sweeps of the energy refinement
+/// ([`refine::Refinement`], rigidity between the two ends of each part,
+/// triangulated in the first frame with a torso). One [`FrameTrack`] per
+/// frame.
 pub fn refine_parts<M: ClipMotion + ?Sized>(
     tracks: &[FrameTrack],
     motion: &M,
     params: TrajParams,
 ) -> Vec<FrameTrack> {
     let mut dp = TrajectoryDp::new(params, tracks.len());
+    let mut trajs: Vec<Trajectory> = end_point_seeds()
+        .iter()
+        .map(|s| dp.run(s, tracks, motion))
+        .collect();
+    if params.sweeps > 0 {
+        if let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) {
+            let r = refine::Refinement::new(&trajs, motion, first, params.energy);
+            let mut x = r.initial();
+            r.gauss_seidel(&mut x, params.sweeps);
+            trajs = r.to_trajectories(&x, &trajs);
+        }
+    }
     let mut out: Vec<FrameTrack> = vec![[None; 10]; tracks.len()];
-    for part in Part::ALL {
-        let [a, b] = [0, U_ONE].map(|u| dp.run(&PointSeed { part, u, w: 0 }, tracks, motion));
+    for (pi, part) in Part::ALL.iter().enumerate() {
+        let (a, b) = (&trajs[2 * pi], &trajs[2 * pi + 1]);
         for (m, o) in out.iter_mut().enumerate() {
             let seg: PartSeg = match (a.points[m], b.points[m]) {
                 (Some(p), Some(d)) => Some((p, d)),

@@ -76,7 +76,9 @@ const W_FLOW: i64 = 256;
 /// Fractional bits of positions inside the solver (Q8 pixels).
 const POS_SHIFT: u32 = 4; // from Q4
 /// Fractional bits of the banded elimination.
-const ELIM_BITS: u32 = 24;
+const ELIM_BITS: u32 = 16;
+/// Fractional bits of the gradient-descent step.
+const STEP_BITS: u32 = 24;
 
 /// A refinement problem: the DP trajectories, their flow and `g`
 /// gradients, and the neighbour graph.
@@ -297,19 +299,18 @@ impl Refinement {
             let n = s + j;
             let i = base + n;
             let x0 = self.x0[i].map_or(0, |v| v[a]);
-            band.d[j] += i128::from(p.lambda3);
+            band.d[j] += p.lambda3;
             // ∂/∂x of λ3 (x − x0)² + L x is 2λ3 (x − x0) + L: b = λ3 x0 − L/2.
-            band.b[j] += i128::from(p.lambda3) * i128::from(x0)
-                - i128::from(p.lambda4) * 128 * i128::from(self.grad_g[i][a]);
+            band.b[j] += p.lambda3 * x0 - p.lambda4 * 128 * self.grad_g[i][a];
             if j + 1 < len {
                 // Transition n → n+1: flow and rigidity, c (Δx − t)².
-                let mut c = i128::from(W_FLOW);
-                let mut r = i128::from(W_FLOW) * i128::from(self.flow[i][a]);
+                let mut c = W_FLOW;
+                let mut r = W_FLOW * self.flow[i][a];
                 for &m in &self.adj[k] {
                     if self.present(m, n) && self.present(m, n + 1) {
                         let bm = m * self.frames;
-                        c += i128::from(p.lambda2);
-                        r += i128::from(p.lambda2) * i128::from(x[bm + n + 1][a] - x[bm + n][a]);
+                        c += p.lambda2;
+                        r += p.lambda2 * (x[bm + n + 1][a] - x[bm + n][a]);
                     }
                 }
                 band.d[j] += c;
@@ -319,7 +320,7 @@ impl Refinement {
                 band.b[j + 1] += r;
             }
             if j >= 1 && j + 1 < len {
-                let l = i128::from(p.lambda1);
+                let l = p.lambda1;
                 // (x_{j-1} − 2 x_j + x_{j+1})²: rows j-1, j, j+1.
                 band.d[j - 1] += l;
                 band.d[j] += 4 * l;
@@ -335,20 +336,19 @@ impl Refinement {
     /// `iters` steps of gradient descent with step `step_q24 / 2^24` (in
     /// units where the Hessian of `E` is in Q8 weights).
     pub fn gradient_descent(&self, x: &mut [[i64; 2]], iters: usize, step_q24: i64) {
-        let mut grad = vec![[0i128; 2]; x.len()];
+        let mut grad = vec![[0i64; 2]; x.len()];
         for _ in 0..iters {
             self.gradient(x, &mut grad);
             for (xi, gi) in x.iter_mut().zip(&grad) {
                 for a in 0..2 {
-                    let d = (gi[a] * i128::from(step_q24)) >> ELIM_BITS;
-                    xi[a] -= i64::try_from(d).unwrap_or(0);
+                    xi[a] -= (gi[a] * step_q24) >> STEP_BITS;
                 }
             }
         }
     }
 
     /// `∂E/∂x / 2` into `grad`.
-    fn gradient(&self, x: &[[i64; 2]], grad: &mut [[i128; 2]]) {
+    fn gradient(&self, x: &[[i64; 2]], grad: &mut [[i64; 2]]) {
         let p = &self.params;
         grad.iter_mut().for_each(|g| *g = [0; 2]);
         for k in 0..self.points {
@@ -360,17 +360,15 @@ impl Refinement {
                 let i = base + n;
                 let x0 = self.x0[i].unwrap_or([0, 0]);
                 for a in 0..2 {
-                    grad[i][a] += i128::from(p.lambda3) * i128::from(x[i][a] - x0[a])
-                        + i128::from(p.lambda4) * 128 * i128::from(self.grad_g[i][a]);
+                    grad[i][a] +=
+                        p.lambda3 * (x[i][a] - x0[a]) + p.lambda4 * 128 * self.grad_g[i][a];
                     if self.present(k, n + 1) {
-                        let r = i128::from(W_FLOW)
-                            * i128::from(x[i + 1][a] - x[i][a] - self.flow[i][a]);
+                        let r = (W_FLOW) * (x[i + 1][a] - x[i][a] - self.flow[i][a]);
                         grad[i + 1][a] += r;
                         grad[i][a] -= r;
                     }
                     if n >= 1 && self.present(k, n - 1) && self.present(k, n + 1) {
-                        let s = i128::from(p.lambda1)
-                            * i128::from(x[i - 1][a] - 2 * x[i][a] + x[i + 1][a]);
+                        let s = (p.lambda1) * (x[i - 1][a] - 2 * x[i][a] + x[i + 1][a]);
                         grad[i - 1][a] += s;
                         grad[i][a] -= 2 * s;
                         grad[i + 1][a] += s;
@@ -389,10 +387,8 @@ impl Refinement {
                     continue;
                 }
                 for a in 0..2 {
-                    let r = i128::from(p.lambda2)
-                        * i128::from(
-                            (x[bk + n + 1][a] - x[bk + n][a]) - (x[bm + n + 1][a] - x[bm + n][a]),
-                        );
+                    let r = p.lambda2
+                        * ((x[bk + n + 1][a] - x[bk + n][a]) - (x[bm + n + 1][a] - x[bm + n][a]));
                     grad[bk + n + 1][a] += r;
                     grad[bk + n][a] -= r;
                     grad[bm + n + 1][a] -= r;
@@ -404,79 +400,98 @@ impl Refinement {
 }
 
 /// A symmetric pentadiagonal system `H x = b` (diagonal `d`, first and
-/// second super-diagonals `u1`, `u2`; weights Q8, `b` in Q8 · Q8 px).
+/// second super-diagonals `u1`, `u2`; weights Q8, `b` in Q8 · Q8 px),
+/// with its elimination buffers.
 #[derive(Debug, Clone, Default)]
 struct Band {
-    d: Vec<i128>,
-    u1: Vec<i128>,
-    u2: Vec<i128>,
-    b: Vec<i128>,
+    d: Vec<i64>,
+    u1: Vec<i64>,
+    u2: Vec<i64>,
+    b: Vec<i64>,
+    l1: Vec<i64>,
+    xs: Vec<i64>,
     x: Vec<i64>,
 }
 
 impl Band {
     fn with_capacity(n: usize) -> Self {
+        let v = || Vec::with_capacity(n);
         Self {
-            d: Vec::with_capacity(n),
-            u1: Vec::with_capacity(n),
-            u2: Vec::with_capacity(n),
-            b: Vec::with_capacity(n),
-            x: Vec::with_capacity(n),
+            d: v(),
+            u1: v(),
+            u2: v(),
+            b: v(),
+            l1: v(),
+            xs: v(),
+            x: v(),
         }
     }
 
     fn reset(&mut self, n: usize) {
-        for v in [&mut self.d, &mut self.u1, &mut self.u2, &mut self.b] {
+        for v in [
+            &mut self.d,
+            &mut self.u1,
+            &mut self.u2,
+            &mut self.b,
+            &mut self.l1,
+            &mut self.xs,
+            &mut self.x,
+        ] {
             v.clear();
             v.resize(n, 0);
         }
-        self.x.clear();
-        self.x.resize(n, 0);
     }
 
     /// Banded elimination without pivoting (H is symmetric positive
-    /// definite while λ3 > 0), in Q24; `x` rounded to Q8 px.
+    /// definite while λ3 > 0) with factors in Q.[`ELIM_BITS`]; `x` rounded
+    /// to Q8 px. Magnitudes (weights < 2^14, `b` < 2^24): the products stay
+    /// below 2^62.
     fn solve(&mut self) {
+        const E: u32 = ELIM_BITS;
         let n = self.d.len();
-        let one = 1i128 << ELIM_BITS;
-        // Scale to Q24 so that the factors keep their fraction.
-        let mut d: Vec<i128> = self.d.iter().map(|v| v * one).collect();
-        let mut u1: Vec<i128> = self.u1.iter().map(|v| v * one).collect();
-        let u2: Vec<i128> = self.u2.iter().map(|v| v * one).collect();
-        let mut l1 = u1.clone();
-        let l2 = u2.clone();
-        let mut b: Vec<i128> = self.b.iter().map(|v| v * one).collect();
+        let (d, u1, u2, b, l1) = (
+            &mut self.d,
+            &mut self.u1,
+            &self.u2,
+            &mut self.b,
+            &mut self.l1,
+        );
+        // d, u1, l1, b in Q.E; u2 is never updated and stays integral.
+        for v in d.iter_mut().chain(u1.iter_mut()).chain(b.iter_mut()) {
+            *v <<= E;
+        }
+        l1.copy_from_slice(u1);
         for i in 0..n {
             let piv = d[i].max(1);
             if i + 1 < n {
-                let f = (l1[i] << ELIM_BITS) / piv;
-                d[i + 1] -= (f * u1[i]) >> ELIM_BITS;
+                let f = (l1[i] << E) / piv;
+                d[i + 1] -= (f * u1[i]) >> E;
                 if i + 2 < n {
-                    u1[i + 1] -= (f * u2[i]) >> ELIM_BITS;
+                    u1[i + 1] -= f * u2[i];
                 }
-                b[i + 1] -= (f * b[i]) >> ELIM_BITS;
+                b[i + 1] -= (f * b[i]) >> E;
             }
             if i + 2 < n {
-                let f = (l2[i] << ELIM_BITS) / piv;
-                l1[i + 1] -= (f * u1[i]) >> ELIM_BITS;
-                d[i + 2] -= (f * u2[i]) >> ELIM_BITS;
-                b[i + 2] -= (f * b[i]) >> ELIM_BITS;
+                let f = (u2[i] << (2 * E)) / piv;
+                l1[i + 1] -= (f * u1[i]) >> E;
+                d[i + 2] -= f * u2[i];
+                b[i + 2] -= (f * b[i]) >> E;
             }
         }
         // Back substitution with x in Q8 px << 8 for precision.
-        let mut xs = vec![0i128; n];
+        let xs = &mut self.xs;
         for i in (0..n).rev() {
             let mut r = b[i] << 8;
             if i + 1 < n {
                 r -= u1[i] * xs[i + 1];
             }
             if i + 2 < n {
-                r -= u2[i] * xs[i + 2];
+                r -= (u2[i] << E) * xs[i + 2];
             }
             xs[i] = r / d[i].max(1);
         }
-        for (o, v) in self.x.iter_mut().zip(&xs) {
-            *o = i64::try_from((v + 128) >> 8).unwrap_or(0);
+        for (o, v) in self.x.iter_mut().zip(xs.iter()) {
+            *o = (v + 128) >> 8;
         }
     }
 }

@@ -111,7 +111,14 @@ fn short_gaps_are_bridged_long_ones_restart() {
         u: U_ONE,
         w: 0,
     };
-    let tr = TrajectoryDp::new(TrajParams { steps: 3 }, n).run(&seed, &tracks, &motion);
+    let tr = TrajectoryDp::new(
+        TrajParams {
+            steps: 3,
+            ..TrajParams::default()
+        },
+        n,
+    )
+    .run(&seed, &tracks, &motion);
     for (m, p) in tr.points.iter().enumerate() {
         let x = 80 + i32::try_from(m).unwrap();
         if (15..20).contains(&m) {
@@ -152,7 +159,13 @@ fn dp_is_the_shortest_path() {
             u: 0,
             w: 0,
         };
-        let mut dp = TrajectoryDp::new(TrajParams { steps: s }, n);
+        let mut dp = TrajectoryDp::new(
+            TrajParams {
+                steps: s,
+                ..TrajParams::default()
+            },
+            n,
+        );
         let tr = dp.run(&seed, &tracks, &motion);
         let cands = dp.cands.clone();
         if cands.iter().any(|c| c.iter().all(Option::is_none)) {
@@ -192,7 +205,11 @@ fn seeds_lie_on_the_person_and_refined_parts_cover_the_clip() {
     assert_eq!(seeds.len(), 50);
     assert!(seeds.iter().all(|s| s.part == Part::Torso));
     assert_eq!(seeds, seed_points(&tracks, &motion, 50, 1));
-    let refined = refine_parts(&tracks, &motion, TrajParams::default());
+    let dp_only = TrajParams {
+        sweeps: 0,
+        ..TrajParams::default()
+    };
+    let refined = refine_parts(&tracks, &motion, dp_only);
     assert_eq!(refined.len(), n);
     for (r, t) in refined.iter().zip(&tracks) {
         assert_eq!(r[Part::Torso.index()], t[Part::Torso.index()]);
@@ -200,6 +217,21 @@ fn seeds_lie_on_the_person_and_refined_parts_cover_the_clip() {
     }
     assert!(refine_parts(&[], &motion, TrajParams::default()).is_empty());
     assert!(seed_points(&[], &motion, 5, 1).is_empty());
-    let one = refine_parts(&tracks[..1], &motion, TrajParams::default());
+    let one = refine_parts(&tracks[..1], &motion, dp_only);
     assert_eq!(one[0][Part::Torso.index()], tracks[0][Part::Torso.index()]);
+    // With the energy refinement, exact detections and flow stay put
+    // within a pixel (g is 0 on the person, the prior pulls to them).
+    let e = refine_parts(&tracks, &motion, TrajParams::default());
+    for (r, t) in e.iter().zip(&tracks) {
+        let ((a, b), (c, d)) = (
+            r[Part::Torso.index()].unwrap(),
+            t[Part::Torso.index()].unwrap(),
+        );
+        for (p, q) in [(a, c), (b, d)] {
+            assert!(
+                (p.x - q.x).abs() <= 16 && (p.y - q.y).abs() <= 16,
+                "{p:?} vs {q:?}"
+            );
+        }
+    }
 }
