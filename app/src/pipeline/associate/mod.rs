@@ -23,10 +23,9 @@
 //!
 //! For one part type with candidates `c_{m,i} = (p, d)` (proximal and distal
 //! end, Q4 working pixels) in frame `m`, `f_m(x)` the flow of frame `m` at
-//! `x` ([`ClipMotion::flow`]), and `N(v)` the capped octagonal norm of a 2-D
-//! vector, `N(v) = min(cap, max(|vx|,|vy|) + ⌊3·min(|vx|,|vy|)/8⌋)` (within
-//! −2.8 % / +6.8 % of the Euclidean norm, and no square root), the cost of an
-//! assignment `s_0 … s_{T−1}` is
+//! `x` ([`ClipMotion::flow`]), and `N(v) = ⌊min(|v|, cap)² / 16⌋` the
+//! truncated square of a 2-D vector in Q4 pixels (16 per px²), the cost of
+//! an assignment `s_0 … s_{T−1}` is
 //!
 //! ```text
 //! E = Σ_m Σ_limbs  U_m(limb, c)                               unary
@@ -52,6 +51,13 @@
 //! in the paper, whose detector gives exactly two unscored candidates: with
 //! up to [`MAX_CANDIDATES`] scored ones, a static false positive would
 //! otherwise cost nothing under eq. (1).
+//!
+//! The paper writes eq. (1) with norms; here they are **squared and
+//! truncated** (the negative log-likelihood of Gaussian detector noise,
+//! robust beyond `cap` = 48 px). With plain norms, noise of a few pixels
+//! costs nearly as much as swapping two limbs 20 px apart (the hips), and
+//! on the synthetic calibration clips the limbs swapped in 20–45 % of
+//! frames; squared, a swap costs ~15× the noise.
 //!
 //! # Run stitching
 //!
@@ -92,10 +98,30 @@
 //!
 //! # Numbers
 //!
-//! Measured with `cargo bench -p kinogram --bench associate` (criterion
-//! median, this 2-core machine, one core): see the README table of the
-//! branch report; the module-level gates are in `tests/tests/associate.rs`
-//! (`cargo test --release -p kinogram-tests --test associate -- --nocapture`).
+//! Synthetic clips (`cargo test --release -p kinogram-tests --test
+//! associate -- --nocapture`): candidates from the generator's truth with
+//! σ = 2.5 px noise per end point, 10 % dropped, 30 % false positives per
+//! type, 3 % gross errors, random side order; the flow from the truth
+//! skeleton. Weights calibrated on seed 1 (`calibrate_on_seed_1`), scored
+//! on seeds 2 and 3 (12 clips, every exercise):
+//!
+//! | | PCK@0.2 (clip mapping) | side-swap rate |
+//! |---|---|---|
+//! | raw best-per-frame candidates | 0.500 – 0.546 | — |
+//! | association | 0.669 – 0.813 (mean 0.785) | 0 % on 7 clips, ≤ 1.24 % on 4, **21.9 %** on seed 3 jumping-jack |
+//! | + end-point trajectories (DP + refinement) | 0.754 – 0.935 (mean 0.899) | same |
+//!
+//! The one bad clip flips a whole run of the arm pair after a stretch where
+//! one arm was missing (the stitching only acts after frames where *both*
+//! are missing): the gate "≤ 2 % on every clip" is not met there.
+//!
+//! Time (`cargo bench -p kinogram --bench associate`, 10,000 frames, all
+//! six part types; this 2-core machine ran at load 10–13 during every
+//! measurement, so criterion's wall-clock medians are inflated): typical
+//! mix (≈ 2.1 candidates per limb type) criterion median 54–76 ms over
+//! runs, CPU time of one run (`/proc/thread-self/schedstat`) median 32–38
+//! ms; four candidates on every limb type: criterion 224–700 ms, CPU time
+//! ≈ 240 ms.
 
 use super::clip::ClipMotion;
 use super::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, MAX_CANDIDATES};
