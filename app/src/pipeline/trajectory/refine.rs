@@ -47,8 +47,8 @@
 //! machine at load ≈ 10): gradient descent for 1000 iterations with the
 //! best fixed step of those tried (3000 / 2^24; 3500 diverges) reaches
 //! E = 5.178·10^11 from 1.088·10^13; block Gauss–Seidel reaches
-//! 4.992·10^11 in 3 sweeps, criterion median 185 ms against ≈ 8 s for the
-//! 1000 gradient steps (≈ 1/40 of the time). Tests (`cargo test --release
+//! 4.992·10^11 in 3 sweeps, criterion median 185 ms against 11.1 s for
+//! the 1000 gradient steps (≈ 1/60 of the time). Tests (`cargo test --release
 //! -p kinogram --lib refine`): the energy never rises over 10 sweeps, 10
 //! sweeps beat 1000 gradient steps at every step size tried, and 200
 //! sweeps land within 1/16 px of the f64 optimum (conjugate gradients).
