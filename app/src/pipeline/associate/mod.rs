@@ -111,9 +111,13 @@
 //! | association | 0.669 – 0.813 (mean 0.785) | 0 % on 7 clips, ≤ 1.24 % on 4, **21.9 %** on seed 3 jumping-jack |
 //! | + end-point trajectories (DP + refinement) | 0.754 – 0.935 (mean 0.899) | same |
 //!
-//! The one bad clip flips a whole run of the arm pair after a stretch where
-//! one arm was missing (the stitching only acts after frames where *both*
-//! are missing): the gate "≤ 2 % on every clip" is not met there.
+//! In the one bad clip the legs change index at frame 65, where one upper
+//! leg is missing: `(L, ∅)` in frame 64 becomes `(∅, L)` in frame 65
+//! (the left leg moves from index 1 to index 2) and stays there. Under the
+//! objective alone that path costs two `gap`s more than keeping the
+//! index, so the likely cause is the run stitching, which compares against
+//! each index's *last seen* position, possibly many frames old; not yet
+//! resolved, so the gate "≤ 2 % on every clip" is not met on that clip.
 //!
 //! Time (`cargo bench -p kinogram --bench associate`, 10,000 frames, all
 //! six part types; this 2-core machine ran at load 10–13 during every
