@@ -114,10 +114,11 @@
 //! In the one bad clip the legs change index at frame 65, where one upper
 //! leg is missing: `(L, ∅)` in frame 64 becomes `(∅, L)` in frame 65
 //! (the left leg moves from index 1 to index 2) and stays there. Under the
-//! objective alone that path costs two `gap`s more than keeping the
-//! index, so the likely cause is the run stitching, which compares against
-//! each index's *last seen* position, possibly many frames old; not yet
-//! resolved, so the gate "≤ 2 % on every clip" is not met on that clip.
+//! objective alone that path looks two `gap`s dearer than keeping the
+//! index; the cause is not found yet (stitching against only the frame
+//! before a gap, instead of each index's last seen position, is much worse:
+//! swaps up to 49 % on seed 1), so the gate "≤ 2 % on every clip" is not
+//! met on that clip.
 //!
 //! Time (`cargo bench -p kinogram --bench associate`, 10,000 frames, all
 //! six part types; this 2-core machine ran at load 10–13 during every
