@@ -8,8 +8,15 @@
 //!   stages over that record after stop.
 //! - [`config`]: the board configuration, validated once.
 //! - [`report`]: the `report.json` that outside tools read.
+//! - [`firmware`]: the appliance loop (press to record, cards, archive),
+//!   shared by the board binary and the simulator.
+//! - `devices` (feature `board`, default): the board's real devices opened
+//!   from its configuration.
 
 pub mod config;
+#[cfg(feature = "board")]
+pub mod devices;
+pub mod firmware;
 pub mod pipeline;
 pub mod recorder;
 pub mod report;

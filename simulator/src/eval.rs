@@ -668,7 +668,9 @@ mod tests {
             segments: None,
             segmentation_curve: None,
             parts: None,
+            parts_source: None,
             cards: None,
+            physio: None,
             timing_ms: BTreeMap::new(),
             memory: MemoryJson {
                 peak_heap_bytes: 0,

@@ -242,7 +242,9 @@ fn report(truth: &Truth, tracks: &[FrameTrack]) -> Report {
         segments: None,
         segmentation_curve: None,
         parts: Some(parts),
+        parts_source: None,
         cards: None,
+        physio: None,
         timing_ms: BTreeMap::new(),
         memory: MemoryJson {
             peak_heap_bytes: 0,
