@@ -9,6 +9,7 @@
 pub mod associate;
 pub mod background;
 pub mod budget;
+pub mod classical;
 pub mod clip;
 pub mod flow;
 pub mod fx;
