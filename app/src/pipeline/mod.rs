@@ -6,6 +6,7 @@
 #![deny(clippy::float_arithmetic)]
 #![warn(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
 
+pub mod associate;
 pub mod background;
 pub mod budget;
 pub mod classical;
@@ -19,3 +20,4 @@ pub mod physio;
 pub mod segment;
 pub mod store;
 pub mod thumbs;
+pub mod trajectory;
