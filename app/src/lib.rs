@@ -10,6 +10,8 @@
 //! - [`report`]: the `report.json` that outside tools read.
 
 pub mod config;
+#[cfg(feature = "nn-reference")]
+pub mod nnref;
 pub mod pipeline;
 pub mod recorder;
 pub mod report;

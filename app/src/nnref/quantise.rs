@@ -1,0 +1,1 @@
+//! Quantiser (placeholder module body filled below).
