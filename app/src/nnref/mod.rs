@@ -18,7 +18,10 @@
 
 pub mod quantise;
 
+use crate::pipeline::landmark::{Landmarks, N_POINTS};
+use crate::pipeline::nn::crop::Crop;
 use crate::pipeline::nn::tflite::{pad_before, Act, DType, Graph, ModelError, OpKind};
+use crate::pipeline::parts::SCORE_ONE;
 
 /// Name of the 195-value landmark output (39 × x, y, z, visibility, presence).
 pub const LANDMARKS: &str = "Identity";
@@ -420,6 +423,20 @@ fn activate(v: f32, act: Act) -> f32 {
         Act::Relu => v.max(0.0),
         Act::Relu6 => v.clamp(0.0, 6.0),
     }
+}
+
+/// The float network's raw output (`raw`: 195 values in crop pixels and
+/// logits; `flag`: pose presence after its sigmoid) as [`Landmarks`] in
+/// working pixels through `crop`.
+pub fn landmarks_of(crop: &Crop, raw: &[f32], flag: f32) -> Landmarks {
+    let mut l = Landmarks::default();
+    for k in 0..N_POINTS {
+        let q = |v: f32| (v * 256.0).round() as i32;
+        l.pts[k] = crop.to_frame(q(raw[5 * k]), q(raw[5 * k + 1]), 8);
+        l.vis[k] = (sigmoid(raw[5 * k + 3]) * f32::from(SCORE_ONE)) as u16;
+    }
+    l.presence = (flag * f32::from(SCORE_ONE)) as u16;
+    l
 }
 
 /// The standard sigmoid.

@@ -15,11 +15,23 @@
 //! becomes a [`SideHint`], the association still decides. A pose-presence
 //! score under [`LandmarkParams::min_presence`] gives no candidates.
 
+use super::background::ForegroundFrame;
+use super::image::Plane;
 use super::nn::crop::{Crop, CROP};
-use super::parts::{Candidate, FrameParts, PartType, Pt, SideHint, SCORE_ONE};
+use super::nn::engine::{sigmoid_q15, Engine};
+use super::nn::model::OUT_FRAC;
+use super::nn::{lite_engine, LoadError};
+use super::parts::{
+    Candidate, DetectorInput, FrameParts, PartDetector, PartType, Pt, SideHint, COORD_ONE,
+    SCORE_ONE,
+};
 
 /// Landmarks of the body the parts use (MediaPipe's 33-point topology).
 pub const N_LANDMARKS: usize = 33;
+/// Points kept per frame: the 33 body landmarks and the two alignment
+/// points (33: hip centre, 34: the end of the body-radius vector) that
+/// MediaPipe's tracking derives the next crop from.
+pub const N_POINTS: usize = 35;
 /// MediaPipe landmark indices.
 pub mod idx {
     /// Nose.
@@ -54,9 +66,9 @@ pub mod idx {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Landmarks {
     /// Positions, Q4 working pixels.
-    pub pts: [Pt; N_LANDMARKS],
+    pub pts: [Pt; N_POINTS],
     /// Visibility, Q15 ([`SCORE_ONE`] = 1.0).
-    pub vis: [u16; N_LANDMARKS],
+    pub vis: [u16; N_POINTS],
     /// Pose presence, Q15.
     pub presence: u16,
 }
@@ -64,8 +76,8 @@ pub struct Landmarks {
 impl Default for Landmarks {
     fn default() -> Self {
         Self {
-            pts: [Pt::default(); N_LANDMARKS],
-            vis: [0; N_LANDMARKS],
+            pts: [Pt::default(); N_POINTS],
+            vis: [0; N_POINTS],
             presence: 0,
         }
     }
@@ -125,16 +137,146 @@ pub fn parts_from_landmarks(l: &Landmarks, out: &mut FrameParts) {
     }
 }
 
+/// The crop MediaPipe's tracking takes from the previous landmarks: a square
+/// centred on the hip centre (point 33) with side 2.5 × the distance to
+/// point 34 (twice the body radius, enlarged by MediaPipe's 1.25).
+pub fn crop_from_landmarks(l: &Landmarks) -> Crop {
+    let (c, e) = (l.pts[33], l.pts[34]);
+    let d2 = u64::try_from(c.dist2(e)).unwrap_or(0);
+    let r = i32::try_from(d2.isqrt()).unwrap_or(i32::MAX / 4);
+    Crop::centred(c, r.saturating_mul(5) / 2)
+}
+
 /// Clamps a Q15 score.
 pub fn score_q15(v: i32) -> u16 {
     u16::try_from(v.clamp(0, i32::from(SCORE_ONE))).unwrap_or(SCORE_ONE)
 }
 
-/// Side of the 256-pixel network input, re-exported for callers.
-pub const INPUT_SIDE: usize = CROP;
+/// Settings of the [`LandmarkDetector`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LandmarkParams {
+    /// Pose presence (Q15) below which a frame has no candidates and the
+    /// tracking crop is dropped (MediaPipe's own threshold is 0.5).
+    pub min_presence: u16,
+    /// Side of the crop around a foreground box, as a multiple of the box's
+    /// longer side, in 1/4 (5 = 1.25×, MediaPipe's ROI enlargement).
+    pub box_scale_quarters: i32,
+}
 
-/// Maps landmark `k` of the raw network output (`x`, `y` in crop pixels with
-/// `frac` fraction bits) through `crop` to working pixels.
-pub fn to_frame(crop: &Crop, x: i32, y: i32, frac: u32) -> Pt {
-    crop.to_frame(x, y, frac)
+impl Default for LandmarkParams {
+    fn default() -> Self {
+        Self {
+            min_presence: SCORE_ONE / 2,
+            box_scale_quarters: 5,
+        }
+    }
+}
+
+/// The landmark-network part detector (see the module doc).
+#[derive(Debug, Clone)]
+pub struct LandmarkDetector {
+    engine: Engine,
+    params: LandmarkParams,
+    rgb: Vec<u8>,
+    /// Landmarks of the previous frame while tracking.
+    tracked: Option<Landmarks>,
+    last: Option<Landmarks>,
+    inferences: u64,
+}
+
+impl LandmarkDetector {
+    /// The detector running the vendored, quantised lite model
+    /// ([`super::nn::LITE_KGQ`], compiled in).
+    pub fn new(params: LandmarkParams) -> Result<Self, LoadError> {
+        Ok(Self::with_engine(lite_engine()?, params))
+    }
+
+    /// The detector running `engine`.
+    pub fn with_engine(engine: Engine, params: LandmarkParams) -> Self {
+        Self {
+            engine,
+            params,
+            rgb: vec![0; CROP * CROP * 3],
+            tracked: None,
+            last: None,
+            inferences: 0,
+        }
+    }
+
+    /// The landmarks of the last frame, `None` when it had no person.
+    pub fn last_landmarks(&self) -> Option<&Landmarks> {
+        self.last.as_ref()
+    }
+
+    /// Network runs so far (one per frame, two when the tracking crop lost
+    /// the person and the foreground box was tried).
+    pub fn inferences(&self) -> u64 {
+        self.inferences
+    }
+
+    /// Runs the network on `crop` of `rgb` into landmarks.
+    fn infer(&mut self, rgb: &Plane, crop: &Crop) -> Landmarks {
+        crop.sample_mut(rgb, &mut self.rgb);
+        self.engine.run(&self.rgb);
+        self.inferences += 1;
+        let raw = self.engine.landmarks();
+        let mut l = Landmarks::default();
+        for k in 0..N_POINTS.min(raw.len() / 5) {
+            l.pts[k] = crop.to_frame(raw[5 * k], raw[5 * k + 1], OUT_FRAC);
+            l.vis[k] = sigmoid_q15(raw[5 * k + 3]);
+        }
+        l.presence = sigmoid_q15(self.engine.pose_flag());
+        l
+    }
+
+    /// The crop around the foreground box, or the letterboxed frame.
+    fn fresh_crop(&self, fg: &ForegroundFrame) -> Crop {
+        match fg.bbox {
+            Some(b) => {
+                let (x0, y0) = (i32::from(b.x0), i32::from(b.y0));
+                let (x1, y1) = (i32::from(b.x1), i32::from(b.y1));
+                let c = Pt::new((x0 + x1) * COORD_ONE / 2, (y0 + y1) * COORD_ONE / 2);
+                let side = (x1 - x0).max(y1 - y0) * COORD_ONE * self.params.box_scale_quarters / 4;
+                Crop::centred(c, side)
+            }
+            None => Crop::letterbox(fg.width, fg.height),
+        }
+    }
+}
+
+impl PartDetector for LandmarkDetector {
+    fn detect(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
+        out.clear();
+        self.last = None;
+        let Some(rgb) = input.frame.rgb.as_ref() else {
+            self.tracked = None;
+            return;
+        };
+        let mut l = match self.tracked {
+            Some(prev) => self.infer(rgb, &crop_from_landmarks(&prev)),
+            None => {
+                let crop = self.fresh_crop(input.foreground);
+                self.infer(rgb, &crop)
+            }
+        };
+        if l.presence < self.params.min_presence && self.tracked.is_some() {
+            let crop = self.fresh_crop(input.foreground);
+            l = self.infer(rgb, &crop);
+        }
+        if l.presence < self.params.min_presence {
+            self.tracked = None;
+            return;
+        }
+        self.tracked = Some(l);
+        self.last = Some(l);
+        parts_from_landmarks(&l, out);
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.engine.heap_bytes() + self.rgb.len()
+    }
+
+    fn name(&self) -> &'static str {
+        "landmark"
+    }
 }

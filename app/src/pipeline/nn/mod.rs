@@ -11,6 +11,8 @@
 //! against lives outside `pipeline/`, in `crate::nnref` (feature
 //! `nn-reference`).
 pub mod crop;
+pub mod engine;
+pub mod model;
 pub mod tflite;
 
 /// The vendored lite model, `models/pose_landmark_lite.tflite` (2,819,824
@@ -18,6 +20,28 @@ pub mod tflite;
 /// build can never run with a mismatched file; its sha256 is checked by a
 /// test.
 pub const LITE_TFLITE: &[u8] = include_bytes!("../../../../models/pose_landmark_lite.tflite");
+
+/// The quantised lite model, `models/pose_landmark_lite.kgq`, made from
+/// [`LITE_TFLITE`] by `cargo run --release -p kinogram-sim --example
+/// quantise_landmark` (see [`model`]). Compiled in like the float file.
+pub const LITE_KGQ: &[u8] = include_bytes!("../../../../models/pose_landmark_lite.kgq");
+
+/// The integer engine of the vendored lite model.
+pub fn lite_engine() -> Result<engine::Engine, LoadError> {
+    let m = model::QModel::from_bytes("models/pose_landmark_lite.kgq", LITE_KGQ)?;
+    Ok(engine::Engine::new(m)?)
+}
+
+/// Why a quantised model did not load.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoadError {
+    /// The bytes are not a quantised model.
+    #[error(transparent)]
+    Format(#[from] model::QModelError),
+    /// The model is inconsistent.
+    #[error(transparent)]
+    Engine(#[from] engine::EngineError),
+}
 
 /// sha256 of [`LITE_TFLITE`], as given in `models/README.md`.
 pub const LITE_SHA256: &str = "f17bfbecadb61c3be1baa8b8d851cc6619c870a87167b32848ad20db306b9d61";

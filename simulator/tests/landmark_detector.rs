@@ -1,0 +1,127 @@
+//! The landmark detector (`LandmarkDetector`, integer engine) behind the
+//! foreground, as the recorder runs it, on every frame of the shared real
+//! clips; PCK@0.2 against truth.json through `kinogram_sim::eval`, with
+//! per-joint figures. The truth of jumping_jacks_a, taiji_hybrik,
+//! bicep_curl and davis_dance-twirl is MediaPipe heavy output (agreement);
+//! jhmdb_catch_goalkeeping is human-labelled (accuracy; its head_top is a
+//! face point and its neck is at the chin).
+//!
+//! `cargo test --release -p kinogram-sim --test landmark_detector -- --nocapture`
+//! (real clips skip when ../shared/data/real is absent).
+
+mod landmark_util;
+
+use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
+use kinogram::pipeline::image::Plane;
+use kinogram::pipeline::image::WorkingFrame;
+use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
+use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
+
+/// Targets of issue 5 per clip (PCK@0.2).
+const TARGETS: [(&str, f64); 4] = [
+    ("jumping_jacks_a", 0.9),
+    ("taiji_hybrik", 0.9),
+    ("bicep_curl", 0.9),
+    ("jhmdb_catch_goalkeeping", 0.45),
+];
+
+#[test]
+fn detector_pck_on_the_shared_clips() {
+    let mut det = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+    let mut misses = Vec::new();
+    for name in landmark_util::CLIPS {
+        let Some(dir) = landmark_util::clip_dir(name) else {
+            eprintln!("skipping {name}: no shared data");
+            continue;
+        };
+        let (w, h, frames) = landmark_util::frames(&dir);
+        let mut fg = Foreground::new(w, h, ForegroundParams::default());
+        let mut fgf = ForegroundFrame::new(w, h);
+        det = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+        let mut track = Vec::new();
+        for (index, f) in frames.iter().enumerate() {
+            fg.step(f, &mut fgf);
+            let mut out = FrameParts::default();
+            det.detect(
+                &DetectorInput {
+                    frame: f,
+                    foreground: &fgf,
+                    index,
+                },
+                &mut out,
+            );
+            track.push(out);
+        }
+        let e = landmark_util::score(&dir, w, h, &track);
+        let pck = e.pose.pck.unwrap_or(0.0);
+        let found = track.iter().filter(|p| !p.is_empty()).count();
+        println!(
+            "{name}: PCK@0.2 {pck:.3} (per-frame mapping {:.3}), person found in {found}/{} frames, {} inferences",
+            e.pose.pck_per_frame_mapping.unwrap_or(0.0),
+            frames.len(),
+            det.inferences()
+        );
+        let per: Vec<String> = e
+            .pose
+            .per_joint
+            .iter()
+            .map(|(j, p)| format!("{j} {}", p.pck.map_or("-".into(), |v| format!("{v:.2}"))))
+            .collect();
+        println!("  per joint: {}", per.join(", "));
+        if let Some(&(_, t)) = TARGETS.iter().find(|(n, _)| *n == name) {
+            if pck < t {
+                misses.push(format!("{name}: {pck:.3} < {t}"));
+            }
+        }
+    }
+    println!("detector heap {} bytes", det.heap_bytes());
+    assert!(misses.is_empty(), "below target: {misses:?}");
+}
+
+#[test]
+fn no_person_gives_no_parts() {
+    let (w, h) = (160, 120);
+    let mut frame = WorkingFrame {
+        luma: Plane::new(w, h, 1),
+        rgb: Some(Plane::new(w, h, 3)),
+    };
+    let fgf = ForegroundFrame::new(w, h);
+    let mut det = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+    for (i, fill) in [0u8, 128, 255].into_iter().enumerate() {
+        frame.rgb.as_mut().expect("rgb").data_mut().fill(fill);
+        frame.luma.data_mut().fill(fill);
+        let mut out = FrameParts::default();
+        det.detect(
+            &DetectorInput {
+                frame: &frame,
+                foreground: &fgf,
+                index: i,
+            },
+            &mut out,
+        );
+        assert!(out.is_empty(), "a flat frame ({fill}) has no person");
+        assert!(det.last_landmarks().is_none());
+    }
+}
+
+#[test]
+fn grey_frame_gives_no_parts() {
+    let (w, h) = (64, 48);
+    let frame = WorkingFrame {
+        luma: Plane::new(w, h, 1),
+        rgb: None,
+    };
+    let fgf = ForegroundFrame::new(w, h);
+    let mut det = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+    let mut out = FrameParts::default();
+    det.detect(
+        &DetectorInput {
+            frame: &frame,
+            foreground: &fgf,
+            index: 0,
+        },
+        &mut out,
+    );
+    assert!(out.is_empty());
+    assert_eq!(det.inferences(), 0);
+}
