@@ -13,7 +13,10 @@ use kinogram::pipeline::nn::LITE_TFLITE;
 use kinogram_hal::{Fps, FrameBuf, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
 
-fn fake_quant(net: &mut FloatNet, pick: &dyn Fn(usize, &OpKind, usize, usize) -> bool) {
+/// Which layers to fake-quantise: (op index, kind, taps, output rows).
+type Pick = dyn Fn(usize, &OpKind, usize, usize) -> bool;
+
+fn fake_quant(net: &mut FloatNet, pick: &Pick) {
     let ops = net.ops.clone();
     for (i, op) in ops.iter().enumerate() {
         let dw = matches!(op.kind, OpKind::DepthwiseConv2d { .. });
@@ -68,7 +71,7 @@ fn main() -> anyhow::Result<()> {
     let refs: Vec<Vec<f32>> = crops.iter().map(|c| b.run(c).0).collect();
     let n_ops = base.ops.len();
     let _ = n_ops;
-    let classes: Vec<(&str, Box<dyn Fn(usize, &OpKind, usize, usize) -> bool>)> = vec![
+    let classes: Vec<(&str, Box<Pick>)> = vec![
         ("all but heads", Box::new(|_, _, k, _| k != 4)),
         ("output >= 8 rows", Box::new(|_, _, k, h| k != 4 && h >= 8)),
         (

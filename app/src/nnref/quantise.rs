@@ -13,6 +13,7 @@
 //!   in Q[`OUT_FRAC`]; their RESHAPE and LOGISTIC are left to the caller.
 //! - PAD folds into the convolution it feeds.
 #![allow(clippy::float_arithmetic)]
+#![allow(clippy::needless_range_loop)]
 
 use super::FloatNet;
 use crate::pipeline::nn::model::{

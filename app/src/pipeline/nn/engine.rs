@@ -32,7 +32,7 @@ pub struct Engine {
     /// Arena offset of each tensor.
     offset: Vec<usize>,
     arena: Vec<i16>,
-    /// Depthwise accumulator scratch (largest channel count).
+    /// Accumulator scratch (largest channel count).
     acc: Vec<i32>,
     /// The same for 16-bit layers.
     acc64: Vec<i64>,
@@ -259,6 +259,24 @@ impl Engine {
             size = size.max(at + len);
         }
         let (n0, n1) = (usize::from(model.outputs.0), usize::from(model.outputs.1));
+        let mut model = model;
+        let cins: Vec<usize> = model
+            .ops
+            .iter()
+            .map(|op| match op {
+                QOp::Conv(c) => usize::from(model.tensors[usize::from(c.x)].c),
+                _ => 0,
+            })
+            .collect();
+        for (op, &cin) in model.ops.iter_mut().zip(&cins) {
+            if let QOp::Conv(c) = op {
+                // [o][ky][kx][i] → [ky][kx][i][o]: the kernel then sums
+                // outer products across the output channels.
+                let oc = c.bias.len();
+                c.weights = to_tap_major(&c.weights, oc, cin);
+                c.weights16 = to_tap_major(&c.weights16, oc, cin);
+            }
+        }
         Ok(Self {
             offset,
             arena: vec![0; size],
@@ -344,8 +362,8 @@ impl Engine {
                 match (dw, c.weights16.is_empty()) {
                     (true, true) => depthwise(c, &c.weights, x, xs, ys, acc, &mut store),
                     (true, false) => depthwise(c, &c.weights16, x, xs, ys, acc64, &mut store),
-                    (false, true) => conv(c, &c.weights, x, xs, ys, &mut store),
-                    (false, false) => conv(c, &c.weights16, x, xs, ys, &mut store),
+                    (false, true) => conv(c, &c.weights, x, xs, ys, acc, &mut store),
+                    (false, false) => conv(c, &c.weights16, x, xs, ys, acc64, &mut store),
                 }
             }
             QOp::Head(hd) => {
@@ -473,8 +491,6 @@ trait Weight: Copy {
     fn acc(b: i64) -> Self::Acc;
     /// `a + x · w`.
     fn mac(a: Self::Acc, x: i16, w: Self) -> Self::Acc;
-    /// Dot product of a row.
-    fn dot(x: &[i16], w: &[Self]) -> i64;
     /// Widened.
     fn wide(a: Self::Acc) -> i64;
 }
@@ -489,13 +505,6 @@ impl Weight for i8 {
     fn mac(a: i32, x: i16, w: i8) -> i32 {
         // The load-time bound keeps every partial sum inside i32.
         a.wrapping_add(i32::from(x) * i32::from(w))
-    }
-    #[inline]
-    fn dot(x: &[i16], w: &[i8]) -> i64 {
-        let s = x.iter().zip(w).fold(0i32, |s, (&x, &w)| {
-            s.wrapping_add(i32::from(x) * i32::from(w))
-        });
-        i64::from(s)
     }
     #[inline]
     fn wide(a: i32) -> i64 {
@@ -514,12 +523,6 @@ impl Weight for i16 {
         a + i64::from(i32::from(x) * i32::from(w))
     }
     #[inline]
-    fn dot(x: &[i16], w: &[i16]) -> i64 {
-        x.iter().zip(w).fold(0i64, |s, (&x, &w)| {
-            s + i64::from(i32::from(x) * i32::from(w))
-        })
-    }
-    #[inline]
     fn wide(a: i64) -> i64 {
         a
     }
@@ -536,12 +539,31 @@ fn clip(start: isize, k: usize, n: usize) -> (usize, usize) {
     (lo, hi.max(lo))
 }
 
+/// `[o][taps·cin]` → `[taps·cin][o]`.
+fn to_tap_major<T: Copy + Default>(w: &[T], oc: usize, cin: usize) -> Vec<T> {
+    if w.is_empty() || oc == 0 || cin == 0 {
+        return w.to_vec();
+    }
+    let per = w.len() / oc;
+    let mut t = vec![T::default(); w.len()];
+    for o in 0..oc {
+        for k in 0..per {
+            t[k * oc + o] = w[o * per + k];
+        }
+    }
+    t
+}
+
+/// Full convolution, weights `[ky][kx][i][o]` (see [`to_tap_major`]): per
+/// output pixel, the accumulators of all output channels take one outer
+/// product per input value, which vectorises across the channels.
 fn conv<W: Weight>(
     c: &QConv,
     weights: &[W],
     x: &[i16],
     xs: QTensor,
     ys: QTensor,
+    acc: &mut [W::Acc],
     store: &mut impl FnMut(usize, usize, i64),
 ) {
     let (ih, iw, cin) = (usize::from(xs.h), usize::from(xs.w), usize::from(xs.c));
@@ -549,26 +571,33 @@ fn conv<W: Weight>(
     let (kh, kw) = (usize::from(c.k.0), usize::from(c.k.1));
     let (sh, sw) = (usize::from(c.stride.0), usize::from(c.stride.1));
     let (ph, pw) = (isize::from(c.pad.0), isize::from(c.pad.1));
-    let taps = kh * kw * cin;
+    let acc = &mut acc[..oc];
     for oy in 0..oh {
         let y0 = isize::try_from(oy * sh).unwrap_or(0) - ph;
         let (ky0, ky1) = clip(y0, kh, ih);
         for ox in 0..ow {
             let x0 = isize::try_from(ox * sw).unwrap_or(0) - pw;
             let (kx0, kx1) = clip(x0, kw, iw);
-            let pix = oy * ow + ox;
-            for o in 0..oc {
-                let wo = &weights[o * taps..(o + 1) * taps];
-                let mut a = c.bias[o];
-                for ky in ky0..ky1 {
-                    let sy = (y0 + isize::try_from(ky).unwrap_or(0)).unsigned_abs();
-                    let sx = (x0 + isize::try_from(kx0).unwrap_or(0)).unsigned_abs();
+            for (a, &b) in acc.iter_mut().zip(&c.bias) {
+                *a = W::acc(b);
+            }
+            for ky in ky0..ky1 {
+                let sy = (y0 + isize::try_from(ky).unwrap_or(0)).unsigned_abs();
+                for kx in kx0..kx1 {
+                    let sx = (x0 + isize::try_from(kx).unwrap_or(0)).unsigned_abs();
                     let xi = (sy * iw + sx) * cin;
-                    let n = (kx1 - kx0) * cin;
-                    let wi = (ky * kw + kx0) * cin;
-                    a += W::dot(&x[xi..xi + n], &wo[wi..wi + n]);
+                    let wt = (ky * kw + kx) * cin * oc;
+                    for (i, &v) in x[xi..xi + cin].iter().enumerate() {
+                        let row = &weights[wt + i * oc..wt + (i + 1) * oc];
+                        for (a, &w) in acc.iter_mut().zip(row) {
+                            *a = W::mac(*a, v, w);
+                        }
+                    }
                 }
-                store(pix * oc + o, o, a);
+            }
+            let base = (oy * ow + ox) * oc;
+            for (o, &a) in acc.iter().enumerate() {
+                store(base + o, o, W::wide(a));
             }
         }
     }
@@ -628,7 +657,7 @@ fn resize2x(x: &[i16], xs: QTensor, y: &mut [i16]) {
     let (ow, _) = (2 * iw, 2 * ih);
     let taps = |o: usize, n: usize| -> [(usize, i32); 2] {
         let i = o / 2;
-        if o % 2 == 0 {
+        if o.is_multiple_of(2) {
             [(i.saturating_sub(1), 1), (i, 3)]
         } else {
             [(i, 3), ((i + 1).min(n - 1), 1)]
