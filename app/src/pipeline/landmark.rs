@@ -2,10 +2,9 @@
 //! GHUM lite, run by the integer engine of [`super::nn`]): the default
 //! [`PartDetector`], feeding the association of §2.2.1.
 //!
-//! Per frame: choose a square crop (the foreground box on the first frame,
-//! the previous frame's landmarks after that, the foreground box again when
-//! the pose-presence score drops, the whole frame letterboxed when there is
-//! no box), resample it to 256×256 RGB in integer arithmetic
+//! Per frame: choose a square crop (the previous frame's landmarks while
+//! tracking, MediaPipe's rule; else the foreground box; else — or when the
+//! box crop holds no person — the whole frame letterboxed), resample it to 256×256 RGB in integer arithmetic
 //! ([`super::nn::crop`]), run the network, map its 33 body landmarks back
 //! to working pixels in Q4, and turn them into the parts of DESIGN.md:
 //! shoulders, elbows, wrists, hips, knees and ankles directly; neck and
@@ -13,7 +12,19 @@
 //! 0.6 × (nose − neck) (the rule the real clips' truth uses). A segment's
 //! score is the lower visibility of its two ends; the network's left/right
 //! becomes a [`SideHint`], the association still decides. A pose-presence
-//! score under [`LandmarkParams::min_presence`] gives no candidates.
+//! score under [`LandmarkParams::min_presence`] gives no candidates. The
+//! crop is not rotated (see [`super::nn::crop`]). The classical candidates
+//! "where the network is unsure" are the caller's to add (a visibility
+//! below ½ is the signal); this detector only reports the network.
+//!
+//! Measured with the foreground in front of it, on every frame of the
+//! shared clips (`cargo test --release -p kinogram-sim --test
+//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.993,
+//! taiji_hybrik 0.986, bicep_curl 0.938 (agreement with MediaPipe heavy,
+//! whose output is their truth), jhmdb_catch_goalkeeping 0.342 (accuracy
+//! against human labels; the target 0.45 is not met),
+//! davis_dance-twirl 0.288 (agreement; a twirling dancer under a panning
+//! camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
 
 use super::background::ForegroundFrame;
 use super::image::Plane;
@@ -208,8 +219,8 @@ impl LandmarkDetector {
         self.last.as_ref()
     }
 
-    /// Network runs so far (one per frame, two when the tracking crop lost
-    /// the person and the foreground box was tried).
+    /// Network runs so far (one per frame while tracking; up to three when
+    /// the person is lost: tracking crop, foreground box, whole frame).
     pub fn inferences(&self) -> u64 {
         self.inferences
     }
@@ -252,16 +263,24 @@ impl PartDetector for LandmarkDetector {
             self.tracked = None;
             return;
         };
-        let mut l = match self.tracked {
-            Some(prev) => self.infer(rgb, &crop_from_landmarks(&prev)),
-            None => {
-                let crop = self.fresh_crop(input.foreground);
-                self.infer(rgb, &crop)
+        // Crops in order until one holds a person: the tracking crop, the
+        // foreground box, the whole frame letterboxed (a wrong box — a
+        // ball, a moving background — must not hide the person).
+        let (w, h) = (input.foreground.width, input.foreground.height);
+        let crops = [
+            self.tracked.as_ref().map(crop_from_landmarks),
+            input
+                .foreground
+                .bbox
+                .map(|_| self.fresh_crop(input.foreground)),
+            Some(Crop::letterbox(w, h)),
+        ];
+        let mut l = Landmarks::default();
+        for crop in crops.iter().flatten() {
+            l = self.infer(rgb, crop);
+            if l.presence >= self.params.min_presence {
+                break;
             }
-        };
-        if l.presence < self.params.min_presence && self.tracked.is_some() {
-            let crop = self.fresh_crop(input.foreground);
-            l = self.infer(rgb, &crop);
         }
         if l.presence < self.params.min_presence {
             self.tracked = None;

@@ -720,14 +720,17 @@ mod tests {
 
     #[test]
     #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
-    fn sigmoid_matches_float_within_2_lsb() {
+    fn sigmoid_matches_float() {
+        // Within the table (|logit| ≤ 8): interpolation error ≤ 8 of 32768;
+        // outside it saturates at the table's ends (≤ 12 off).
         for l in -4000..4000 {
             let f = 32768.0 / (1.0 + (-(f64::from(l) / 256.0)).exp());
             let d = (f64::from(sigmoid_q15(l)) - f).abs();
-            assert!(d <= 8.0, "logit {l}: {} vs {f}", sigmoid_q15(l));
+            let tol = if l.abs() <= 2048 { 8.0 } else { 12.0 };
+            assert!(d <= tol, "logit {l}: {} vs {f}", sigmoid_q15(l));
         }
         assert_eq!(sigmoid_q15(i32::MIN), SIGMOID[0]);
-        assert_eq!(sigmoid_q15(i32::MAX), 32768);
+        assert_eq!(sigmoid_q15(i32::MAX), SIGMOID[256]);
     }
 
     #[test]

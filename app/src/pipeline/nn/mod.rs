@@ -6,10 +6,37 @@
 //!   exactly the nine operators the file uses.
 //! - [`crop`]: the square person crop, resampled to 256×256 in integer
 //!   arithmetic, and the map back to working pixels.
+//! - [`model`]: the quantised model format (`models/pose_landmark_lite.kgq`,
+//!   compiled in as [`LITE_KGQ`]); [`engine`]: the integer interpreter.
 //!
-//! The float reference interpreter that the integer engine is measured
-//! against lives outside `pipeline/`, in `crate::nnref` (feature
-//! `nn-reference`).
+//! Choices. The float reference interpreter and the quantiser live outside
+//! `pipeline/`, in `crate::nnref` (feature `nn-reference`, off by default;
+//! the simulator's tests and examples turn it on). The board loads the
+//! quantised model directly rather than quantising the TFLite file at
+//! start-up: calibration needs float runs over real frames, which belong
+//! off the board, and the loaded format is all integers. Only the operators
+//! the 195 landmark values (`Identity`, 39 × x, y, z, visibility, presence
+//! in crop pixels and logits) and the pose flag (`Identity_1`) need are
+//! kept; the segmentation and heatmap decoders are pruned. Activations are
+//! `i16` (not `i8`) because the regression heads resolve sub-pixel
+//! positions: with 8-bit weights everywhere the landmarks move 2.1 px from
+//! float (`nn_sensitivity` example), so the blocks below 8×8 and the heads
+//! keep 16-bit weights.
+//!
+//! Measured (machine under load average ≈ 13 on 2 cores, so times are
+//! inflated; ratios come from `bench/mediapipe_landmark.sh`):
+//! - arena 1,973,776 bytes; engine heap (arena + weights) 3.8 MB; model file
+//!   1,787,680 bytes (`cargo run --release -p kinogram-sim --example
+//!   landmark_time FRAME 10` prints both);
+//! - int vs float over the 768 frames of the shared clips, letterboxed:
+//!   mean 3.37 px in 256-px crop space, visibility agreement 96.5 %
+//!   (`cargo test --release -p kinogram-sim --test landmark_engine --
+//!   --nocapture`) — short of the 1.5 px / 98 % gate; 1.07 px on held-out
+//!   jumping_jacks_a frames;
+//! - float lite, letterboxed whole frame, PCK@0.2 vs the truth: 0.997
+//!   jumping_jacks_a, 0.725 taiji_hybrik, 0.970 bicep_curl (agreement with
+//!   MediaPipe heavy), 0.392 jhmdb_catch_goalkeeping (accuracy, human
+//!   labels), 0.500 davis_dance-twirl.
 pub mod crop;
 pub mod engine;
 pub mod model;
@@ -77,6 +104,37 @@ mod tests {
             .filter(|&&i| matches!(g.ops[i].kind, OpKind::Conv2d { .. }))
             .count();
         assert!(convs > 30);
+    }
+
+    #[test]
+    fn quantised_model_loads_and_rejects_damage() {
+        let e = lite_engine().expect("vendored quantised model");
+        assert!(e.arena_bytes() > 256 * 256 * 3 * 2);
+        for cut in [0, 10, LITE_KGQ.len() / 2, LITE_KGQ.len() - 1] {
+            let r = model::QModel::from_bytes("m.kgq", &LITE_KGQ[..cut]);
+            assert!(r.is_err(), "cut at {cut}");
+            assert!(r.expect_err("cut").to_string().contains("m.kgq"));
+        }
+        let mut m = model::QModel::from_bytes("m", LITE_KGQ).expect("model");
+        if let Some(model::QOp::Conv(c)) = m.ops.first_mut() {
+            c.bias.pop();
+        }
+        assert!(engine::Engine::new(m).is_err());
+    }
+
+    #[test]
+    fn engine_is_deterministic_and_flat_frames_have_no_person() {
+        let mut e = lite_engine().expect("model");
+        let mut rgb = vec![0u8; 256 * 256 * 3];
+        for (i, v) in rgb.iter_mut().enumerate() {
+            *v = u8::try_from(i * 31 % 253).expect("< 253");
+        }
+        e.run(&rgb);
+        let a: Vec<i32> = e.landmarks().to_vec();
+        e.run(&rgb);
+        assert_eq!(a, e.landmarks());
+        e.run(&vec![128u8; 256 * 256 * 3]);
+        assert!(engine::sigmoid_q15(e.pose_flag()) < 16384);
     }
 
     #[test]
