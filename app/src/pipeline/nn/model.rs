@@ -17,7 +17,7 @@
 //!
 //! PAD operators are folded into the convolution they feed (zero padding is
 //! the convolution's own border), RESHAPE and LOGISTIC at the outputs are
-//! done by the caller ([`super::sigmoid_q15`]), DEQUANTIZE is done by the
+//! done by the caller ([`super::engine::sigmoid_q15`]), DEQUANTIZE is done by the
 //! quantiser.
 
 use serde::{Deserialize, Serialize};
