@@ -17,6 +17,8 @@ pub mod config;
 #[cfg(feature = "board")]
 pub mod devices;
 pub mod firmware;
+#[cfg(feature = "nn-reference")]
+pub mod nnref;
 pub mod pipeline;
 pub mod recorder;
 pub mod render;

@@ -15,6 +15,8 @@ pub mod depict;
 pub mod flow;
 pub mod fx;
 pub mod image;
+pub mod landmark;
+pub mod nn;
 pub mod parts;
 pub mod physio;
 pub mod segment;

@@ -1,0 +1,301 @@
+//! Body-part candidates from the pose-landmark network (MediaPipe BlazePose
+//! GHUM lite, run by the integer engine of [`super::nn`]): the default
+//! [`PartDetector`], feeding the association of §2.2.1.
+//!
+//! Per frame: choose a square crop (the previous frame's landmarks while
+//! tracking, MediaPipe's rule; else the foreground box; else — or when the
+//! box crop holds no person — the whole frame letterboxed), resample it to 256×256 RGB in integer arithmetic
+//! ([`super::nn::crop`]), run the network, map its 33 body landmarks back
+//! to working pixels in Q4, and turn them into the parts of DESIGN.md:
+//! shoulders, elbows, wrists, hips, knees and ankles directly; neck and
+//! pelvis as the midpoints of the shoulders and hips; head_top = nose +
+//! 0.6 × (nose − neck) (the rule the real clips' truth uses). A segment's
+//! score is the lower visibility of its two ends; the network's left/right
+//! becomes a [`SideHint`], the association still decides. A pose-presence
+//! score under [`LandmarkParams::min_presence`] gives no candidates. The
+//! crop is not rotated (see [`super::nn::crop`]). The classical candidates
+//! "where the network is unsure" are the caller's to add (a visibility
+//! below ½ is the signal); this detector only reports the network.
+//!
+//! Measured with the foreground in front of it, on every frame of the
+//! shared clips (`cargo test --release -p kinogram-sim --test
+//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.993,
+//! taiji_hybrik 0.986, bicep_curl 0.938 (agreement with MediaPipe heavy,
+//! whose output is their truth), jhmdb_catch_goalkeeping 0.342 (accuracy
+//! against human labels; the target 0.45 is not met),
+//! davis_dance-twirl 0.288 (agreement; a twirling dancer under a panning
+//! camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
+
+use super::background::ForegroundFrame;
+use super::image::Plane;
+use super::nn::crop::{Crop, CROP};
+use super::nn::engine::{sigmoid_q15, Engine};
+use super::nn::model::OUT_FRAC;
+use super::nn::{lite_engine, LoadError};
+use super::parts::{
+    Candidate, DetectorInput, FrameParts, PartDetector, PartType, Pt, SideHint, COORD_ONE,
+    SCORE_ONE,
+};
+
+/// Landmarks of the body the parts use (MediaPipe's 33-point topology).
+pub const N_LANDMARKS: usize = 33;
+/// Points kept per frame: the 33 body landmarks and the two alignment
+/// points (33: hip centre, 34: the end of the body-radius vector) that
+/// MediaPipe's tracking derives the next crop from.
+pub const N_POINTS: usize = 35;
+/// MediaPipe landmark indices.
+pub mod idx {
+    /// Nose.
+    pub const NOSE: usize = 0;
+    /// Left shoulder (the person's left).
+    pub const L_SHOULDER: usize = 11;
+    /// Right shoulder.
+    pub const R_SHOULDER: usize = 12;
+    /// Left elbow.
+    pub const L_ELBOW: usize = 13;
+    /// Right elbow.
+    pub const R_ELBOW: usize = 14;
+    /// Left wrist.
+    pub const L_WRIST: usize = 15;
+    /// Right wrist.
+    pub const R_WRIST: usize = 16;
+    /// Left hip.
+    pub const L_HIP: usize = 23;
+    /// Right hip.
+    pub const R_HIP: usize = 24;
+    /// Left knee.
+    pub const L_KNEE: usize = 25;
+    /// Right knee.
+    pub const R_KNEE: usize = 26;
+    /// Left ankle.
+    pub const L_ANKLE: usize = 27;
+    /// Right ankle.
+    pub const R_ANKLE: usize = 28;
+}
+
+/// The network's body landmarks of one frame, in working pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Landmarks {
+    /// Positions, Q4 working pixels.
+    pub pts: [Pt; N_POINTS],
+    /// Visibility, Q15 ([`SCORE_ONE`] = 1.0).
+    pub vis: [u16; N_POINTS],
+    /// Pose presence, Q15.
+    pub presence: u16,
+}
+
+impl Default for Landmarks {
+    fn default() -> Self {
+        Self {
+            pts: [Pt::default(); N_POINTS],
+            vis: [0; N_POINTS],
+            presence: 0,
+        }
+    }
+}
+
+fn mid(a: Pt, b: Pt) -> Pt {
+    Pt::new((a.x + b.x) / 2, (a.y + b.y) / 2)
+}
+
+/// Writes the parts of `l` into `out` (cleared first).
+pub fn parts_from_landmarks(l: &Landmarks, out: &mut FrameParts) {
+    use idx::*;
+    out.clear();
+    let p = |i: usize| l.pts[i];
+    let v = |i: usize| l.vis[i];
+    let neck = mid(p(L_SHOULDER), p(R_SHOULDER));
+    let neck_v = v(L_SHOULDER).min(v(R_SHOULDER));
+    let pelvis = mid(p(L_HIP), p(R_HIP));
+    let pelvis_v = v(L_HIP).min(v(R_HIP));
+    let nose = p(NOSE);
+    // head_top = nose + 0.6 (nose − neck) = nose + 3 (nose − neck) / 5.
+    let head_top = Pt::new(
+        nose.x + (3 * (nose.x - neck.x)) / 5,
+        nose.y + (3 * (nose.y - neck.y)) / 5,
+    );
+    let seg = |a: Pt, b: Pt, s: u16, side: SideHint| Candidate {
+        proximal: a,
+        distal: b,
+        score: s,
+        side,
+    };
+    out.list_mut(PartType::Head).insert(seg(
+        neck,
+        head_top,
+        neck_v.min(v(NOSE)),
+        SideHint::Unknown,
+    ));
+    out.list_mut(PartType::Torso).insert(seg(
+        neck,
+        pelvis,
+        neck_v.min(pelvis_v),
+        SideHint::Unknown,
+    ));
+    let limbs = [
+        (PartType::UpperArm, L_SHOULDER, L_ELBOW, SideHint::Left),
+        (PartType::UpperArm, R_SHOULDER, R_ELBOW, SideHint::Right),
+        (PartType::LowerArm, L_ELBOW, L_WRIST, SideHint::Left),
+        (PartType::LowerArm, R_ELBOW, R_WRIST, SideHint::Right),
+        (PartType::UpperLeg, L_HIP, L_KNEE, SideHint::Left),
+        (PartType::UpperLeg, R_HIP, R_KNEE, SideHint::Right),
+        (PartType::LowerLeg, L_KNEE, L_ANKLE, SideHint::Left),
+        (PartType::LowerLeg, R_KNEE, R_ANKLE, SideHint::Right),
+    ];
+    for (t, a, b, side) in limbs {
+        out.list_mut(t)
+            .insert(seg(p(a), p(b), v(a).min(v(b)), side));
+    }
+}
+
+/// The crop MediaPipe's tracking takes from the previous landmarks: a square
+/// centred on the hip centre (point 33) with side 2.5 × the distance to
+/// point 34 (twice the body radius, enlarged by MediaPipe's 1.25).
+pub fn crop_from_landmarks(l: &Landmarks) -> Crop {
+    let (c, e) = (l.pts[33], l.pts[34]);
+    let d2 = u64::try_from(c.dist2(e)).unwrap_or(0);
+    let r = i32::try_from(d2.isqrt()).unwrap_or(i32::MAX / 4);
+    Crop::centred(c, r.saturating_mul(5) / 2)
+}
+
+/// Clamps a Q15 score.
+pub fn score_q15(v: i32) -> u16 {
+    u16::try_from(v.clamp(0, i32::from(SCORE_ONE))).unwrap_or(SCORE_ONE)
+}
+
+/// Settings of the [`LandmarkDetector`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LandmarkParams {
+    /// Pose presence (Q15) below which a frame has no candidates and the
+    /// tracking crop is dropped (MediaPipe's own threshold is 0.5).
+    pub min_presence: u16,
+    /// Side of the crop around a foreground box, as a multiple of the box's
+    /// longer side, in 1/4 (5 = 1.25×, MediaPipe's ROI enlargement).
+    pub box_scale_quarters: i32,
+}
+
+impl Default for LandmarkParams {
+    fn default() -> Self {
+        Self {
+            min_presence: SCORE_ONE / 2,
+            box_scale_quarters: 5,
+        }
+    }
+}
+
+/// The landmark-network part detector (see the module doc).
+#[derive(Debug, Clone)]
+pub struct LandmarkDetector {
+    engine: Engine,
+    params: LandmarkParams,
+    rgb: Vec<u8>,
+    /// Landmarks of the previous frame while tracking.
+    tracked: Option<Landmarks>,
+    last: Option<Landmarks>,
+    inferences: u64,
+}
+
+impl LandmarkDetector {
+    /// The detector running the vendored, quantised lite model
+    /// ([`super::nn::LITE_KGQ`], compiled in).
+    pub fn new(params: LandmarkParams) -> Result<Self, LoadError> {
+        Ok(Self::with_engine(lite_engine()?, params))
+    }
+
+    /// The detector running `engine`.
+    pub fn with_engine(engine: Engine, params: LandmarkParams) -> Self {
+        Self {
+            engine,
+            params,
+            rgb: vec![0; CROP * CROP * 3],
+            tracked: None,
+            last: None,
+            inferences: 0,
+        }
+    }
+
+    /// The landmarks of the last frame, `None` when it had no person.
+    pub fn last_landmarks(&self) -> Option<&Landmarks> {
+        self.last.as_ref()
+    }
+
+    /// Network runs so far (one per frame while tracking; up to three when
+    /// the person is lost: tracking crop, foreground box, whole frame).
+    pub fn inferences(&self) -> u64 {
+        self.inferences
+    }
+
+    /// Runs the network on `crop` of `rgb` into landmarks.
+    fn infer(&mut self, rgb: &Plane, crop: &Crop) -> Landmarks {
+        crop.sample_mut(rgb, &mut self.rgb);
+        self.engine.run(&self.rgb);
+        self.inferences += 1;
+        let raw = self.engine.landmarks();
+        let mut l = Landmarks::default();
+        for k in 0..N_POINTS.min(raw.len() / 5) {
+            l.pts[k] = crop.to_frame(raw[5 * k], raw[5 * k + 1], OUT_FRAC);
+            l.vis[k] = sigmoid_q15(raw[5 * k + 3]);
+        }
+        l.presence = sigmoid_q15(self.engine.pose_flag());
+        l
+    }
+
+    /// The crop around the foreground box, or the letterboxed frame.
+    fn fresh_crop(&self, fg: &ForegroundFrame) -> Crop {
+        match fg.bbox {
+            Some(b) => {
+                let (x0, y0) = (i32::from(b.x0), i32::from(b.y0));
+                let (x1, y1) = (i32::from(b.x1), i32::from(b.y1));
+                let c = Pt::new((x0 + x1) * COORD_ONE / 2, (y0 + y1) * COORD_ONE / 2);
+                let side = (x1 - x0).max(y1 - y0) * COORD_ONE * self.params.box_scale_quarters / 4;
+                Crop::centred(c, side)
+            }
+            None => Crop::letterbox(fg.width, fg.height),
+        }
+    }
+}
+
+impl PartDetector for LandmarkDetector {
+    fn detect(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
+        out.clear();
+        self.last = None;
+        let Some(rgb) = input.frame.rgb.as_ref() else {
+            self.tracked = None;
+            return;
+        };
+        // Crops in order until one holds a person: the tracking crop, the
+        // foreground box, the whole frame letterboxed (a wrong box — a
+        // ball, a moving background — must not hide the person).
+        let (w, h) = (input.foreground.width, input.foreground.height);
+        let crops = [
+            self.tracked.as_ref().map(crop_from_landmarks),
+            input
+                .foreground
+                .bbox
+                .map(|_| self.fresh_crop(input.foreground)),
+            Some(Crop::letterbox(w, h)),
+        ];
+        let mut l = Landmarks::default();
+        for crop in crops.iter().flatten() {
+            l = self.infer(rgb, crop);
+            if l.presence >= self.params.min_presence {
+                break;
+            }
+        }
+        if l.presence < self.params.min_presence {
+            self.tracked = None;
+            return;
+        }
+        self.tracked = Some(l);
+        self.last = Some(l);
+        parts_from_landmarks(&l, out);
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.engine.heap_bytes() + self.rgb.len()
+    }
+
+    fn name(&self) -> &'static str {
+        "landmark"
+    }
+}

@@ -1,0 +1,189 @@
+//! The pose-landmark network (MediaPipe BlazePose GHUM lite, vendored in
+//! `models/`) run by our own integer engine: the trained part detector of
+//! DESIGN.md, feeding §2.2.1.
+//!
+//! - [`tflite`]: a bounds-checked reader of the TFLite flatbuffer, for
+//!   exactly the nine operators the file uses.
+//! - [`crop`]: the square person crop, resampled to 256×256 in integer
+//!   arithmetic, and the map back to working pixels.
+//! - [`model`]: the quantised model format (`models/pose_landmark_lite.kgq`,
+//!   compiled in as [`LITE_KGQ`]); [`engine`]: the integer interpreter.
+//!
+//! Choices. The float reference interpreter and the quantiser live outside
+//! `pipeline/`, in `crate::nnref` (feature `nn-reference`, off by default;
+//! the simulator's tests and examples turn it on). The board loads the
+//! quantised model directly rather than quantising the TFLite file at
+//! start-up: calibration needs float runs over real frames, which belong
+//! off the board, and the loaded format is all integers. Only the operators
+//! the 195 landmark values (`Identity`, 39 × x, y, z, visibility, presence
+//! in crop pixels and logits) and the pose flag (`Identity_1`) need are
+//! kept; the segmentation and heatmap decoders are pruned. Activations are
+//! `i16` (not `i8`) because the regression heads resolve sub-pixel
+//! positions: with 8-bit weights everywhere the landmarks move 2.1 px from
+//! float (`nn_sensitivity` example), so the blocks below 8×8 and the heads
+//! keep 16-bit weights.
+//!
+//! Measured (machine under load average ≈ 13 on 2 cores, so times are
+//! inflated; ratios come from `bench/mediapipe_landmark.sh`):
+//! - arena 1,973,776 bytes; engine heap (arena + weights) 3.8 MB; model file
+//!   1,787,680 bytes (`cargo run --release -p kinogram-sim --example
+//!   landmark_time FRAME 10` prints both);
+//! - int vs float over the 768 frames of the shared clips, letterboxed:
+//!   mean 3.37 px in 256-px crop space, visibility agreement 96.5 %
+//!   (`cargo test --release -p kinogram-sim --test landmark_engine --
+//!   --nocapture`) — short of the 1.5 px / 98 % gate; 1.07 px on held-out
+//!   jumping_jacks_a frames;
+//! - float lite, letterboxed whole frame, PCK@0.2 vs the truth: 0.997
+//!   jumping_jacks_a, 0.725 taiji_hybrik, 0.970 bicep_curl (agreement with
+//!   MediaPipe heavy), 0.392 jhmdb_catch_goalkeeping (accuracy, human
+//!   labels), 0.500 davis_dance-twirl.
+pub mod crop;
+pub mod engine;
+pub mod model;
+pub mod tflite;
+
+/// The vendored lite model, `models/pose_landmark_lite.tflite` (2,819,824
+/// bytes). Compiled in so the board needs no file system to find it and a
+/// build can never run with a mismatched file; its sha256 is checked by a
+/// test.
+pub const LITE_TFLITE: &[u8] = include_bytes!("../../../../models/pose_landmark_lite.tflite");
+
+/// The quantised lite model, `models/pose_landmark_lite.kgq`, made from
+/// [`LITE_TFLITE`] by `cargo run --release -p kinogram-sim --example
+/// quantise_landmark` (see [`model`]). Compiled in like the float file.
+pub const LITE_KGQ: &[u8] = include_bytes!("../../../../models/pose_landmark_lite.kgq");
+
+/// The integer engine of the vendored lite model.
+pub fn lite_engine() -> Result<engine::Engine, LoadError> {
+    let m = model::QModel::from_bytes("models/pose_landmark_lite.kgq", LITE_KGQ)?;
+    Ok(engine::Engine::new(m)?)
+}
+
+/// Why a quantised model did not load.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoadError {
+    /// The bytes are not a quantised model.
+    #[error(transparent)]
+    Format(#[from] model::QModelError),
+    /// The model is inconsistent.
+    #[error(transparent)]
+    Engine(#[from] engine::EngineError),
+}
+
+/// sha256 of [`LITE_TFLITE`], as given in `models/README.md`.
+pub const LITE_SHA256: &str = "f17bfbecadb61c3be1baa8b8d851cc6619c870a87167b32848ad20db306b9d61";
+
+#[cfg(test)]
+mod tests {
+    use super::tflite::{Graph, OpKind};
+    use super::*;
+    use sha2::{Digest, Sha256};
+
+    fn hex(b: &[u8]) -> String {
+        b.iter().map(|v| format!("{v:02x}")).collect()
+    }
+
+    #[test]
+    fn vendored_model_matches_its_sha256() {
+        assert_eq!(LITE_TFLITE.len(), 2_819_824);
+        assert_eq!(hex(&Sha256::digest(LITE_TFLITE)), LITE_SHA256);
+    }
+
+    #[test]
+    fn reader_finds_the_landmark_graph() {
+        let g = Graph::parse("lite", LITE_TFLITE).expect("parse");
+        let lm = g.tensor_named("Identity").expect("landmarks");
+        assert_eq!(g.tensors[lm].shape, [1, 195]);
+        let flag = g.tensor_named("Identity_1").expect("pose flag");
+        assert_eq!(g.tensors[flag].shape, [1, 1]);
+        assert_eq!(g.tensors[g.inputs[0]].shape, [1, 256, 256, 3]);
+        let ops = g.ops_for(&[lm, flag]);
+        assert!(ops.len() < g.ops.len(), "the decoders are pruned");
+        let convs = ops
+            .iter()
+            .filter(|&&i| matches!(g.ops[i].kind, OpKind::Conv2d { .. }))
+            .count();
+        assert!(convs > 30);
+    }
+
+    #[test]
+    fn quantised_model_loads_and_rejects_damage() {
+        let e = lite_engine().expect("vendored quantised model");
+        assert!(e.arena_bytes() > 256 * 256 * 3 * 2);
+        for cut in [0, 10, LITE_KGQ.len() / 2, LITE_KGQ.len() - 1] {
+            let r = model::QModel::from_bytes("m.kgq", &LITE_KGQ[..cut]);
+            assert!(r.is_err(), "cut at {cut}");
+            assert!(r.expect_err("cut").to_string().contains("m.kgq"));
+        }
+        let mut m = model::QModel::from_bytes("m", LITE_KGQ).expect("model");
+        if let Some(model::QOp::Conv(c)) = m.ops.first_mut() {
+            c.bias.pop();
+        }
+        assert!(engine::Engine::new(m).is_err());
+    }
+
+    #[test]
+    fn engine_is_deterministic_and_flat_frames_have_no_person() {
+        let mut e = lite_engine().expect("model");
+        let mut rgb = vec![0u8; 256 * 256 * 3];
+        for (i, v) in rgb.iter_mut().enumerate() {
+            *v = u8::try_from(i * 31 % 253).expect("< 253");
+        }
+        e.run(&rgb);
+        let a: Vec<i32> = e.landmarks().to_vec();
+        e.run(&rgb);
+        assert_eq!(a, e.landmarks());
+        e.run(&vec![128u8; 256 * 256 * 3]);
+        assert!(engine::sigmoid_q15(e.pose_flag()) < 16384);
+    }
+
+    #[test]
+    fn truncated_model_names_file_and_offset() {
+        for cut in [
+            0,
+            7,
+            100,
+            5_000,
+            LITE_TFLITE.len() / 2,
+            LITE_TFLITE.len() - 1,
+        ] {
+            let e = Graph::parse("lite.tflite", &LITE_TFLITE[..cut]).expect_err("truncated");
+            let msg = e.to_string();
+            assert!(msg.contains("lite.tflite"), "{msg}");
+            assert!(msg.contains("byte offset"), "{msg}");
+        }
+    }
+
+    #[test]
+    fn flipped_bytes_never_panic() {
+        // Flip bytes all over the header, vtables and offsets: every result
+        // is either a graph or an error, never a panic.
+        let mut bytes = LITE_TFLITE.to_vec();
+        let mut errors = 0;
+        let mut seed = 0x2545_f491_u32;
+        for _ in 0..400 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            // Most of the structure sits in the first and last few kB.
+            let span = if seed & 1 == 0 { 4096 } else { bytes.len() };
+            let at = (seed as usize >> 1) % span;
+            let at = if seed & 2 == 0 {
+                at
+            } else {
+                bytes.len() - 1 - at
+            };
+            let old = bytes[at];
+            bytes[at] ^= 0xff;
+            if Graph::parse("lite.tflite", &bytes).is_err() {
+                errors += 1;
+            }
+            bytes[at] = old;
+        }
+        assert!(errors > 0, "some flips must be detected");
+        let mut bad = LITE_TFLITE.to_vec();
+        bad[4] = b'X';
+        let e = Graph::parse("x.tflite", &bad).expect_err("identifier");
+        assert_eq!(e.offset, 4);
+    }
+}
