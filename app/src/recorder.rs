@@ -26,12 +26,14 @@
 
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, PixelFormat};
 
-use crate::config::BoardConfig;
+use crate::config::{BoardConfig, Orientation};
+use crate::pipeline::fx::Px;
+use crate::pipeline::thumbs::{ThumbParams, ThumbRing};
 use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
 use crate::pipeline::image::{Downscaler, WorkingFrame};
-use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
+use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector, Pt};
 use crate::pipeline::segment::{SegmentParams, StreamlineTracker};
 use crate::pipeline::store::{FrameInput, FrameStore, StoreLayout};
 
@@ -60,6 +62,9 @@ pub struct Recorder {
     detector: Option<BoxedDetector>,
     parts: FrameParts,
     store: FrameStore,
+    thumbs: ThumbRing,
+    detect_stride: usize,
+    front: bool,
     capacity: Capacity,
 }
 
@@ -126,6 +131,15 @@ impl Recorder {
         let foreground = Foreground::new(w, h, fg_params);
         let fg_frame = ForegroundFrame::new(w, h);
         let scratch_store = FrameStore::new(layout, 0);
+        let thumbs = ThumbRing::new(
+            (w, h),
+            &ThumbParams {
+                budget_bytes: THUMB_BUDGET_BYTES,
+                max_frames,
+                fps_milli: input.fps.millis(),
+                ..ThumbParams::default()
+            },
+        );
         let fixed = 2 * frame_bytes(&current)
             + flow.heap_bytes()
             + field.heap_bytes()
@@ -134,6 +148,7 @@ impl Recorder {
             + fg_frame.mask.len()
             + 2 * fg_frame.g.len()
             + scratch_store.scratch_bytes()
+            + thumbs.heap_bytes()
             + detector.as_ref().map_or(0, |d| d.heap_bytes());
         let per_frame = (layout.frame_bytes() + std::mem::size_of::<[u32; 3]>()) as u64;
         let capacity = budget::plan(board.memory_budget_bytes, fixed as u64, per_frame, by_time)?;
@@ -150,6 +165,9 @@ impl Recorder {
             detector,
             parts: FrameParts::default(),
             store: FrameStore::new(layout, capacity.max_frames),
+            thumbs,
+            detect_stride: usize::try_from(board.landmark.stride.max(1)).unwrap_or(1),
+            front: board.orientation == Orientation::Front,
             capacity,
         })
     }
@@ -184,6 +202,16 @@ impl Recorder {
         &self.store
     }
 
+    /// The colour thumbnails kept on a schedule (ghost poses, §2.3).
+    pub fn thumbs(&self) -> &ThumbRing {
+        &self.thumbs
+    }
+
+    /// Whether the board's camera faces the patient (left/right naming).
+    pub fn faces_patient(&self) -> bool {
+        self.front
+    }
+
     /// The streamline bookkeeping of §2.1.
     pub fn streamlines(&self) -> &StreamlineTracker {
         &self.streamlines
@@ -209,6 +237,7 @@ impl Recorder {
     /// it describes the room, not the clip.
     pub fn reset(&mut self) {
         self.store.clear();
+        self.thumbs.clear();
         self.streamlines.reset();
         if let Some(d) = self.detector.as_mut() {
             d.reset();
@@ -253,15 +282,19 @@ impl Recorder {
                 .expect("both working frames come from the same downscaler");
             self.streamlines.push_field(&self.field);
         }
-        self.parts.clear();
         if let Some(d) = self.detector.as_mut() {
-            let input = DetectorInput {
-                frame: &self.current,
-                foreground: &self.fg_frame,
-                index,
-            };
-            d.detect(&input, &mut self.parts);
+            if index.is_multiple_of(self.detect_stride) || !flowed {
+                let input = DetectorInput {
+                    frame: &self.current,
+                    foreground: &self.fg_frame,
+                    index,
+                };
+                d.detect(&input, &mut self.parts);
+            } else {
+                carry_by_flow(&mut self.parts, &self.field);
+            }
         }
+        self.thumbs.push(index, &self.current);
         self.store.push(&FrameInput {
             timestamp_us: info.timestamp_us,
             flow_from_previous: flowed.then_some(&self.field),
@@ -269,6 +302,28 @@ impl Recorder {
             parts: &self.parts,
         });
         Ok(())
+    }
+}
+
+/// Heap bytes of the thumbnail ring (ghost poses): about 130 thumbnails
+/// of 80×60 RGB.
+pub const THUMB_BUDGET_BYTES: usize = 2 << 20;
+
+/// Moves every candidate's end points by the flow: the detector's answer
+/// carried to the next frame on the frames the board's inference stride
+/// skips.
+fn carry_by_flow(parts: &mut FrameParts, field: &FlowField) {
+    let q4_to_px = |v: i32| Px::from_bits(v.saturating_mul(1 << 12));
+    let moved = |p: Pt| {
+        let (u, v) = field.sample(q4_to_px(p.x), q4_to_px(p.y)).to_bits();
+        // Flow is Q6; Q4 is two bits fewer, rounded.
+        Pt::new(p.x + ((i32::from(u) + 2) >> 2), p.y + ((i32::from(v) + 2) >> 2))
+    };
+    for t in crate::pipeline::parts::PartType::ALL {
+        parts.list_mut(t).map_in_place(|c| {
+            c.proximal = moved(c.proximal);
+            c.distal = moved(c.distal);
+        });
     }
 }
 

@@ -3,7 +3,9 @@
 //! (§2.2.2) and depiction (§2.3). Each field of [`Summary`] is `None` until
 //! its stage exists, so `report.json` leaves it out rather than faking it.
 
+use crate::pipeline::associate::{AssocParams, Associator};
 use crate::pipeline::parts::{FrameParts, FrameTrack, Part, PartType};
+use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
     find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
 };
@@ -52,19 +54,32 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
     rec.streamlines().refine(frames, &params, &mut boundaries);
-    Summary {
+    let mut summary = Summary {
         frames,
         scale: rec.scale(),
         segments: Some(segments_from_boundaries(&boundaries, frames)),
         segmentation_curve: Some(curve),
-        parts: rec
-            .detector_name()
-            .map(|_| rec.store().parts().iter().map(best_candidates).collect()),
-        parts_source: rec
-            .detector_name()
-            .map(|d| format!("{d}: best candidates per frame")),
+        parts: None,
+        parts_source: None,
         physio: None,
+    };
+    if let Some(d) = rec.detector_name() {
+        // §2.2.1: consistent index 1/2 over the clip, from the candidates
+        // and the stored motion.
+        let store = rec.store();
+        let assoc = Associator::new(AssocParams::default(), frames).run(store.parts(), store);
+        let segments = summary.segments.as_deref().unwrap_or(&[]);
+        summary.physio = Some(analyse(
+            &assoc.tracks,
+            segments,
+            rec.input().fps.millis(),
+            rec.faces_patient(),
+            &PhysioParams::default(),
+        ));
+        summary.parts = Some(assoc.tracks);
+        summary.parts_source = Some(format!("{d}: associated over time (§2.2.1)"));
     }
+    summary
 }
 
 /// The parts of one frame from its best candidates alone, before any

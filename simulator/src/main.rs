@@ -8,7 +8,9 @@ use clap::{Args, Parser, Subcommand};
 use kinogram::config::BoardConfig;
 use kinogram_hal::{ErrorKind, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
-use kinogram_sim::run::{parse_fps, run_source, run_source_with, sim_board, RunOptions};
+use kinogram_sim::run::{
+    parse_fps, run_source_with, sim_board, DetectorChoice, RunOptions,
+};
 use kinogram_sim::synth::{parse_exercises, write_clip, SynthOptions};
 use kinogram_sim::y4m::Y4mSource;
 use kinogram_sim::{eval, SimError};
@@ -125,6 +127,10 @@ struct RunArgs {
     /// "time unknown").
     #[arg(long)]
     time: Option<String>,
+    /// Body-part detector: landmark (the integer BlazePose network),
+    /// classical (model-free) or none.
+    #[arg(long, default_value = "landmark")]
+    detector: String,
 }
 
 fn main() -> ExitCode {
@@ -210,6 +216,7 @@ fn run(a: &RunArgs) -> Result<(), SimError> {
     let board = load_board(a.board.as_deref())?;
     let mut src = open_input(&a.input, &a.fps)?;
     let opts = RunOptions {
+        detector: DetectorChoice::parse(&a.detector)?,
         eink: a.eink,
         print: a.print,
         time: a.time.clone(),
@@ -247,7 +254,11 @@ fn demo(out: &Path) -> Result<(), SimError> {
     write_clip(&opts, &clip, &truth, Some(&mask))?;
     let name = clip.display().to_string();
     let mut src = Y4mSource::open(&clip)?;
-    let report = run_source(&mut src, &name, &sim_board(), out, false)?;
+    let opts = RunOptions {
+        detector: DetectorChoice::Landmark,
+        ..RunOptions::default()
+    };
+    let report = run_source_with(&mut src, &name, &sim_board(), out, false, &opts)?;
     let e = eval::eval_files(&out.join("report.json"), &truth)?;
     let eval_path = out.join("eval.json");
     let text = serde_json::to_string_pretty(&e)
@@ -273,7 +284,7 @@ fn demo(out: &Path) -> Result<(), SimError> {
         b.chance_f1
     );
     println!(
-        "  card-NN.png  one card per sub-action, overview.png (no arrows until body parts are tracked)"
+        "  card-NN.png  one card per sub-action, overview.png with arrows from the tracked body parts"
     );
     Ok(())
 }

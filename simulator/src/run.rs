@@ -9,10 +9,14 @@ use std::path::Path;
 use std::time::Instant;
 
 use kinogram::config::BoardConfig;
-use kinogram::recorder::Recorder;
+use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
+use kinogram::pipeline::image::Downscaler;
+use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
+use kinogram::pipeline::segment::SegmentParams;
+use kinogram::recorder::{BoxedDetector, Recorder};
 use kinogram::report::{InputInfo, MemoryJson, Report};
 use kinogram::summarize::summarize;
-use kinogram_hal::{Fps, FrameBuf, FrameSource};
+use kinogram_hal::{Fps, FrameBuf, FrameFormat, FrameSource};
 
 use crate::error::SimError;
 use crate::heap;
@@ -60,9 +64,65 @@ pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
     fps.filter(|f| f.num / f.den <= 240).ok_or_else(bad)
 }
 
+/// Which body-part detector `run` fits to the recorder.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum DetectorChoice {
+    /// None: segmentation and cards without parts (the library default, so
+    /// tests of the other stages stay fast).
+    #[default]
+    None,
+    /// The integer BlazePose landmark network (the CLI default); the
+    /// classical detector takes over when the model cannot be loaded.
+    Landmark,
+    /// The classical, model-free detector.
+    Classical,
+}
+
+impl DetectorChoice {
+    /// Parses `landmark`, `classical` or `none`.
+    pub fn parse(s: &str) -> Result<Self, SimError> {
+        match s {
+            "landmark" => Ok(Self::Landmark),
+            "classical" => Ok(Self::Classical),
+            "none" => Ok(Self::None),
+            _ => Err(SimError::format(
+                "--detector",
+                format!("'{s}': expected landmark, classical or none"),
+            )),
+        }
+    }
+
+    /// The detector for frames of `fmt` on `board`, if any.
+    pub fn build(self, board: &BoardConfig, fmt: FrameFormat) -> Option<BoxedDetector> {
+        let (w, h) = Downscaler::new(
+            fmt.width as usize,
+            fmt.height as usize,
+            board.working.max_width as usize,
+            board.working.max_height as usize,
+        )
+        .working_size();
+        let classical = || -> BoxedDetector {
+            Box::new(ClassicalDetector::new(w, h, ClassicalParams::default()))
+        };
+        match self {
+            Self::None => None,
+            Self::Classical => Some(classical()),
+            Self::Landmark => match LandmarkDetector::new(LandmarkParams::default()) {
+                Ok(d) => Some(Box::new(d)),
+                Err(e) => {
+                    eprintln!("landmark model: {e}; the classical detector takes over");
+                    Some(classical())
+                }
+            },
+        }
+    }
+}
+
 /// What `run` writes besides `report.json` and the colour cards.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct RunOptions {
+    /// The body-part detector.
+    pub detector: DetectorChoice,
     /// Also write the e-ink renderings of every card as PNG.
     pub eink: bool,
     /// Also write the 58 mm print of every card as PNG.
@@ -96,7 +156,9 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
 ) -> Result<Report, SimError> {
     let t0 = Instant::now();
     let fmt = src.format();
-    let mut rec = Recorder::new(board, fmt).map_err(|e| SimError::format(input, e.to_string()))?;
+    let detector = opts.detector.build(board, fmt);
+    let mut rec = Recorder::with_stages(board, fmt, &SegmentParams::default(), detector)
+        .map_err(|e| SimError::format(input, e.to_string()))?;
     let mut frame = FrameBuf::new(fmt);
     while let Some(info) = src.read_frame(&mut frame)? {
         if let Err(full) = rec.push(&frame, info) {
@@ -127,8 +189,6 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
         },
     );
     if let Some(segments) = summary.segments.as_ref() {
-        // Thumbnails are not kept by the recorder yet: ghosts are drawn as
-        // the foreground's outline and the stick figure until they are.
         let input = kinogram::pipeline::depict::DepictInput {
             frames: rec.frames(),
             working: rec.working_size(),
@@ -137,7 +197,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             tracks: summary.parts.as_deref().unwrap_or(&[]),
             points: None,
             motion: Some(rec.store()),
-            thumbs: None,
+            thumbs: Some(rec.thumbs()),
             time: opts.time.as_deref(),
             curve: summary.segmentation_curve.as_deref(),
         };

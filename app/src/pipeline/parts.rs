@@ -260,6 +260,14 @@ impl CandidateList {
         self.len = 0;
     }
 
+    /// Applies `f` to every candidate (order and scores are the caller's
+    /// to keep).
+    pub fn map_in_place(&mut self, f: impl Fn(&mut Candidate)) {
+        for c in &mut self.items[..usize::from(self.len)] {
+            f(c);
+        }
+    }
+
     /// Inserts `c` in score order (ties keep insertion order). When the list
     /// is full, `c` replaces the worst candidate if it scores higher, and is
     /// dropped otherwise. Returns whether it was kept.
