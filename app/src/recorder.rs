@@ -27,15 +27,15 @@
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, PixelFormat};
 
 use crate::config::{BoardConfig, Orientation};
-use crate::pipeline::fx::Px;
-use crate::pipeline::thumbs::{ThumbParams, ThumbRing};
 use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
+use crate::pipeline::fx::Px;
 use crate::pipeline::image::{Downscaler, WorkingFrame};
 use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector, Pt};
 use crate::pipeline::segment::{SegmentParams, StreamlineTracker};
 use crate::pipeline::store::{FrameInput, FrameStore, StoreLayout};
+use crate::pipeline::thumbs::{ThumbParams, ThumbRing};
 
 /// The store is full: the recording must stop here.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -317,7 +317,10 @@ fn carry_by_flow(parts: &mut FrameParts, field: &FlowField) {
     let moved = |p: Pt| {
         let (u, v) = field.sample(q4_to_px(p.x), q4_to_px(p.y)).to_bits();
         // Flow is Q6; Q4 is two bits fewer, rounded.
-        Pt::new(p.x + ((i32::from(u) + 2) >> 2), p.y + ((i32::from(v) + 2) >> 2))
+        Pt::new(
+            p.x + ((i32::from(u) + 2) >> 2),
+            p.y + ((i32::from(v) + 2) >> 2),
+        )
     };
     for t in crate::pipeline::parts::PartType::ALL {
         parts.list_mut(t).map_in_place(|c| {

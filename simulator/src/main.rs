@@ -6,11 +6,10 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use kinogram::config::BoardConfig;
+use kinogram::firmware::present::CardPresenter;
 use kinogram_hal::{ErrorKind, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
-use kinogram_sim::run::{
-    parse_fps, run_source_with, sim_board, DetectorChoice, RunOptions,
-};
+use kinogram_sim::run::{parse_fps, run_source_with, sim_board, DetectorChoice, RunOptions};
 use kinogram_sim::synth::{parse_exercises, write_clip, SynthOptions};
 use kinogram_sim::y4m::Y4mSource;
 use kinogram_sim::{eval, SimError};
@@ -49,6 +48,9 @@ enum Command {
         #[arg(long)]
         bench: Option<usize>,
     },
+    /// Run the whole appliance on simulated devices: the clip as the
+    /// camera, a scripted button, a PNG panel and printer, the archive.
+    Device(DeviceArgs),
     /// Synthesise a short clip, run everything, write ./kinogram-out/.
     Demo {
         /// Output folder.
@@ -105,6 +107,32 @@ struct SynthArgs {
 }
 
 #[derive(Args)]
+struct DeviceArgs {
+    /// Board configuration (default: the built-in sim board).
+    #[arg(long)]
+    board: Option<PathBuf>,
+    /// The camera: a .y4m file, `-` for Y4M on stdin, or a frame folder.
+    #[arg(long)]
+    input: String,
+    /// Frame rate of a frame folder.
+    #[arg(long, default_value = "25")]
+    fps: String,
+    /// Button script, e.g. "press@1.0,press@6.5,press@9,long@12".
+    #[arg(long)]
+    button: String,
+    /// Output folder: display/, prints/, archive/.
+    #[arg(long)]
+    out: PathBuf,
+    /// Wall time of the simulated board's clock (default: not synchronised,
+    /// so cards say "time unknown").
+    #[arg(long)]
+    time: Option<String>,
+    /// Body-part detector: landmark, classical or none.
+    #[arg(long, default_value = "landmark")]
+    detector: String,
+}
+
+#[derive(Args)]
 struct RunArgs {
     /// A .y4m file, `-` for Y4M on stdin, or a folder of PNG/JPEG frames.
     input: String,
@@ -153,6 +181,7 @@ fn main() -> ExitCode {
                 }
             })
         }
+        Command::Device(a) => device(&a),
         Command::Demo { out } => demo(&out),
     };
     match result {
@@ -199,6 +228,32 @@ fn open_input(input: &str, fps: &str) -> Result<Box<dyn FrameSource<Error = SimE
     } else {
         Ok(Box::new(Y4mSource::open(path)?))
     }
+}
+
+fn device(a: &DeviceArgs) -> Result<(), SimError> {
+    let board = load_board(a.board.as_deref())?;
+    let mut src = open_input(&a.input, &a.fps)?;
+    let detector = DetectorChoice::parse(&a.detector)?.build(&board, src.format());
+    let presenter = CardPresenter::new(board.display.port.is_some());
+    let outcome = kinogram_sim::device::run_device(
+        &board,
+        src.as_mut(),
+        &a.button,
+        &a.out,
+        detector,
+        a.time.clone(),
+        presenter,
+    )?;
+    println!(
+        "{}: {} session(s) archived in {}, {} cancelled, {} card(s) printed, {} screen(s) shown",
+        a.input,
+        outcome.archived,
+        a.out.join("archive").display(),
+        outcome.cancelled,
+        outcome.printed,
+        outcome.screens
+    );
+    Ok(())
 }
 
 fn load_board(board: Option<&Path>) -> Result<BoardConfig, SimError> {

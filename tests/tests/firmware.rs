@@ -257,3 +257,43 @@ fn a_dead_display_is_logged_and_recording_goes_on() {
         outcome.log
     );
 }
+
+#[test]
+fn the_real_presenter_archives_cards_prints_and_numbers() {
+    use kinogram::firmware::present::CardPresenter;
+    use kinogram_sim::run::DetectorChoice;
+    let board = sim_board();
+    let cam = scene(2);
+    let detector = DetectorChoice::Classical.build(&board, cam.format());
+    let out = tempfile::tempdir().unwrap();
+    let outcome = run_device(
+        &board,
+        cam,
+        "press@0.3,press@5.0,long@6.0",
+        out.path(),
+        detector,
+        Some("2026-12-13 09:30".into()),
+        CardPresenter::new(false),
+    )
+    .unwrap();
+    assert_eq!(outcome.archived, 1, "{:?}", outcome.log);
+    assert_eq!(outcome.printed, 1);
+    let dir = &outcome.sessions[0].path;
+    assert!(
+        dir.ends_with("session-0001-2026-12-13-09-30"),
+        "{}",
+        dir.display()
+    );
+    let png = std::fs::read(dir.join("card-01.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let pbm = std::fs::read(dir.join("print-01.pbm")).unwrap();
+    assert!(pbm.starts_with(b"P4\n384 "));
+    let csv = std::fs::read_to_string(dir.join("numbers.csv")).unwrap();
+    assert!(csv.starts_with("movement,repetition,side,joint"));
+    let report = report_of(&outcome, 0);
+    assert!(report
+        .parts_source
+        .unwrap()
+        .starts_with("classical: associated"));
+    assert!(report.physio.is_some());
+}

@@ -43,6 +43,7 @@
 
 pub mod archive;
 pub mod gesture;
+pub mod present;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -656,6 +657,10 @@ where
         match serde_json::to_vec_pretty(&report) {
             Ok(b) => files.push(("report.json".to_string(), b)),
             Err(e) => self.log(format!("report: {e}")),
+        }
+        if let Some(p) = &summary.physio {
+            let csv = crate::report::numbers_csv(p, fmt.fps.millis());
+            files.push(("numbers.csv".to_string(), csv.into_bytes()));
         }
         for (i, c) in cards.iter().enumerate() {
             files.push((c.file.clone(), c.png.clone()));
