@@ -15,9 +15,9 @@
 //!   unsure) and 96.5 % visibility agreement. The assertions below are
 //!   regression bounds just above those figures, not the gate.
 //!
-//! `cargo test --release -p kinogram-sim --test landmark_engine -- --nocapture`
+//! `cargo test --release -p kinogram-sim --test landmark_engine -- --ignored --nocapture`
 //! (skips when ../shared/data/real is absent; about 5 minutes, the float
-//! reference is slow).
+//! reference is slow, so CI leaves it out).
 
 mod landmark_util;
 
@@ -29,6 +29,7 @@ use kinogram::pipeline::nn::{lite_engine, LITE_TFLITE};
 use kinogram::pipeline::parts::FrameParts;
 
 #[test]
+#[ignore = "a measurement of about 5 minutes (the float reference is slow): run with --ignored"]
 fn float_reference_and_integer_engine_on_the_shared_clips() {
     let mut net = FloatNet::new("pose_landmark_lite.tflite", LITE_TFLITE).expect("model");
     let mut eng = lite_engine().expect("quantised model");
