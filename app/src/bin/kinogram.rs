@@ -1,9 +1,11 @@
 //! The board binary: `kinogram --board board-configs/X.toml [--check-devices]`.
 //!
-//! It validates the board configuration. Running `kinogram::firmware` on
-//! the real devices (`kinogram::devices`) is not wired yet: without
-//! `--check-devices` the binary says so and exits with status 2 rather than
-//! pretending to run. With `--check-devices` it opens every
+//! It validates the board configuration, opens the real devices
+//! (`kinogram::devices`) and runs the appliance (`kinogram::firmware`) on
+//! them until it is stopped; it tells systemd when it is ready and pings
+//! the watchdog from the loop, so a hung process is restarted. A device
+//! that cannot be opened at start is an error (exit status 1; systemd
+//! tries again). With `--check-devices` it opens every
 //! device the board file names — camera (and reads one frame), button,
 //! LED (one blink), e-paper panel (handshake), printer — prints one line
 //! per device, and exits 0 when all of them work, 1 otherwise: the first
@@ -36,12 +38,140 @@ fn main() -> ExitCode {
     if check {
         return check_devices(&cfg);
     }
+    run_board(&cfg)
+}
+
+#[global_allocator]
+static ALLOC: cap::Cap<std::alloc::System> = cap::Cap::new(std::alloc::System, usize::MAX);
+
+/// The board's clock, LED and watchdog.
+#[cfg(feature = "board")]
+struct BoardPlatform {
+    led: Option<kinogram_hal::linux::gpio::CdevLed>,
+    watchdog: Option<kinogram::devices::Watchdog>,
+    last_ping_us: u64,
+}
+
+#[cfg(feature = "board")]
+impl kinogram::firmware::Platform for BoardPlatform {
+    fn now_us(&self) -> u64 {
+        // CLOCK_MONOTONIC: the clock of the V4L2 frames and the GPIO edges.
+        let t = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
+        u64::try_from(t.tv_sec).unwrap_or(0) * 1_000_000
+            + u64::try_from(t.tv_nsec).unwrap_or(0) / 1000
+    }
+
+    fn sleep_us(&mut self, us: u64) {
+        std::thread::sleep(std::time::Duration::from_micros(us));
+    }
+
+    fn peak_heap_bytes(&self) -> u64 {
+        ALLOC.max_allocated() as u64
+    }
+
+    fn wall_time(&self) -> Option<String> {
+        // A board without a synchronised clock or RTC says "time unknown"
+        // (the station issue adds clock detection).
+        None
+    }
+
+    fn set_recording(&mut self, on: bool) {
+        if let Some(led) = self.led.as_mut() {
+            if let Err(e) = led.set(on) {
+                eprintln!("kinogram: led: {e}");
+            }
+        }
+    }
+
+    fn alive(&mut self) {
+        let Some(w) = self.watchdog.as_ref() else {
+            return;
+        };
+        let now = self.now_us();
+        let every = w.interval().map_or(u64::MAX, |d| d.as_micros() as u64 / 2);
+        if now.saturating_sub(self.last_ping_us) >= every {
+            self.last_ping_us = now;
+            let _ = w.ping();
+        }
+    }
+}
+
+#[cfg(feature = "board")]
+fn run_board(cfg: &BoardConfig) -> ExitCode {
+    use kinogram::devices;
+    use kinogram::firmware::present::CardPresenter;
+    use kinogram::firmware::{Devices, Firmware};
+
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        eprintln!("kinogram: {what}: {e}");
+        ExitCode::from(1)
+    };
+    let camera = match devices::open_camera(cfg) {
+        Ok(c) => c,
+        Err(e) => return fail("camera", &e),
+    };
+    let button = match devices::open_button(cfg) {
+        Ok(Some(b)) => b,
+        Ok(None) => return fail("button", &"the board file names no button line"),
+        Err(e) => return fail("button", &e),
+    };
+    let led = match devices::open_led(cfg) {
+        Ok(l) => l,
+        Err(e) => return fail("led", &e),
+    };
+    let display = match devices::open_panel(cfg) {
+        Ok(Some(d)) => d,
+        Ok(None) => return fail("display", &"the board file names no panel port"),
+        Err(e) => return fail("display", &e),
+    };
+    let printer = match devices::open_printer(cfg) {
+        Ok(p) => p,
+        Err(e) => return fail("printer", &e),
+    };
+    let detector: Option<kinogram::recorder::BoxedDetector> =
+        match kinogram::pipeline::landmark::LandmarkDetector::new(Default::default()) {
+            Ok(d) => Some(Box::new(d)),
+            Err(e) => {
+                eprintln!("kinogram: landmark model: {e}; the classical detector takes over");
+                None
+            }
+        };
+    let watchdog = devices::Watchdog::from_env();
+    let platform = BoardPlatform {
+        led,
+        watchdog,
+        last_ping_us: 0,
+    };
+    let fw = match Firmware::new(
+        cfg,
+        Devices {
+            camera,
+            button,
+            display,
+            printer,
+        },
+        &cfg.storage.folder,
+        detector,
+        platform,
+        CardPresenter::new(true),
+    ) {
+        Ok(fw) => fw,
+        Err(e) => return fail("start", &e),
+    };
+    if let Some(w) = devices::Watchdog::from_env() {
+        let _ = w.ready();
+    }
+    let outcome = fw.run();
     eprintln!(
-        "kinogram: board {:?} configured ({} MiB budget); this binary does not run the firmware on real devices yet \
-         (`--check-devices` tests the hardware)",
-        cfg.name,
-        cfg.memory_budget_bytes >> 20
+        "kinogram: the camera stream ended after {} session(s)",
+        outcome.archived
     );
+    ExitCode::from(1)
+}
+
+#[cfg(not(feature = "board"))]
+fn run_board(_cfg: &BoardConfig) -> ExitCode {
+    eprintln!("kinogram: built without the `board` feature: no device drivers");
     ExitCode::from(2)
 }
 
