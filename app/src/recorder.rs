@@ -305,9 +305,9 @@ impl Recorder {
     }
 }
 
-/// Heap bytes of the thumbnail ring (ghost poses): about 130 thumbnails
+/// Heap bytes of the thumbnail ring (ghost poses): about 65 thumbnails
 /// of 80×60 RGB.
-pub const THUMB_BUDGET_BYTES: usize = 2 << 20;
+pub const THUMB_BUDGET_BYTES: usize = 1 << 20;
 
 /// Moves every candidate's end points by the flow: the detector's answer
 /// carried to the next frame on the frames the board's inference stride

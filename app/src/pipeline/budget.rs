@@ -19,9 +19,11 @@ pub enum BudgetError {
     },
 }
 
-/// Fraction of the budget, in percent, held back for the whole-clip stages,
-/// rendering and the process itself.
-pub const RESERVE_PERCENT: u64 = 50;
+/// Fraction of the budget, in percent, held back for the whole-clip stages
+/// (association, trajectories, physio: a few hundred bytes a frame) and
+/// rendering (an 800×600 RGBA card and its PNG, a few MiB). Checked by
+/// measuring the heap peak of a full 60 s recording (README).
+pub const RESERVE_PERCENT: u64 = 20;
 
 /// What a recording may hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,9 +71,11 @@ mod tests {
         let c = plan(32 << 20, 1 << 20, 10 << 10, 1500).unwrap();
         assert_eq!(c.max_frames, 1500);
         let c = plan(32 << 20, 1 << 20, 100 << 10, 1500).unwrap();
-        assert_eq!(c.max_frames, (16 * 1024 - 1024) / 100);
+        let available = (32u64 << 20) - (32u64 << 20) / 100 * RESERVE_PERCENT;
+        let by_memory = (available - (1 << 20)) / (100 << 10);
+        assert_eq!(c.max_frames as u64, by_memory);
         assert!(matches!(
-            plan(4 << 20, 3 << 20, 1, 10),
+            plan(4 << 20, 7 << 19, 1, 10),
             Err(BudgetError::TooSmall { .. })
         ));
     }
