@@ -218,6 +218,12 @@ fn compare(got: &EinkFrame, want: &EinkFrame, exclude: &[TextBox]) -> (usize, Ve
 /// Checks the glass against `draw_vector` of `list`: primitives within one
 /// pixel, each text's module cells where expected and inked inside.
 fn check_glass(emu: &PanelEmulator, list: &VectorList) {
+    check_glass_within(emu, list, 0, 5);
+}
+
+/// As [`check_glass`], allowing `bad_per_10k` of every 10 000 ink pixels to
+/// differ by more than a pixel and `near_pct` percent within a pixel.
+fn check_glass_within(emu: &PanelEmulator, list: &VectorList, bad_per_10k: usize, near_pct: usize) {
     let glass = emu.glass();
     let want = reference(list);
     let texts: Vec<&Cmd> = list
@@ -264,13 +270,17 @@ fn check_glass(emu: &PanelEmulator, list: &VectorList) {
         .filter(|&(x, y)| want.get(x, y) != Some(Gray::WHITE))
         .count();
     println!("glass vs draw_vector: {differing} of {ink_px} ink pixels differ within 1 px");
+    println!("{} pixels differ by more than 1 px", bad.len());
     assert!(
-        bad.is_empty(),
+        bad.len() * 10_000 <= ink_px * bad_per_10k,
         "{} pixels differ by more than 1 px, e.g. {:?}",
         bad.len(),
         &bad[..bad.len().min(10)]
     );
-    assert!(differing * 20 < ink_px, "{differing} of {ink_px} differ");
+    assert!(
+        differing * 100 < ink_px * near_pct,
+        "{differing} of {ink_px} differ"
+    );
 }
 
 fn small_screen(shift: i32) -> VectorList {
@@ -467,4 +477,60 @@ fn mailbox_runs_the_real_driver() {
     assert!(mb.wait_idle(Duration::from_secs(20)));
     let e = mb.status().last_error.unwrap();
     assert_eq!(e.kind, ErrorKind::Format);
+}
+
+/// A real movement card: depiction (§2.3) of a synthetic clip's true
+/// tracks, laid out for the vector panel.
+fn real_card() -> VectorList {
+    use kinogram::pipeline::depict::{depict, DepictInput, DepictParams};
+    use kinogram::render::{layout::layout, vector::to_vector, Profile, Sheet};
+    use kinogram_sim::cards::{tracks_from_truth, truth_segments};
+    use kinogram_sim::synth::{SynthOptions, SyntheticScene};
+    let scene = SyntheticScene::new(&SynthOptions {
+        reps: 1,
+        ..SynthOptions::default()
+    })
+    .unwrap();
+    let truth = scene.truth();
+    let tracks = tracks_from_truth(truth, 1);
+    let segments = truth_segments(truth);
+    let input = DepictInput {
+        frames: truth.frames,
+        working: (truth.width as usize, truth.height as usize),
+        fps_milli: 25_000,
+        segments: &segments,
+        tracks: &tracks,
+        points: None,
+        motion: None,
+        thumbs: None,
+        time: Some("2026-12-13 09:30"),
+        curve: None,
+    };
+    let cards = depict(&input, &DepictParams::default());
+    let card = cards.iter().max_by_key(|c| c.arrows.len()).unwrap();
+    assert!(!card.arrows.is_empty());
+    to_vector(&layout(Sheet::Card(card), &Profile::vector(), None))
+}
+
+#[test]
+fn a_real_card_reaches_the_glass() {
+    let (emu, mut d) = start("real-card", patient());
+    let list = real_card();
+    d.show(&Screen::Vector(list.clone())).unwrap();
+    assert_eq!(emu.stats().refreshes, 1);
+    assert_eq!(emu.stats().rejected_bytes, 0);
+    // The module and embedded-graphics draw a card's many wide arrow
+    // strokes a little differently (measured on this card: 3 330 of 37 475
+    // ink pixels off by one pixel, 180 by more).
+    check_glass_within(&emu, &list, 60, 12);
+    let stats = d.last_stats();
+    println!(
+        "a real card ({} primitives): {} frames, {} bytes, {:.0} ms on the wire at {} baud",
+        list.cmds.len(),
+        stats.frames,
+        stats.bytes,
+        stats.bytes as f64 * 10.0 / f64::from(DEFAULT_BAUD) * 1000.0,
+        DEFAULT_BAUD
+    );
+    assert!(emu.take_error().is_none());
 }
