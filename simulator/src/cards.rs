@@ -347,3 +347,32 @@ pub fn write_cards_from_truth<S: FrameSource<Error = SimError> + ?Sized>(
     )?;
     Ok(files)
 }
+
+/// A real movement card for tests of the outputs (panel, printer): the
+/// depiction of the default synthetic clip (arm raises, one repetition) from
+/// its true tracks, the sub-action with the most arrows.
+pub fn sample_card(time: Option<&str>) -> Result<Card, SimError> {
+    let scene = SyntheticScene::new(&crate::synth::SynthOptions {
+        reps: 1,
+        ..crate::synth::SynthOptions::default()
+    })?;
+    let truth = scene.truth();
+    let tracks = tracks_from_truth(truth, 1);
+    let segments = truth_segments(truth);
+    let input = DepictInput {
+        frames: truth.frames,
+        working: (truth.width as usize, truth.height as usize),
+        fps_milli: scene.format().fps.millis(),
+        segments: &segments,
+        tracks: &tracks,
+        points: None,
+        motion: None,
+        thumbs: None,
+        time,
+        curve: None,
+    };
+    depict(&input, &DepictParams::default())
+        .into_iter()
+        .max_by_key(|c| c.arrows.len())
+        .ok_or_else(|| SimError::format("synthetic clip", "no card"))
+}

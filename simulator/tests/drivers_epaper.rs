@@ -479,37 +479,12 @@ fn mailbox_runs_the_real_driver() {
     assert_eq!(e.kind, ErrorKind::Format);
 }
 
-/// A real movement card: depiction (§2.3) of a synthetic clip's true
-/// tracks, laid out for the vector panel.
+/// A real movement card laid out for the vector panel.
 fn real_card() -> VectorList {
-    use kinogram::pipeline::depict::{depict, DepictInput, DepictParams};
     use kinogram::render::{layout::layout, vector::to_vector, Profile, Sheet};
-    use kinogram_sim::cards::{tracks_from_truth, truth_segments};
-    use kinogram_sim::synth::{SynthOptions, SyntheticScene};
-    let scene = SyntheticScene::new(&SynthOptions {
-        reps: 1,
-        ..SynthOptions::default()
-    })
-    .unwrap();
-    let truth = scene.truth();
-    let tracks = tracks_from_truth(truth, 1);
-    let segments = truth_segments(truth);
-    let input = DepictInput {
-        frames: truth.frames,
-        working: (truth.width as usize, truth.height as usize),
-        fps_milli: 25_000,
-        segments: &segments,
-        tracks: &tracks,
-        points: None,
-        motion: None,
-        thumbs: None,
-        time: Some("2026-12-13 09:30"),
-        curve: None,
-    };
-    let cards = depict(&input, &DepictParams::default());
-    let card = cards.iter().max_by_key(|c| c.arrows.len()).unwrap();
+    let card = kinogram_sim::cards::sample_card(Some("2026-12-13 09:30")).unwrap();
     assert!(!card.arrows.is_empty());
-    to_vector(&layout(Sheet::Card(card), &Profile::vector(), None))
+    to_vector(&layout(Sheet::Card(&card), &Profile::vector(), None))
 }
 
 #[test]

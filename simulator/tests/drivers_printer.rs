@@ -166,33 +166,13 @@ fn closed_port_is_disconnected() {
 
 #[test]
 fn a_real_card_prints_bit_for_bit() {
-    use kinogram::pipeline::depict::{depict, DepictInput, DepictParams};
     use kinogram::render::{dither::print_raster, layout::layout, Profile, Sheet};
-    use kinogram_sim::cards::{tracks_from_truth, truth_segments};
-    use kinogram_sim::synth::{SynthOptions, SyntheticScene};
-    let scene = SyntheticScene::new(&SynthOptions {
-        reps: 1,
-        ..SynthOptions::default()
-    })
+    let card = kinogram_sim::cards::sample_card(None).unwrap();
+    let r = print_raster(
+        &layout(Sheet::Card(&card), &Profile::print(384), None),
+        None,
+    )
     .unwrap();
-    let truth = scene.truth();
-    let tracks = tracks_from_truth(truth, 1);
-    let segments = truth_segments(truth);
-    let input = DepictInput {
-        frames: truth.frames,
-        working: (truth.width as usize, truth.height as usize),
-        fps_milli: 25_000,
-        segments: &segments,
-        tracks: &tracks,
-        points: None,
-        motion: None,
-        thumbs: None,
-        time: None,
-        curve: None,
-    };
-    let cards = depict(&input, &DepictParams::default());
-    let card = cards.iter().max_by_key(|c| c.arrows.len()).unwrap();
-    let r = print_raster(&layout(Sheet::Card(card), &Profile::print(384), None), None).unwrap();
     let (emu, mut p) = start("real-card");
     p.print(&r).unwrap();
     assert!(emu.wait_prints(1, LONG));
