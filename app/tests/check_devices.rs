@@ -56,13 +56,12 @@ fn sim_board_has_no_real_devices() {
 }
 
 #[test]
-fn plain_run_and_bad_input_exit_2() {
+fn a_run_without_devices_fails_and_bad_input_exits_2() {
+    // The sim board names no real camera: the firmware cannot start (exit
+    // 1, so systemd would try again) and says which device failed.
     let (code, _, err) = kinogram(&["--board", "board-configs/sim.toml"]);
-    assert_eq!(code, 2);
-    assert!(
-        err.contains("does not run the firmware on real devices yet"),
-        "{err}"
-    );
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("kinogram: camera"), "{err}");
     let (code, _, err) = kinogram(&["--board"]);
     assert_eq!(code, 2);
     assert!(err.starts_with("usage:"), "{err}");
