@@ -1,7 +1,6 @@
 //! The per-frame loop does not allocate, with either detector or none:
-//! every buffer is sized in
-//! `Recorder::new`. (A test binary of its own, so no other test allocates
-//! while the counter is read.)
+//! every buffer is sized in `Recorder::with_stages`. (A test binary of its
+//! own, so no other test allocates while the counter is read.)
 
 // Helpers outside #[test] functions may unwrap too.
 #![allow(clippy::unwrap_used)]
