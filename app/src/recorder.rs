@@ -130,7 +130,6 @@ impl Recorder {
         );
         let foreground = Foreground::new(w, h, fg_params);
         let fg_frame = ForegroundFrame::new(w, h);
-        let scratch_store = FrameStore::new(layout, 0);
         let thumbs = ThumbRing::new(
             (w, h),
             &ThumbParams {
@@ -147,7 +146,7 @@ impl Recorder {
             + foreground.heap_bytes()
             + fg_frame.mask.len()
             + 2 * fg_frame.g.len()
-            + scratch_store.scratch_bytes()
+            + layout.scratch_bytes()
             + thumbs.heap_bytes()
             + detector.as_ref().map_or(0, |d| d.heap_bytes());
         let per_frame = (layout.frame_bytes() + std::mem::size_of::<[u32; 3]>()) as u64;

@@ -128,6 +128,16 @@ impl PhysioJson {
     }
 }
 
+/// The side name of slot `k` of `joint`: the patient's or A/B, `both` for
+/// the trunk.
+fn side_label(joint: Joint, sides: Sides, k: usize) -> &'static str {
+    if joint.is_paired() {
+        sides.name(k)
+    } else {
+        "both"
+    }
+}
+
 /// The angles of a ROM table, by joint name and side name.
 fn rom_json(
     rom: &[[Option<Range>; 2]; 10],
@@ -142,11 +152,7 @@ fn rom_json(
         let mut per_side = BTreeMap::new();
         for (k, r) in rom[j].iter().enumerate() {
             if let Some(r) = r {
-                let side = if joint.is_paired() {
-                    sides.name(k)
-                } else {
-                    "both"
-                };
+                let side = side_label(*joint, sides, k);
                 per_side.insert(
                     side.to_string(),
                     RomJson {
@@ -178,11 +184,7 @@ pub fn numbers_csv(p: &Physio, fps_milli: u64) -> String {
                 }
                 for (k, r) in rep.rom[j].iter().enumerate() {
                     let Some(r) = r else { continue };
-                    let side = if joint.is_paired() {
-                        p.sides.name(k)
-                    } else {
-                        "both"
-                    };
+                    let side = side_label(*joint, p.sides, k);
                     out.push_str(&format!(
                         "{},{},{},{},{:.1},{:.1},{:.1},{:.2}\n",
                         m.joint.movement(),

@@ -4,7 +4,7 @@
 //! its stage exists, so `report.json` leaves it out rather than faking it.
 
 use crate::pipeline::associate::{AssocParams, Associator};
-use crate::pipeline::parts::{FrameParts, FrameTrack, Part, PartType};
+use crate::pipeline::parts::FrameTrack;
 use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
     find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
@@ -80,25 +80,4 @@ pub fn summarize(rec: &Recorder) -> Summary {
         summary.parts_source = Some(format!("{d}: associated over time (§2.2.1)"));
     }
     summary
-}
-
-/// The parts of one frame from its best candidates alone, before any
-/// association over time: the best of each unpaired type, the two best of
-/// each limb pair with index 1 the one whose midpoint lies further left in
-/// the image (so sides may swap from frame to frame).
-pub fn best_candidates(f: &FrameParts) -> FrameTrack {
-    let mut out: FrameTrack = [None; 10];
-    for t in PartType::ALL {
-        let c = f.of(t);
-        if !t.is_paired() {
-            out[Part::of(t, 0).index()] = c.first().map(|c| (c.proximal, c.distal));
-            continue;
-        }
-        let mut two: Vec<_> = c.iter().take(2).collect();
-        two.sort_by_key(|c| c.proximal.x + c.distal.x);
-        for (slot, c) in two.into_iter().enumerate() {
-            out[Part::of(t, slot).index()] = Some((c.proximal, c.distal));
-        }
-    }
-    out
 }

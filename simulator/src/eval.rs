@@ -657,25 +657,24 @@ mod tests {
     }
 
     fn empty_report(t: &Truth) -> Report {
-        Report {
-            kinogram_report: 1,
-            input: InputInfo {
-                width: t.width,
-                height: t.height,
-                fps: t.fps,
-                frames: t.frames,
-            },
-            segments: None,
-            segmentation_curve: None,
-            parts: None,
-            parts_source: None,
-            cards: None,
-            physio: None,
-            timing_ms: BTreeMap::new(),
-            memory: MemoryJson {
-                peak_heap_bytes: 0,
-                budget_bytes: 0,
-            },
+        {
+            let mut r = Report::new(
+                InputInfo {
+                    width: t.width,
+                    height: t.height,
+                    fps: t.fps,
+                    frames: t.frames,
+                },
+                &kinogram::summarize::Summary::default(),
+                MemoryJson {
+                    peak_heap_bytes: 0,
+                    budget_bytes: 0,
+                },
+            );
+            r.parts = None;
+            r.parts_source = None;
+            r.timing_ms = BTreeMap::new();
+            r
         }
     }
 

@@ -122,25 +122,24 @@ fn parts_json(frames: &[FrameParts]) -> BTreeMap<String, Vec<Option<[f64; 4]>>> 
 }
 
 fn score(frames: &[FrameParts], truth: &Truth) -> PoseEval {
-    let report = Report {
-        kinogram_report: 1,
-        input: InputInfo {
-            width: truth.width,
-            height: truth.height,
-            fps: truth.fps,
-            frames: frames.len(),
-        },
-        segments: None,
-        segmentation_curve: None,
-        parts: Some(parts_json(frames)),
-        parts_source: Some("classical".into()),
-        cards: None,
-        physio: None,
-        timing_ms: BTreeMap::new(),
-        memory: MemoryJson {
-            peak_heap_bytes: 0,
-            budget_bytes: 0,
-        },
+    let report = {
+        let mut r = Report::new(
+            InputInfo {
+                width: truth.width,
+                height: truth.height,
+                fps: truth.fps,
+                frames: frames.len(),
+            },
+            &kinogram::summarize::Summary::default(),
+            MemoryJson {
+                peak_heap_bytes: 0,
+                budget_bytes: 0,
+            },
+        );
+        r.parts = Some(parts_json(frames));
+        r.parts_source = Some("classical".into());
+        r.timing_ms = BTreeMap::new();
+        r
     };
     evaluate(&report, truth).expect("evaluate").pose
 }

@@ -10,8 +10,6 @@
 
 #![allow(clippy::unwrap_used, clippy::float_arithmetic)]
 
-use std::collections::BTreeMap;
-
 use kinogram::pipeline::associate::{AssocParams, Associator};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, SideHint};
@@ -223,34 +221,25 @@ impl ClipMotion for SkeletonMotion {
 }
 
 fn report(truth: &Truth, tracks: &[FrameTrack]) -> Report {
-    let mut parts = BTreeMap::new();
-    for p in Part::ALL {
-        let track: Vec<Option<[f64; 4]>> = tracks
-            .iter()
-            .map(|tr| tr[p.index()].map(|(a, b)| [a.x, a.y, b.x, b.y].map(|v| f64::from(v) / 16.0)))
-            .collect();
-        parts.insert(p.name().to_string(), track);
-    }
-    Report {
-        kinogram_report: 1,
-        input: InputInfo {
+    let summary = kinogram::summarize::Summary {
+        frames: truth.frames,
+        scale: 1,
+        parts: Some(tracks.to_vec()),
+        ..Default::default()
+    };
+    Report::new(
+        InputInfo {
             width: truth.width,
             height: truth.height,
             fps: truth.fps,
             frames: truth.frames,
         },
-        segments: None,
-        segmentation_curve: None,
-        parts: Some(parts),
-        parts_source: None,
-        cards: None,
-        physio: None,
-        timing_ms: BTreeMap::new(),
-        memory: MemoryJson {
+        &summary,
+        MemoryJson {
             peak_heap_bytes: 0,
             budget_bytes: 0,
         },
-    }
+    )
 }
 
 /// The raw detections: per type the best one or two candidates, by score.

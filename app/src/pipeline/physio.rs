@@ -443,6 +443,12 @@ fn range_of(x: &[Option<Deci>]) -> Option<Range> {
     Some(Range { min, max })
 }
 
+/// `⌊√v⌋` of a squared length (0 for negative `v`).
+fn root(v: i64) -> i64 {
+    let r = crate::pipeline::segment::isqrt_u64(u64::try_from(v).unwrap_or(0));
+    i64::try_from(r).unwrap_or(i64::MAX)
+}
+
 /// Every angle signal of the clip, median-filtered, plus the pelvis height:
 /// `[joint][slot][frame]`.
 fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
@@ -453,11 +459,7 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
     let mut lengths: Vec<i64> = tracks.iter().filter_map(torso).collect();
     lengths.sort_unstable();
     if let Some(&l2) = lengths.get(lengths.len() / 2) {
-        let len = i64::try_from(crate::pipeline::segment::isqrt_u64(
-            u64::try_from(l2).unwrap_or(1),
-        ))
-        .unwrap_or(1)
-        .max(1);
+        let len = root(l2).max(1);
         let ys: Vec<Option<i64>> = tracks
             .iter()
             .map(|f| f[Part::Torso.index()].map(|(_, p)| i64::from(p.y)))
@@ -477,14 +479,7 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
     ];
     for (i, pair) in limbs.iter().enumerate() {
         for (k, part) in pair.iter().enumerate() {
-            let len = |f: &FrameTrack| {
-                f[part.index()].map(|(a, b)| {
-                    i64::try_from(crate::pipeline::segment::isqrt_u64(
-                        u64::try_from(a.dist2(b)).unwrap_or(0),
-                    ))
-                    .unwrap_or(0)
-                })
-            };
+            let len = |f: &FrameTrack| f[part.index()].map(|(a, b)| root(a.dist2(b)));
             let mut all: Vec<i64> = tracks.iter().filter_map(len).collect();
             if all.is_empty() {
                 continue;
@@ -494,10 +489,7 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
             for (a, f) in angles.iter_mut().zip(tracks) {
                 a[6 + i][k] = len(f).and_then(|l| {
                     let l = l.min(full);
-                    let across = i64::try_from(crate::pipeline::segment::isqrt_u64(
-                        u64::try_from(full * full - l * l).unwrap_or(0),
-                    ))
-                    .unwrap_or(0);
+                    let across = root(full * full - l * l);
                     angle_between((l, 0), (l, across))
                 });
             }

@@ -77,6 +77,12 @@ impl StoreLayout {
         }
     }
 
+    /// Heap bytes of a store's fixed scratch for rebuilding `g` (a
+    /// half-resolution mask, distance and blur plane).
+    pub fn scratch_bytes(&self) -> usize {
+        5 * self.width.div_ceil(2) * self.height.div_ceil(2)
+    }
+
     /// Flow nodes per frame.
     pub fn flow_nodes(&self) -> usize {
         self.flow_cols * self.flow_rows
@@ -159,8 +165,7 @@ impl FrameStore {
 
     /// Heap bytes of the fixed scratch (not per frame).
     pub fn scratch_bytes(&self) -> usize {
-        let half = self.layout.width.div_ceil(2) * self.layout.height.div_ceil(2);
-        5 * half
+        self.layout.scratch_bytes()
     }
 
     /// The layout.

@@ -94,25 +94,24 @@ pub fn to_report(w: usize, h: usize, fps: f64, track: &[FrameParts]) -> Report {
             }
         }
     }
-    Report {
-        kinogram_report: kinogram::report::REPORT_VERSION,
-        input: InputInfo {
-            width: u32::try_from(w).expect("w"),
-            height: u32::try_from(h).expect("h"),
-            fps,
-            frames: track.len(),
-        },
-        segments: None,
-        segmentation_curve: None,
-        parts: Some(parts),
-        parts_source: Some("landmark".into()),
-        cards: None,
-        physio: None,
-        timing_ms: BTreeMap::from([("total".to_string(), 0.0)]),
-        memory: MemoryJson {
-            peak_heap_bytes: 0,
-            budget_bytes: 0,
-        },
+    {
+        let mut r = Report::new(
+            InputInfo {
+                width: u32::try_from(w).expect("w"),
+                height: u32::try_from(h).expect("h"),
+                fps,
+                frames: track.len(),
+            },
+            &kinogram::summarize::Summary::default(),
+            MemoryJson {
+                peak_heap_bytes: 0,
+                budget_bytes: 0,
+            },
+        );
+        r.parts = Some(parts);
+        r.parts_source = Some("landmark".into());
+        r.timing_ms = BTreeMap::from([("total".to_string(), 0.0)]);
+        r
     }
 }
 
