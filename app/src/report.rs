@@ -219,6 +219,10 @@ pub struct Report {
     pub kinogram_report: u32,
     /// The input.
     pub input: InputInfo,
+    /// The session's pseudonymous patient code (from the QR card shown at
+    /// the start), never a name; absent when none was shown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub patient: Option<String>,
     /// Sub-actions covering every frame in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segments: Option<Vec<SegmentJson>>,
@@ -249,6 +253,7 @@ impl Report {
         Self {
             kinogram_report: REPORT_VERSION,
             input,
+            patient: None,
             segments: summary.segments.as_ref().map(|s| {
                 s.iter()
                     .map(|g| SegmentJson {

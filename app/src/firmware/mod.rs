@@ -146,6 +146,8 @@ pub struct SessionView<'a> {
     pub report: &'a Report,
     /// The recording's wall time, when known.
     pub time: Option<&'a str>,
+    /// The session's patient code, when one was shown.
+    pub patient: Option<&'a str>,
     /// The panel's size.
     pub display: Size,
     /// The printer's width in dots, if there is a printer.
@@ -636,6 +638,7 @@ where
             summary: &summary,
             report: &report,
             time: time.as_deref(),
+            patient: report.patient.as_deref(),
             display: self.display_size,
             printer_width: self.printer.as_ref().map(|p| p.width_dots()),
         };
