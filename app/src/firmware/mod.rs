@@ -100,6 +100,13 @@ pub enum Status {
     Ready {
         /// The longest recording the memory budget allows, seconds.
         max_recording_s: u64,
+        /// The patient code read from the card shown, if any.
+        patient: Option<String>,
+        /// Framing advice ("step back", "all in view"), when a person is
+        /// in view.
+        framing: Option<String>,
+        /// A one-line note (a card that was not recognised).
+        note: Option<String>,
     },
     /// Recording.
     Recording {
@@ -331,13 +338,21 @@ where
         self.recorder.capacity().max_frames as u64 * 1000 / fps
     }
 
+    /// The Ready screen's content now.
+    fn ready_status(&self) -> Status {
+        Status::Ready {
+            max_recording_s: self.max_recording_s(),
+            patient: None,
+            framing: None,
+            note: None,
+        }
+    }
+
     /// Runs until the frame source ends (a simulated clip) and the button
     /// has been quiet for [`QUIET_EXIT_US`]; on a board the camera never
     /// ends, so this never returns.
     pub fn run(mut self) -> Outcome {
-        self.show_status(&Status::Ready {
-            max_recording_s: self.max_recording_s(),
-        });
+        self.show_status(&self.ready_status());
         loop {
             self.platform.alive();
             self.poll_button();
@@ -456,9 +471,7 @@ where
                 "check the cable; the device retries on its own",
             );
         } else {
-            self.show_status(&Status::Ready {
-                max_recording_s: self.max_recording_s(),
-            });
+            self.show_status(&self.ready_status());
         }
     }
 

@@ -69,8 +69,19 @@ impl Presenter for CardPresenter {
             Status::Message { title, detail } => StatusKind::Error(format!("{title}: {detail}")),
         };
         let mut s = StatusScreen::new(kind);
-        if let Status::Ready { max_recording_s } = status {
+        if let Status::Ready {
+            max_recording_s,
+            patient,
+            framing,
+            note,
+        } = status
+        {
             s.lines.push(format!("records up to {max_recording_s} s"));
+            if let Some(p) = patient {
+                s.lines.push(format!("patient {p}"));
+            }
+            s.lines.extend(framing.iter().cloned());
+            s.lines.extend(note.iter().cloned());
         }
         self.screen(Sheet::Status(&s), size, None)
     }
