@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::pipeline::parts::{FrameTrack, Part, COORD_ONE};
 use crate::pipeline::physio::{Joint, Physio, Range, Sides};
 use crate::pipeline::segment::ANGLE_ONE;
+use crate::pipeline::trajectory::ClipPoints;
 use crate::summarize::Summary;
 
 /// Version written in `kinogram_report`.
@@ -235,6 +236,10 @@ pub struct Report {
     /// Which stage produced `parts` (detector and whether associated).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parts_source: Option<String>,
+    /// Point trajectories (§2.2.2), written with `kinogram-sim run
+    /// --tracks`: one block per sub-action.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracks: Option<Vec<TrackBlockJson>>,
     /// The cards.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cards: Option<Vec<CardJson>>,
@@ -269,11 +274,59 @@ impl Report {
             }),
             parts: summary.parts.as_ref().map(|p| parts_json(p, summary.scale)),
             parts_source: summary.parts_source.clone(),
+            tracks: None,
             cards: None,
             physio: summary.physio.as_ref().map(PhysioJson::new),
             timing_ms: BTreeMap::new(),
             memory,
         }
+    }
+}
+
+/// The point trajectories of one sub-action.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackBlockJson {
+    /// First frame of the sub-action.
+    pub start: usize,
+    /// Frames in it.
+    pub frames: usize,
+    /// Its points.
+    pub points: Vec<PointTrackJson>,
+}
+
+/// One point's trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointTrackJson {
+    /// The part it lies on.
+    pub part: String,
+    /// `[x, y]` in input pixels per frame from the block's start, `null`
+    /// where the point is not tracked.
+    pub xy: Vec<Option<[f64; 2]>>,
+}
+
+impl TrackBlockJson {
+    /// The report's `tracks` from the summary's point trajectories.
+    pub fn all(points: &ClipPoints, scale: usize) -> Vec<Self> {
+        points
+            .blocks()
+            .iter()
+            .map(|b| Self {
+                start: b.start,
+                frames: b.len,
+                points: b
+                    .trajectories
+                    .iter()
+                    .map(|t| PointTrackJson {
+                        part: t.seed.part.name().to_string(),
+                        xy: t
+                            .points
+                            .iter()
+                            .map(|p| p.map(|p| [to_input(p.x, scale), to_input(p.y, scale)]))
+                            .collect(),
+                    })
+                    .collect(),
+            })
+            .collect()
     }
 }
 
@@ -284,8 +337,9 @@ fn to_input(q4: i32, scale: usize) -> f64 {
     k * f64::from(q4) / f64::from(COORD_ONE) + (k - 1.0) / 2.0
 }
 
-/// `parts` of the report from per-frame tracks.
-fn parts_json(tracks: &[FrameTrack], scale: usize) -> BTreeMap<String, Vec<Option<[f64; 4]>>> {
+/// `parts` of the report from per-frame tracks (working pixels, Q4) at
+/// `scale` input pixels per working pixel.
+pub fn parts_json(tracks: &[FrameTrack], scale: usize) -> BTreeMap<String, Vec<Option<[f64; 4]>>> {
     Part::ALL
         .iter()
         .map(|p| {

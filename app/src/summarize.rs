@@ -9,6 +9,7 @@ use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
     find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
 };
+use crate::pipeline::trajectory::{ClipPoints, TrajParams};
 use crate::recorder::Recorder;
 
 /// A half-open range of frames `[start, end)`.
@@ -37,10 +38,18 @@ pub struct Summary {
     /// Which stage produced [`Self::parts`], e.g. `"classical: best
     /// candidates"`.
     pub parts_source: Option<String>,
+    /// Point trajectories on the parts, one block per sub-action (§2.2.2),
+    /// which the cards' arrows and particles are drawn from.
+    pub points: Option<ClipPoints>,
     /// The physio numbers, from associated tracks only (best candidates
     /// swap sides from frame to frame).
     pub physio: Option<crate::pipeline::physio::Physio>,
 }
+
+/// Points tracked per part and sub-action for the cards (§2.2.2's
+/// clusters): enough for a stable mean, few enough that a 60 s clip keeps
+/// 1.3 MB of them (12 B per point and frame).
+pub const POINTS_PER_PART: usize = 6;
 
 /// Runs every whole-clip stage that is built over `rec`'s per-frame state.
 pub fn summarize(rec: &Recorder) -> Summary {
@@ -61,6 +70,7 @@ pub fn summarize(rec: &Recorder) -> Summary {
         segmentation_curve: Some(curve),
         parts: None,
         parts_source: None,
+        points: None,
         physio: None,
     };
     if let Some(d) = rec.detector_name() {
@@ -75,6 +85,15 @@ pub fn summarize(rec: &Recorder) -> Summary {
             rec.input().fps.millis(),
             rec.faces_patient(),
             &PhysioParams::default(),
+        ));
+        // §2.2.2: point trajectories per sub-action for the arrows.
+        let ranges: Vec<_> = segments.iter().map(|g| g.start..g.end).collect();
+        summary.points = Some(ClipPoints::track(
+            &assoc.tracks,
+            store,
+            &ranges,
+            POINTS_PER_PART,
+            TrajParams::default(),
         ));
         summary.parts = Some(assoc.tracks);
         summary.parts_source = Some(format!("{d}: associated over time (§2.2.1)"));

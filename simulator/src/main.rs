@@ -151,6 +151,10 @@ struct RunArgs {
     /// Also write the 58 mm thermal prints of the cards as PNG.
     #[arg(long)]
     print: bool,
+    /// Write the point trajectories under `tracks` and `parts` refined by
+    /// the trajectories of each part's end points.
+    #[arg(long)]
+    tracks: bool,
     /// Date and time of the recording for the card headers (default:
     /// "time unknown").
     #[arg(long)]
@@ -275,6 +279,7 @@ fn run(a: &RunArgs) -> Result<(), SimError> {
         eink: a.eink,
         print: a.print,
         time: a.time.clone(),
+        tracks: a.tracks,
     };
     let report = run_source_with(src.as_mut(), &a.input, &board, &a.out, true, &opts)?;
     let segments = report.segments.as_ref().map_or(0, Vec::len);

@@ -129,6 +129,9 @@ pub struct RunOptions {
     pub print: bool,
     /// The recording's date and time for the card headers (`--time`).
     pub time: Option<String>,
+    /// Write the point trajectories under `tracks` and `parts` refined by
+    /// the trajectories of each part's end points (`--tracks`, §2.2.2).
+    pub tracks: bool,
 }
 
 /// [`run_source_with`] with the default [`RunOptions`].
@@ -188,6 +191,21 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             budget_bytes: board.memory_budget_bytes,
         },
     );
+    if opts.tracks {
+        if let (Some(parts), Some(points)) = (summary.parts.as_ref(), summary.points.as_ref()) {
+            let refined = kinogram::pipeline::trajectory::refine_parts(
+                parts,
+                rec.store(),
+                kinogram::pipeline::trajectory::TrajParams::default(),
+            );
+            report.parts = Some(kinogram::report::parts_json(&refined, summary.scale));
+            report.parts_source = summary
+                .parts_source
+                .as_ref()
+                .map(|s| format!("{s}, refined by end-point trajectories (§2.2.2)"));
+            report.tracks = Some(kinogram::report::TrackBlockJson::all(points, summary.scale));
+        }
+    }
     if let Some(segments) = summary.segments.as_ref() {
         let input = kinogram::pipeline::depict::DepictInput {
             frames: rec.frames(),
@@ -195,7 +213,10 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             fps_milli: fmt.fps.millis(),
             segments,
             tracks: summary.parts.as_deref().unwrap_or(&[]),
-            points: None,
+            points: summary
+                .points
+                .as_ref()
+                .map(|p| p as &dyn kinogram::pipeline::depict::PartPoints),
             motion: Some(rec.store()),
             thumbs: Some(rec.thumbs()),
             time: opts.time.as_deref(),

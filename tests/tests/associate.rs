@@ -387,6 +387,7 @@ fn calibrate_on_seed_1() {
             miss: w[5],
             norm_cap: w[6],
             gap: w[7],
+            ..AssocParams::default()
         };
     }
     let (mut sum, mut raw_sum, mut worst) = (0.0, 0.0, 0.0f64);

@@ -96,7 +96,11 @@ impl Presenter for CardPresenter {
             fps_milli: rec.input().fps.millis(),
             segments,
             tracks: v.summary.parts.as_deref().unwrap_or(&[]),
-            points: None,
+            points: v
+                .summary
+                .points
+                .as_ref()
+                .map(|p| p as &dyn crate::pipeline::depict::PartPoints),
             motion: Some(rec.store()),
             thumbs: Some(rec.thumbs()),
             time: v.time,

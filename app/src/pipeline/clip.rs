@@ -29,3 +29,52 @@ pub trait ClipMotion {
     /// Whether working pixel `(x, y)` of frame `t` is on the person.
     fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool;
 }
+
+/// Frames `start..start + len` of a clip, seen as a clip of their own
+/// (frame 0 of the window is frame `start` of the clip): what the
+/// per-sub-action stages read.
+#[derive(Debug, Clone, Copy)]
+pub struct ClipWindow<'a, M: ClipMotion + ?Sized> {
+    clip: &'a M,
+    start: usize,
+    len: usize,
+}
+
+impl<'a, M: ClipMotion + ?Sized> ClipWindow<'a, M> {
+    /// The window `start..start + len` of `clip`, clamped to the clip.
+    pub fn new(clip: &'a M, start: usize, len: usize) -> Self {
+        let start = start.min(clip.frames());
+        let len = len.min(clip.frames() - start);
+        Self { clip, start, len }
+    }
+}
+
+impl<M: ClipMotion + ?Sized> ClipMotion for ClipWindow<'_, M> {
+    fn frames(&self) -> usize {
+        self.len
+    }
+
+    fn size(&self) -> (usize, usize) {
+        self.clip.size()
+    }
+
+    fn flow(&self, t: usize, p: Pt) -> Pt {
+        // The window's last frame has no successor inside it.
+        if t + 1 >= self.len {
+            return Pt::new(0, 0);
+        }
+        self.clip.flow(self.start + t, p)
+    }
+
+    fn g_plane(&self, t: usize, out: &mut [u16]) {
+        if t < self.len {
+            self.clip.g_plane(self.start + t, out);
+        } else {
+            out.fill(super::background::G_EMPTY);
+        }
+    }
+
+    fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool {
+        t < self.len && self.clip.is_foreground(self.start + t, x, y)
+    }
+}

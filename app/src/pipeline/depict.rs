@@ -44,9 +44,14 @@
 //! the points present; the polynomial is fitted to the mean trajectory
 //! reduced to at most [`FIT_BINS`] bin means (an integer least-squares fit
 //! that cannot overflow i128); a part seen in fewer than half of the
-//! sub-action's frames gets no arrow. Until the point trajectories of
-//! §2.2.2 are wired, [`SegmentSamples`] stands in for them: points sampled
-//! evenly along each part's tracked segment.
+//! sub-action's frames gets no arrow. The points are §2.2.2's trajectories
+//! when the caller has them ([`crate::pipeline::trajectory::ClipPoints`],
+//! what `summarize` hands over); without them [`SegmentSamples`] stands in:
+//! points sampled evenly along each part's tracked segment. Through the
+//! whole pipeline (landmark detector, 24 synthetic clips) the trajectories
+//! draw 67 arrows on parts that did not move against the stand-in's 119,
+//! at 85.0 % against 86.5 % of arrows within 30° (`cargo test --release -p
+//! kinogram-tests --test depict_pipeline -- --ignored --nocapture`).
 //!
 //! Everything is integer: coordinates are Q4 working pixels
 //! ([`super::parts::COORD_ONE`]), speeds Q4 working pixels per second, so

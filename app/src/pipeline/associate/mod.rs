@@ -34,6 +34,7 @@
 //!
 //! U_m(l, c)   = miss                                   if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
+//!               + w_hint · [side(c) is the other limb's side]
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
 //! P_m(i, ∅) = P_m(∅, j) = gap,   P_m(∅, ∅) = 0
 //! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j),   0 if one is missing
@@ -51,6 +52,15 @@
 //! in the paper, whose detector gives exactly two unscored candidates: with
 //! up to [`MAX_CANDIDATES`] scored ones, a static false positive would
 //! otherwise cost nothing under eq. (1).
+//!
+//! The hint term is not in the paper either: a trained network (the
+//! landmark detector) says which side it believes a limb is on, the
+//! paper's detector and the classical one do not ([`SideHint::Unknown`]
+//! costs nothing). Limb 1 is the side the network calls left. The hint is
+//! soft — `w_hint` = 1600, what a score-0 candidate costs, about the
+//! position term of 10 px — so a network that flips sides for a few frames
+//! (a side view, a turn) is overruled by the smoothness terms, while over a
+//! clip it decides the index that the symmetric objective left to chance.
 //!
 //! The paper writes eq. (1) with norms; here they are **squared and
 //! truncated** (the negative log-likelihood of Gaussian detector noise,
@@ -129,7 +139,9 @@
 //! ≈ 240 ms.
 
 use super::clip::ClipMotion;
-use super::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, MAX_CANDIDATES};
+use super::parts::{
+    Candidate, FrameParts, FrameTrack, Part, PartType, Pt, SideHint, MAX_CANDIDATES,
+};
 
 /// Limb states: missing (0) and one per candidate.
 const NS: usize = MAX_CANDIDATES + 1;
@@ -166,6 +178,10 @@ pub struct AssocParams {
     /// Cost of a track ending or starting (a limb going from a candidate
     /// to missing or back), cost units.
     pub gap: i32,
+    /// Cost of giving a candidate that the detector calls the person's
+    /// right to limb 1, or its left to limb 2 (cost units; 0 for
+    /// candidates without a side hint).
+    pub w_hint: i32,
 }
 
 impl Default for AssocParams {
@@ -182,6 +198,7 @@ impl Default for AssocParams {
             miss: 16000,
             norm_cap: 16 * 48,
             gap: 24000,
+            w_hint: 1600,
         }
     }
 }
@@ -201,6 +218,7 @@ impl AssocParams {
             miss: self.miss.clamp(0, 1 << 18),
             norm_cap: self.norm_cap.clamp(0, 1 << 10),
             gap: self.gap.clamp(0, 1 << 18),
+            w_hint: self.w_hint.clamp(0, 1 << 18),
         }
     }
 }
@@ -363,7 +381,10 @@ impl Associator {
                             p.norm_cap,
                         ))
                     });
-                    d.u[limb][i + 1] = su.saturating_add(att).min(INF);
+                    let wrong_side = t.is_paired()
+                        && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
+                    let hint = if wrong_side { p.w_hint } else { 0 };
+                    d.u[limb][i + 1] = su.saturating_add(att).saturating_add(hint).min(INF);
                 }
             }
             self.data.push(d);

@@ -460,3 +460,41 @@ fn norm_is_a_truncated_square() {
     assert_eq!(norm(1000, 1000, 100), 625);
     assert_eq!(norm(i32::MIN, i32::MIN, 1 << 10), 1 << 16);
 }
+
+#[test]
+fn side_hints_decide_the_index() {
+    // Two static arms, mirror images: the objective is symmetric in the
+    // index, so only the hints can tell which is limb 1.
+    let t_len = 6;
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    for flip in [false, true] {
+        let parts: Vec<FrameParts> = (0..t_len)
+            .map(|_| {
+                let mut fp = FrameParts::default();
+                for (x, side) in [(40, SideHint::Right), (90, SideHint::Left)] {
+                    let mut c = cand(Pt::px(x, 50), Pt::px(x, 80), SCORE_ONE);
+                    c.side = if flip {
+                        if side == SideHint::Left {
+                            SideHint::Right
+                        } else {
+                            SideHint::Left
+                        }
+                    } else {
+                        side
+                    };
+                    fp.list_mut(PartType::UpperArm).insert(c);
+                }
+                fp
+            })
+            .collect();
+        let got = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+        let want_x = if flip { 40 } else { 90 };
+        for tr in &got.tracks {
+            let (p, _) = tr[Part::UpperArm1.index()].unwrap();
+            assert_eq!(p.x, Pt::px(want_x, 0).x, "limb 1 is the hinted left");
+        }
+    }
+}

@@ -47,7 +47,8 @@
 
 pub mod refine;
 
-use super::clip::ClipMotion;
+use super::clip::{ClipMotion, ClipWindow};
+use super::depict::PartPoints;
 use super::parts::{FrameTrack, Part, PartSeg, Pt};
 
 /// Q12: `u = 1` (the distal end).
@@ -315,30 +316,70 @@ impl TrajectoryDp {
     }
 }
 
+/// Up to `per_part` points on each part: drawn on the foreground of the
+/// first frame with an associated torso (as [`seed_points`], SplitMix64
+/// seeded with `seed`, at most `640 · per_part` draws), hung on the nearest
+/// part, and kept only on the **distal half** of that part (`u ≥ ½`) until
+/// the part has `per_part` of them.
+///
+/// The distal half is a choice where the paper is vague (its clusters are
+/// all of a part's points): the mean of the whole part sits at its middle,
+/// so a thigh's arrow in a side-view squat followed the hip's drop rather
+/// than the knee's path; the distal half shows where the part's end goes —
+/// the hand, the foot, the knee, the hips for the trunk — as the stand-in
+/// samples of [`crate::pipeline::depict`] do.
+pub fn distal_points<M: ClipMotion + ?Sized>(
+    tracks: &[FrameTrack],
+    motion: &M,
+    per_part: usize,
+    seed: u64,
+) -> Vec<PointSeed> {
+    let mut out = Vec::with_capacity(per_part * Part::ALL.len());
+    let mut have = [0usize; 10];
+    let draws = seed_points(tracks, motion, per_part.saturating_mul(10 * 64), seed);
+    for p in draws {
+        let k = p.part.index();
+        if p.u >= U_ONE / 2 && have[k] < per_part {
+            have[k] += 1;
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The trajectories of `seeds` over the clip (§2.2.2): the DP of Fig. 4 for
+/// each, then `params.sweeps` sweeps of the energy refinement
+/// ([`refine::Refinement`]: Delaunay rigidity between points of one part,
+/// triangulated in the first frame with a torso).
+pub fn track_points<M: ClipMotion + ?Sized>(
+    seeds: &[PointSeed],
+    tracks: &[FrameTrack],
+    motion: &M,
+    params: TrajParams,
+) -> Vec<Trajectory> {
+    let mut dp = TrajectoryDp::new(params, tracks.len());
+    let trajs: Vec<Trajectory> = seeds.iter().map(|s| dp.run(s, tracks, motion)).collect();
+    if params.sweeps == 0 || trajs.is_empty() {
+        return trajs;
+    }
+    let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) else {
+        return trajs;
+    };
+    let r = refine::Refinement::new(&trajs, motion, first, params.energy);
+    let mut x = r.initial();
+    r.gauss_seidel(&mut x, params.sweeps);
+    r.to_trajectories(&x, &trajs)
+}
+
 /// Parts refined by the trajectories of their end points
-/// ([`end_point_seeds`]): the DP of Fig. 4 for each of the 20 end points,
-/// then `params.sweeps` sweeps of the energy refinement
-/// ([`refine::Refinement`], rigidity between the two ends of each part,
-/// triangulated in the first frame with a torso). One [`FrameTrack`] per
-/// frame.
+/// ([`end_point_seeds`] through [`track_points`]): the segment between
+/// the two ends of each part, per frame.
 pub fn refine_parts<M: ClipMotion + ?Sized>(
     tracks: &[FrameTrack],
     motion: &M,
     params: TrajParams,
 ) -> Vec<FrameTrack> {
-    let mut dp = TrajectoryDp::new(params, tracks.len());
-    let mut trajs: Vec<Trajectory> = end_point_seeds()
-        .iter()
-        .map(|s| dp.run(s, tracks, motion))
-        .collect();
-    if params.sweeps > 0 {
-        if let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) {
-            let r = refine::Refinement::new(&trajs, motion, first, params.energy);
-            let mut x = r.initial();
-            r.gauss_seidel(&mut x, params.sweeps);
-            trajs = r.to_trajectories(&x, &trajs);
-        }
-    }
+    let trajs = track_points(&end_point_seeds(), tracks, motion, params);
     let mut out: Vec<FrameTrack> = vec![[None; 10]; tracks.len()];
     for (pi, part) in Part::ALL.iter().enumerate() {
         let (a, b) = (&trajs[2 * pi], &trajs[2 * pi + 1]);
@@ -351,6 +392,101 @@ pub fn refine_parts<M: ClipMotion + ?Sized>(
         }
     }
     out
+}
+
+/// Point trajectories of a whole clip for the cards (§2.2.2's trajectory
+/// clusters, read by §2.3's arrows and particles): one block per
+/// sub-action, each with its own points seeded on the distal halves of the
+/// parts at the sub-action's first frame with an associated torso
+/// ([`distal_points`]), tracked through the sub-action only
+/// ([`track_points`] on a [`ClipWindow`]).
+///
+/// Per sub-action rather than over the whole clip (a choice; the paper
+/// seeds once): a card only reads its own sub-action, points seeded at its
+/// start are on the person when it starts, and the refinement's working
+/// memory (about 100 B per point and frame) is bounded by the longest
+/// sub-action instead of the recording. Kept: 12 B per point and frame.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ClipPoints {
+    blocks: Vec<PointBlock>,
+    /// Per part, the most points any block has.
+    max_count: [usize; 10],
+}
+
+/// The points of one sub-action.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PointBlock {
+    /// The sub-action's first frame; point positions are indexed from it.
+    pub start: usize,
+    /// Its length in frames.
+    pub len: usize,
+    /// The trajectories, `len` positions each.
+    pub trajectories: Vec<Trajectory>,
+    /// Per part, the indices of its trajectories.
+    by_part: [Vec<usize>; 10],
+}
+
+impl ClipPoints {
+    /// Tracks `per_part` points per part through each range of `segments`
+    /// (in order, not overlapping), over the associated `tracks` and
+    /// `motion` of the clip.
+    pub fn track<M: ClipMotion + ?Sized>(
+        tracks: &[FrameTrack],
+        motion: &M,
+        segments: &[core::ops::Range<usize>],
+        per_part: usize,
+        params: TrajParams,
+    ) -> Self {
+        let mut out = Self::default();
+        for r in segments {
+            let (s, e) = (r.start.min(tracks.len()), r.end.min(tracks.len()));
+            if e <= s {
+                continue;
+            }
+            let window = ClipWindow::new(motion, s, e - s);
+            let local = &tracks[s..e];
+            let seed = 0x6B69_6E6F_u64 ^ u64::try_from(s).unwrap_or(0);
+            let seeds = distal_points(local, &window, per_part, seed);
+            let trajectories = track_points(&seeds, local, &window, params);
+            let mut by_part: [Vec<usize>; 10] = Default::default();
+            for (k, t) in trajectories.iter().enumerate() {
+                by_part[t.seed.part.index()].push(k);
+            }
+            for (m, b) in out.max_count.iter_mut().zip(&by_part) {
+                *m = (*m).max(b.len());
+            }
+            out.blocks.push(PointBlock {
+                start: s,
+                len: e - s,
+                trajectories,
+                by_part,
+            });
+        }
+        out
+    }
+
+    /// The blocks, one per sub-action, in order.
+    pub fn blocks(&self) -> &[PointBlock] {
+        &self.blocks
+    }
+
+    /// The block holding frame `t`.
+    fn block_at(&self, t: usize) -> Option<&PointBlock> {
+        let i = self.blocks.partition_point(|b| b.start + b.len <= t);
+        self.blocks.get(i).filter(|b| b.start <= t)
+    }
+}
+
+impl PartPoints for ClipPoints {
+    fn count(&self, part: Part) -> usize {
+        self.max_count[part.index()]
+    }
+
+    fn point(&self, part: Part, k: usize, t: usize) -> Option<Pt> {
+        let b = self.block_at(t)?;
+        let &i = b.by_part[part.index()].get(k)?;
+        *b.trajectories[i].points.get(t - b.start)?
+    }
 }
 
 #[cfg(test)]

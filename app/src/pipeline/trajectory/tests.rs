@@ -235,3 +235,49 @@ fn seeds_lie_on_the_person_and_refined_parts_cover_the_clip() {
         }
     }
 }
+
+#[test]
+fn clip_points_follow_each_sub_action() {
+    let n = 30;
+    let tracks = moving_torso(n);
+    let motion = ConstFlow {
+        frames: n,
+        f: Pt::px(1, 0),
+    };
+    let ranges = [0..10, 10..30];
+    let cp = ClipPoints::track(&tracks, &motion, &ranges, 4, TrajParams::default());
+    assert_eq!(cp.blocks().len(), 2);
+    assert_eq!((cp.blocks()[1].start, cp.blocks()[1].len), (10, 20));
+    assert_eq!(cp.count(Part::Torso), 4);
+    assert_eq!(cp.count(Part::Head), 0);
+    for b in cp.blocks() {
+        for t in &b.trajectories {
+            // Distal half of the torso: u ≥ ½.
+            assert!(t.seed.u >= U_ONE / 2, "{:?}", t.seed);
+            assert_eq!(t.points.len(), b.len);
+        }
+    }
+    // Every point is seen in every frame and moves with the torso, 1 px
+    // a frame, within a pixel.
+    for t in 0..n {
+        for k in 0..4 {
+            let p = cp.point(Part::Torso, k, t).unwrap();
+            let q = cp.point(Part::Torso, k, if t == 0 { 0 } else { t - 1 });
+            if t > 0 && t != 10 {
+                let dx = p.x - q.unwrap().x;
+                assert!((dx - 16).abs() <= 16, "frame {t} point {k}: dx {dx}");
+            }
+        }
+        assert!(cp.point(Part::Torso, 4, t).is_none());
+        assert!(cp.point(Part::Head, 0, t).is_none());
+    }
+    assert!(cp.point(Part::Torso, 0, n).is_none());
+    // Empty and out-of-range sub-actions give no block.
+    let none = ClipPoints::track(&tracks, &motion, &[40..50, 5..5], 4, TrajParams::default());
+    assert!(none.blocks().is_empty());
+    // A window sees its own frames only.
+    let w = ClipWindow::new(&motion, 25, 10);
+    assert_eq!(w.frames(), 5);
+    assert_eq!(w.flow(3, Pt::px(0, 0)), Pt::px(1, 0));
+    assert_eq!(w.flow(4, Pt::px(0, 0)), Pt::default());
+}

@@ -1,0 +1,216 @@
+//! Depiction (§2.3) through the whole pipeline: synthetic clips recorded
+//! with the landmark detector, summarised (segmentation, association,
+//! point trajectories), and the arrows of the resulting cards scored
+//! against the generator's truth as in `depict.rs` — once drawn from the
+//! point trajectories of §2.2.2 (what the appliance does) and once from
+//! the stand-in samples along the associated segments, side by side.
+//!
+//! The pipeline's index 1/2 need not be the patient's left/right; each
+//! chain (arms, legs) is matched to the truth's sides once per clip (the
+//! cheaper of the two labellings over the whole clip) before scoring.
+//!
+//! `cargo test --release -p kinogram-tests --test depict_pipeline --
+//! --ignored --nocapture` scores every exercise, both views, seeds 2–3
+//! (24 clips; about 10 minutes on an idle core). Measured:
+//!
+//! | arrows from | arrows | within 30° | on still parts | moving parts without |
+//! |---|---|---|---|---|
+//! | point trajectories (§2.2.2) | 420 | 357 (85.0 %) | 67 | 149 |
+//! | stand-in samples on the segments | 459 | 397 (86.5 %) | 119 | 100 |
+//!
+//! The trajectories halve the arrows drawn for parts that did not move
+//! (detector jitter that the flow does not confirm) but also shorten some
+//! true ones below the clutter threshold: the coarse flow under-reports a
+//! thin limb's motion. Neither meets the 90 % through the pipeline;
+//! on truth tracks (`depict.rs`) it is 96 %. The quick test runs three
+//! clips.
+
+#![allow(clippy::unwrap_used, clippy::float_arithmetic)]
+
+mod arrows;
+
+use arrows::{score_cards, Tally};
+use kinogram::pipeline::depict::{depict, DepictInput, DepictParams, PartPoints};
+use kinogram::pipeline::parts::{FrameTrack, Part, COORD_ONE};
+use kinogram::recorder::Recorder;
+use kinogram::summarize::summarize;
+use kinogram_hal::{FrameBuf, FrameSource};
+use kinogram_sim::run::{sim_board, DetectorChoice};
+use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
+use kinogram_sim::truth::Truth;
+
+/// Mean distance (px) of the pipeline's distal ends of `parts` to the
+/// truth joints `joints`, over the frames where both exist.
+fn chain_cost(tracks: &[FrameTrack], truth: &Truth, parts: [Part; 2], joints: [&str; 2]) -> f64 {
+    let c = f64::from(COORD_ONE);
+    let mut sum = 0.0;
+    for (part, joint) in parts.into_iter().zip(joints) {
+        let track = truth.joint(joint).unwrap();
+        for (t, tr) in tracks.iter().enumerate() {
+            if let (Some((_, d)), Some(Some(q))) = (tr[part.index()], track.get(t)) {
+                sum += (f64::from(d.x) / c - q[0]).hypot(f64::from(d.y) / c - q[1]);
+            }
+        }
+    }
+    sum
+}
+
+/// The truth with left and right exchanged on the chains where the
+/// pipeline's index 1 follows the patient's right.
+fn matched_truth(tracks: &[FrameTrack], truth: &Truth) -> Truth {
+    let mut out = truth.clone();
+    let chains = [
+        (
+            Part::LowerArm1,
+            Part::LowerArm2,
+            "wrist",
+            ["shoulder", "elbow", "wrist"],
+        ),
+        (
+            Part::LowerLeg1,
+            Part::LowerLeg2,
+            "ankle",
+            ["hip", "knee", "ankle"],
+        ),
+    ];
+    for (p1, p2, end, joints) in chains {
+        let (l, r) = (format!("{end}_l"), format!("{end}_r"));
+        let keep = chain_cost(tracks, truth, [p1, p2], [&l, &r]);
+        let swap = chain_cost(tracks, truth, [p1, p2], [&r, &l]);
+        if swap < keep {
+            for j in joints {
+                let (a, b) = (format!("{j}_l"), format!("{j}_r"));
+                let ja = out.joints.remove(&a);
+                let jb = out.joints.remove(&b);
+                if let Some(v) = jb {
+                    out.joints.insert(a, v);
+                }
+                if let Some(v) = ja {
+                    out.joints.insert(b, v);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Records `ex` with the landmark detector and scores both kinds of arrow.
+fn run_clip(ex: &str, seed: u64, view: View, traj: &mut Tally, stand_in: &mut Tally) {
+    let opts = SynthOptions {
+        exercises: parse_exercises(ex).unwrap(),
+        reps: 2,
+        seed,
+        view,
+        ..SynthOptions::default()
+    };
+    let mut sc = SyntheticScene::new(&opts).unwrap();
+    let truth = sc.truth().clone();
+    let board = sim_board();
+    let fmt = sc.format();
+    let det = DetectorChoice::Landmark.build(&board, fmt);
+    assert!(det.is_some(), "the landmark model loads");
+    let mut rec = Recorder::with_stages(&board, fmt, &Default::default(), det).unwrap();
+    let mut frame = FrameBuf::new(fmt);
+    while let Some(info) = sc.read_frame(&mut frame).unwrap() {
+        rec.push(&frame, info).unwrap();
+    }
+    let summary = summarize(&rec);
+    let segs = summary.segments.clone().unwrap();
+    let tracks = summary.parts.clone().unwrap();
+    let truth = matched_truth(&tracks, &truth);
+    let label = format!("{ex}/{view}/{seed}");
+    for (points, tally) in [
+        (
+            summary.points.as_ref().map(|p| p as &dyn PartPoints),
+            &mut *traj,
+        ),
+        (None, &mut *stand_in),
+    ] {
+        let input = DepictInput {
+            frames: rec.frames(),
+            working: rec.working_size(),
+            fps_milli: fmt.fps.millis(),
+            segments: &segs,
+            tracks: &tracks,
+            points,
+            motion: Some(rec.store()),
+            thumbs: None,
+            time: None,
+            curve: None,
+        };
+        let cards = depict(&input, &DepictParams::default());
+        score_cards(&truth, &cards, &segs, &label, tally);
+    }
+}
+
+fn report(name: &str, t: &Tally) -> f64 {
+    let frac = t.within_30 as f64 / t.arrows.max(1) as f64;
+    eprintln!(
+        "{name}: arrows {}, within 30°: {} ({:.1} %), undefined {}, still parts with an arrow {}, moving parts without {}",
+        t.arrows,
+        t.within_30,
+        100.0 * frac,
+        t.undefined,
+        t.still_with_arrow,
+        t.moved_without_arrow
+    );
+    frac
+}
+
+fn run_set(clips: &[(&str, u64, View)]) -> (Tally, Tally) {
+    let (mut traj, mut stand_in) = (Tally::default(), Tally::default());
+    for &(ex, seed, view) in clips {
+        run_clip(ex, seed, view, &mut traj, &mut stand_in);
+    }
+    for w in &traj.worst {
+        eprintln!("  trajectories: {w}");
+    }
+    report("point trajectories", &traj);
+    report("stand-in samples", &stand_in);
+    (traj, stand_in)
+}
+
+#[test]
+fn pipeline_arrows_follow_the_true_motion() {
+    let (traj, stand_in) = run_set(&[
+        ("arm-raise", 2, View::Front),
+        ("squat", 3, View::Side),
+        ("jumping-jack", 3, View::Front),
+    ]);
+    assert!(traj.arrows >= 6, "{traj:?}");
+    // A floor against regressions, below the 90 % (met on truth
+    // tracks in `depict.rs`, not yet through the pipeline: 84.6 % here).
+    let frac = traj.within_30 as f64 / traj.arrows as f64;
+    assert!(frac >= 0.8, "{frac:.3} of arrows within 30°: {traj:?}");
+    assert!(
+        traj.still_with_arrow <= stand_in.still_with_arrow,
+        "trajectories draw more arrows on still parts than the stand-in: {traj:?}"
+    );
+}
+
+#[test]
+#[ignore = "about 2 minutes: every exercise, both views, seeds 2-3"]
+fn pipeline_arrows_every_exercise() {
+    let mut clips = Vec::new();
+    for ex in [
+        "arm-raise",
+        "bicep-curl",
+        "squat",
+        "jumping-jack",
+        "knee-raise",
+        "side-bend",
+    ] {
+        for view in [View::Front, View::Side] {
+            for seed in [2, 3] {
+                clips.push((ex, seed, view));
+            }
+        }
+    }
+    let (traj, stand_in) = run_set(&clips);
+    let frac = traj.within_30 as f64 / traj.arrows.max(1) as f64;
+    assert!(frac >= 0.8, "{frac:.3} of arrows within 30°");
+    assert!(
+        traj.still_with_arrow < stand_in.still_with_arrow,
+        "trajectories draw more arrows on still parts than the stand-in"
+    );
+}
