@@ -322,14 +322,11 @@ fn association_beats_raw_detections_and_keeps_sides() {
         }
     }
     swaps.sort_by(f64::total_cmp);
-    // The gate is ≤ 2 % on every clip; one clip in twelve (seed 3
-    // jumping-jack) still flips a whole run after a gap (see the module
-    // doc of `associate`), so this checks the median and the 11th worst.
     eprintln!("side-swap rates: {swaps:?}");
-    assert!(swaps[swaps.len() / 2] <= 0.02, "median side-swap rate");
+    // The gate: ≤ 2 % on every clip.
     assert!(
-        swaps[swaps.len() - 2] <= 0.02,
-        "second-worst side-swap rate"
+        swaps.iter().all(|&s| s <= 0.02),
+        "side-swap rates {swaps:?}"
     );
 }
 

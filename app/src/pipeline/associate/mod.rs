@@ -35,6 +35,7 @@
 //! U_m(l, c)   = miss                                   if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //!               + w_hint · [side(c) is the other limb's side]
+//!               + w_side · min(lateral_m(l, c), cap)        (root limbs, no hint)
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
 //! P_m(i, ∅) = P_m(∅, j) = gap,   P_m(∅, ∅) = 0
 //! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j),   0 if one is missing
@@ -61,6 +62,20 @@
 //! position term of 10 px — so a network that flips sides for a few frames
 //! (a side view, a turn) is overruled by the smoothness terms, while over a
 //! clip it decides the index that the symmetric objective left to chance.
+//!
+//! Where the detector gives no hint, the geometry does, for the limbs that
+//! hang from the torso: `lateral_m(l, c)` is how far (Q4 px) the
+//! candidate's proximal end (shoulder, hip) lies on the other limb's side
+//! of frame `m`'s associated torso axis (limb 1 on the image right, as the
+//! network's left is for a patient facing the camera). Without it a limb
+//! that stays missing for many frames leaves the index of the other one
+//! free: handing a leg from index 1 to index 2 costs two `gap`s, exactly
+//! what bridging one bad frame costs, and on one synthetic clip the legs
+//! swapped that way for a fifth of the clip. `w_side` = 12 per Q4 px
+//! (192 per px: a hip 11 px on the wrong side pays about a score-0
+//! candidate's cost per frame) is small beside the position terms, so it
+//! only breaks such ties; in a side view the shoulders and hips sit on the
+//! axis and it costs nothing.
 //!
 //! The paper writes eq. (1) with norms; here they are **squared and
 //! truncated** (the negative log-likelihood of Gaussian detector noise,
@@ -118,17 +133,16 @@
 //! | | PCK@0.2 (clip mapping) | side-swap rate |
 //! |---|---|---|
 //! | raw best-per-frame candidates | 0.500 – 0.546 | — |
-//! | association | 0.669 – 0.813 (mean 0.785) | 0 % on 7 clips, ≤ 1.24 % on 4, **21.9 %** on seed 3 jumping-jack |
-//! | + end-point trajectories (DP + refinement) | 0.754 – 0.935 (mean 0.899) | same |
+//! | association | 0.779 – 0.813 (mean 0.797) | 0 % on 8 clips, ≤ 1.24 % on 4 |
+//! | + end-point trajectories (DP + refinement) | 0.754 – 0.935 (mean 0.899) | — |
 //!
-//! In the one bad clip the legs change index at frame 65, where one upper
-//! leg is missing: `(L, ∅)` in frame 64 becomes `(∅, L)` in frame 65
-//! (the left leg moves from index 1 to index 2) and stays there. Under the
-//! objective alone that path looks two `gap`s dearer than keeping the
-//! index; the cause is not found yet (stitching against only the frame
-//! before a gap, instead of each index's last seen position, is much worse:
-//! swaps up to 49 % on seed 1), so the gate "≤ 2 % on every clip" is not
-//! met on that clip.
+//! Before the torso-side term, one clip (seed 3 jumping-jack) swapped the
+//! legs in 21.9 % of its frames: the right leg was missing for 18 frames,
+//! and at a gross error in that run the left leg passed from index 1 to
+//! index 2 for the price of two `gap`s, what bridging the bad frame costs
+//! too (the DP's optimum was 18,000 below keeping the index; checked with
+//! [`Associator::objective`]). With it that clip has 0 % and no other clip
+//! changed (seed 1: mean PCK 0.803, worst swap 1.1 %, with and without).
 //!
 //! Time (`cargo bench -p kinogram --bench associate`, 10,000 frames, all
 //! six part types; this 2-core machine ran at load 10–13 during every
@@ -182,6 +196,10 @@ pub struct AssocParams {
     /// right to limb 1, or its left to limb 2 (cost units; 0 for
     /// candidates without a side hint).
     pub w_hint: i32,
+    /// Cost per pixel (Q4 px: 16 per px) that a root limb's proximal end
+    /// lies on the other limb's side of the torso axis, for candidates
+    /// without a side hint, up to [`AssocParams::norm_cap`].
+    pub w_side: i32,
 }
 
 impl Default for AssocParams {
@@ -199,6 +217,7 @@ impl Default for AssocParams {
             norm_cap: 16 * 48,
             gap: 24000,
             w_hint: 1600,
+            w_side: 12,
         }
     }
 }
@@ -219,6 +238,7 @@ impl AssocParams {
             norm_cap: self.norm_cap.clamp(0, 1 << 10),
             gap: self.gap.clamp(0, 1 << 18),
             w_hint: self.w_hint.clamp(0, 1 << 18),
+            w_side: self.w_side.clamp(0, 1 << 7),
         }
     }
 }
@@ -366,6 +386,11 @@ impl Associator {
                 ..FrameData::default()
             };
             let anchors = Self::anchors(t, m, tracks);
+            let axis = if t.is_paired() && t.parent() == Some(PartType::Torso) {
+                tracks[m][Part::Torso.index()]
+            } else {
+                None
+            };
             d.u[0][0] = p.miss;
             d.u[1][0] = if t.is_paired() { p.miss } else { 0 };
             for (i, c) in cands.iter().take(k).enumerate() {
@@ -384,6 +409,13 @@ impl Associator {
                     let wrong_side = t.is_paired()
                         && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
                     let hint = if wrong_side { p.w_hint } else { 0 };
+                    let side = match (c.side, axis) {
+                        (SideHint::Unknown, Some((neck, pelvis))) => p.w_side.saturating_mul(
+                            wrong_side_q4(neck, pelvis, c.proximal, limb, p.norm_cap),
+                        ),
+                        _ => 0,
+                    };
+                    let hint = hint.saturating_add(side);
                     d.u[limb][i + 1] = su.saturating_add(att).saturating_add(hint).min(INF);
                 }
             }
@@ -704,6 +736,25 @@ impl Associator {
         }
         Some(e)
     }
+}
+
+/// How far (Q4 px, at most `cap`) `q` lies on the wrong side of the torso
+/// axis `neck → pelvis` for `limb`: limb 1 (0) belongs on the image right
+/// of the axis seen from the front (the patient's left when facing the
+/// camera, where a network's left hint puts it), limb 2 on the left; 0 on
+/// the right side or for a degenerate axis.
+fn wrong_side_q4(neck: Pt, pelvis: Pt, q: Pt, limb: usize, cap: i32) -> i32 {
+    let (ax, ay) = (i64::from(pelvis.x - neck.x), i64::from(pelvis.y - neck.y));
+    let (qx, qy) = (i64::from(q.x - neck.x), i64::from(q.y - neck.y));
+    let len = i64::try_from(u64::try_from(ax * ax + ay * ay).unwrap_or(0).isqrt()).unwrap_or(0);
+    if len == 0 {
+        return 0;
+    }
+    // cross < 0: q on the image right of a downward axis.
+    let cross = ax * qy - ay * qx;
+    let lateral = cross / len;
+    let wrong = if limb == 0 { lateral } else { -lateral };
+    i32::try_from(wrong.clamp(0, i64::from(cap))).unwrap_or(0)
 }
 
 /// The ends of `c` and where the flow of frame `m` moves them.

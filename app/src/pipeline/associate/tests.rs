@@ -498,3 +498,42 @@ fn side_hints_decide_the_index() {
         }
     }
 }
+
+#[test]
+fn torso_side_keeps_a_lone_leg_on_its_index() {
+    // One leg only, on the image right of the torso, with a gross error in
+    // the middle: the lone leg stays limb 1 (the image-right side) in
+    // every frame it is taken.
+    let t_len = 12;
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    let parts: Vec<FrameParts> = (0..t_len)
+        .map(|m| {
+            let mut fp = FrameParts::default();
+            fp.list_mut(PartType::Torso)
+                .insert(cand(Pt::px(80, 30), Pt::px(80, 70), SCORE_ONE));
+            let x = if m == 6 { 110 } else { 90 };
+            fp.list_mut(PartType::UpperLeg)
+                .insert(cand(Pt::px(x, 70), Pt::px(x, 100), SCORE_ONE));
+            fp
+        })
+        .collect();
+    let got = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+    for (m, tr) in got.tracks.iter().enumerate() {
+        assert!(tr[Part::UpperLeg2.index()].is_none(), "frame {m}: {tr:?}");
+    }
+    assert_eq!(
+        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 70), Pt::px(90, 70), 1, 16 * 48),
+        16 * 10
+    );
+    assert_eq!(
+        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 70), Pt::px(90, 70), 0, 16 * 48),
+        0
+    );
+    assert_eq!(
+        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 30), Pt::px(90, 70), 1, 16 * 48),
+        0
+    );
+}
