@@ -281,6 +281,11 @@ pub struct StorageConfig {
     /// written, DESIGN.md "the raw clip is not kept").
     #[serde(default)]
     pub keep_raw_video: bool,
+    /// Sessions older than this many days are deleted, exported or not
+    /// (`kinogram::firmware::retention`); at least 1. Absent: sessions are
+    /// kept until deleted by hand.
+    #[serde(default)]
+    pub retention_days: Option<i64>,
 }
 
 impl Default for StorageConfig {
@@ -288,8 +293,82 @@ impl Default for StorageConfig {
         Self {
             folder: PathBuf::from("kinogram-out"),
             keep_raw_video: false,
+            retention_days: None,
         }
     }
+}
+
+/// Where the board's wall time may come from (`kinogram::firmware::clock`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ClockConfig {
+    /// A battery-backed real-time clock whose time is trusted, by its name
+    /// under `/sys/class/rtc` (`rtc0`; `/dev/rtc0` is accepted). Absent: the
+    /// wall time is used only while the kernel says NTP has synchronised
+    /// the clock.
+    #[serde(default)]
+    pub rtc: Option<String>,
+}
+
+impl ClockConfig {
+    /// The RTC's sysfs name (`rtc0`), if one is named.
+    pub fn rtc_name(&self) -> Option<&str> {
+        self.rtc
+            .as_deref()
+            .map(|r| r.strip_prefix("/dev/").unwrap_or(r))
+    }
+}
+
+/// Export of finished sessions to a USB stick
+/// (`kinogram::firmware::export`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportConfig {
+    /// The `kinogram-export` folder on the stick, where the system mounts
+    /// it; the folder being there starts an export.
+    #[serde(default = "default_export_folder")]
+    pub folder: PathBuf,
+    /// This station's sub-folder in `folder`, so one stick can collect
+    /// several stations (`[A-Za-z0-9_-]`). Absent: the host name.
+    #[serde(default)]
+    pub station: Option<String>,
+}
+
+fn default_export_folder() -> PathBuf {
+    PathBuf::from("/media/kinogram/kinogram-export")
+}
+
+impl Default for ExportConfig {
+    fn default() -> Self {
+        Self {
+            folder: default_export_folder(),
+            station: None,
+        }
+    }
+}
+
+/// Whether `s` is a usable folder-name part: `[A-Za-z0-9_-]`, 1 to 64 long.
+fn is_plain_name(s: &str) -> bool {
+    (1..=64).contains(&s.len())
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// The longest retention period accepted, days (100 years).
+pub const MAX_RETENTION_DAYS: i64 = 36_500;
+
+/// Checks a retention period in days: `Ok(days)` for 1 to
+/// [`MAX_RETENTION_DAYS`], otherwise what is wrong with it.
+pub fn check_retention_days(days: i64) -> Result<u32, String> {
+    if days < 1 {
+        return Err(format!(
+            "must be at least 1 day, not {days} (0 or less would delete every session)"
+        ));
+    }
+    if days > MAX_RETENTION_DAYS {
+        return Err(format!("must be at most {MAX_RETENTION_DAYS} days"));
+    }
+    u32::try_from(days).map_err(|_| format!("must be at most {MAX_RETENTION_DAYS} days"))
 }
 
 /// Which landmark network.
@@ -369,6 +448,12 @@ pub struct BoardConfig {
     /// Landmark network.
     #[serde(default)]
     pub landmark: LandmarkConfig,
+    /// Wall clock.
+    #[serde(default)]
+    pub clock: ClockConfig,
+    /// Export to a USB stick.
+    #[serde(default)]
+    pub export: ExportConfig,
 }
 
 /// Smallest budget we accept: below this not even a short clip fits.
@@ -558,6 +643,30 @@ impl BoardConfig {
         if self.storage.folder.as_os_str().is_empty() {
             return bad("storage.folder", "must not be empty");
         }
+        if let Some(days) = self.storage.retention_days {
+            if let Err(m) = check_retention_days(days) {
+                return bad("storage.retention_days", &m);
+            }
+        }
+        if let Some(r) = self.clock.rtc_name() {
+            if !is_plain_name(r) {
+                return bad(
+                    "clock.rtc",
+                    "name an RTC as under /sys/class/rtc, e.g. rtc0",
+                );
+            }
+        }
+        if self.export.folder.as_os_str().is_empty() {
+            return bad("export.folder", "must not be empty");
+        }
+        if self
+            .export
+            .station
+            .as_deref()
+            .is_some_and(|s| !is_plain_name(s))
+        {
+            return bad("export.station", "use 1 to 64 of A-Z a-z 0-9 - _");
+        }
         Ok(())
     }
 }
@@ -673,6 +782,54 @@ mod tests {
         let both = format!("{SIM}\n[led]\nchip = \"gpiochip0\"\nline = 4\nline_name = \"GPIO4\"\n");
         let s = BoardConfig::parse(&both, "v.toml").unwrap_err().to_string();
         assert!(s.contains(": led: give either chip and line"), "{s}");
+    }
+
+    #[test]
+    fn new_keys_have_defaults_and_bad_values_name_file_and_key() {
+        let c = BoardConfig::parse(SIM, "sim.toml").unwrap();
+        assert_eq!(c.storage.retention_days, None);
+        assert_eq!(c.clock, ClockConfig::default());
+        assert_eq!(
+            c.export.folder,
+            Path::new("/media/kinogram/kinogram-export")
+        );
+        let with = format!(
+            "{SIM}\n[storage]\nfolder = \"/var/lib/kinogram\"\nretention_days = 90\n\
+             [clock]\nrtc = \"/dev/rtc0\"\n[export]\nstation = \"physio-2\"\n"
+        );
+        let c = BoardConfig::parse(&with, "w.toml").unwrap();
+        assert_eq!(c.storage.retention_days, Some(90));
+        assert_eq!(c.clock.rtc_name(), Some("rtc0"));
+        assert_eq!(c.export.station.as_deref(), Some("physio-2"));
+        for (days, want) in [("0", "at least 1 day, not 0"), ("-3", "not -3")] {
+            let text = with.replace("retention_days = 90", &format!("retention_days = {days}"));
+            let s = BoardConfig::parse(&text, "b.toml").unwrap_err().to_string();
+            let line = line_of_key(&text, "storage.retention_days").unwrap();
+            assert!(
+                s.starts_with(&format!("b.toml:{line}: storage.retention_days: must be")),
+                "{s}"
+            );
+            assert!(s.contains(want), "{s}");
+        }
+        let s = BoardConfig::parse(&with.replace("= 90", "= 99999"), "b.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            s.contains("storage.retention_days: must be at most 36500"),
+            "{s}"
+        );
+        let s = BoardConfig::parse(&with.replace("= 90", "= \"ninety\""), "b.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(s.contains("storage.retention_days"), "{s}");
+        let s = BoardConfig::parse(&with.replace("physio-2", "a/b"), "b.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(s.contains("export.station: use 1 to 64"), "{s}");
+        let s = BoardConfig::parse(&with.replace("/dev/rtc0", "../rtc"), "b.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(s.contains("clock.rtc: name an RTC"), "{s}");
     }
 
     #[test]

@@ -462,3 +462,34 @@ mod tests {
         assert_eq!(frame_timeout(&sim), Duration::from_secs(2));
     }
 }
+
+/// Whether the kernel says the system clock is synchronised (NTP):
+/// `adjtimex(2)` in read-only mode returns a state other than `TIME_ERROR`
+/// and the status lacks `STA_UNSYNC` (`kinogram::firmware::clock`).
+///
+/// This is the crate's only `unsafe`: neither `rustix` nor `nix` wraps
+/// `adjtimex`, so it is called through `libc`.
+#[allow(unsafe_code)]
+pub fn kernel_clock_synchronised() -> std::io::Result<bool> {
+    // SAFETY: `libc::timex` is a plain C struct of integers and a
+    // `timeval`, for which all-zero bytes are a valid value; `modes == 0`
+    // makes the call read-only, and the kernel writes only into `tx`, which
+    // lives until the call returns.
+    let mut tx: libc::timex = unsafe { std::mem::zeroed() };
+    // SAFETY: as above; `&mut tx` is a valid, exclusive pointer.
+    let state = unsafe { libc::adjtimex(&mut tx) };
+    if state == -1 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(state != libc::TIME_ERROR && tx.status & libc::STA_UNSYNC == 0)
+}
+
+#[cfg(test)]
+mod clock_tests {
+    #[test]
+    fn adjtimex_answers() {
+        // The answer depends on the machine; the call itself must work.
+        let synced = super::kernel_clock_synchronised().unwrap();
+        eprintln!("kernel clock synchronised: {synced}");
+    }
+}

@@ -26,13 +26,24 @@ use crate::printer::PngPrinter;
 pub struct SimPlatform {
     clock: SimClock,
     time: Option<String>,
+    unix_at_zero: Option<i64>,
 }
 
 impl SimPlatform {
     /// A platform on `clock`; `time` is the wall time cards show (`None`:
-    /// a board without a synchronised clock).
+    /// a board without a synchronised clock). When `time` is a date
+    /// (`2026-12-13 09:30`, see [`kinogram::firmware::clock::parse_utc`])
+    /// it is also the trusted Unix time at the clock's zero, which then runs
+    /// on with the simulated clock.
     pub fn new(clock: SimClock, time: Option<String>) -> Self {
-        Self { clock, time }
+        let unix_at_zero = time
+            .as_deref()
+            .and_then(kinogram::firmware::clock::parse_utc);
+        Self {
+            clock,
+            time,
+            unix_at_zero,
+        }
     }
 }
 
@@ -51,6 +62,11 @@ impl Platform for SimPlatform {
 
     fn wall_time(&self) -> Option<String> {
         self.time.clone()
+    }
+
+    fn unix_time_s(&self) -> Option<i64> {
+        let secs = i64::try_from(self.clock.now_us() / 1_000_000).ok()?;
+        Some(self.unix_at_zero? + secs)
     }
 }
 

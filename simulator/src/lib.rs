@@ -5,6 +5,7 @@
 //! Every device here runs the same `Recorder` and `summarize` code as the
 //! board; `run` is the reference that tests and outside tools score.
 
+pub mod archive_cmd;
 pub mod button;
 pub mod cards;
 pub mod device;

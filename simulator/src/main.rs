@@ -57,6 +57,30 @@ enum Command {
         #[arg(long, default_value = "kinogram-out")]
         out: PathBuf,
     },
+    /// Copy every session of an archive not yet exported into a folder,
+    /// verify it and mark it exported (what the board does with a USB stick).
+    Export {
+        /// The session archive (a board's storage folder).
+        #[arg(long)]
+        archive: PathBuf,
+        /// The export folder (created if missing).
+        #[arg(long)]
+        to: PathBuf,
+    },
+    /// Delete the sessions of an archive older than DAYS (the board's
+    /// retention), exported or not.
+    Prune {
+        /// The session archive.
+        #[arg(long)]
+        archive: PathBuf,
+        /// Retention period in whole days, at least 1.
+        #[arg(long, allow_hyphen_values = true)]
+        older_than: String,
+        /// The time to judge ages at: YYYY-MM-DD[ HH:MM] UTC or Unix seconds
+        /// (default: this machine's clock).
+        #[arg(long)]
+        now: Option<String>,
+    },
 }
 
 #[derive(Args)]
@@ -183,6 +207,15 @@ fn main() -> ExitCode {
         }
         Command::Device(a) => device(&a),
         Command::Demo { out } => demo(&out),
+        Command::Export { archive, to } => {
+            kinogram_sim::archive_cmd::export_command(&archive, &to).map(|t| println!("{t}"))
+        }
+        Command::Prune {
+            archive,
+            older_than,
+            now,
+        } => kinogram_sim::archive_cmd::prune_command(&archive, &older_than, now.as_deref())
+            .map(|t| println!("{t}")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

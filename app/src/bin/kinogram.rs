@@ -50,6 +50,33 @@ struct BoardPlatform {
     led: Option<kinogram_hal::linux::gpio::CdevLed>,
     watchdog: Option<kinogram::devices::Watchdog>,
     last_ping_us: u64,
+    /// The RTC the board file trusts (`[clock] rtc`), by sysfs name.
+    rtc: Option<String>,
+}
+
+#[cfg(feature = "board")]
+impl BoardPlatform {
+    /// The system clock, when the kernel says NTP synchronised it or it
+    /// agrees with the trusted RTC (`kinogram::firmware::clock`).
+    fn trusted_unix_s(&self) -> Option<i64> {
+        use kinogram::firmware::clock::{read_rtc, trusted_time, ClockReading};
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .ok()?;
+        let system_unix_s = i64::try_from(now.as_secs()).ok()?;
+        let kernel_synchronised = kinogram::devices::kernel_clock_synchronised().unwrap_or(false);
+        // The RTC is read only when the kernel does not vouch already.
+        let rtc_unix_s = match (&self.rtc, kernel_synchronised) {
+            (Some(name), false) => read_rtc(std::path::Path::new("/sys/class/rtc"), name).ok(),
+            _ => None,
+        };
+        trusted_time(&ClockReading {
+            system_unix_s,
+            kernel_synchronised,
+            rtc_unix_s,
+        })
+        .map(|(t, _)| t)
+    }
 }
 
 #[cfg(feature = "board")]
@@ -70,9 +97,14 @@ impl kinogram::firmware::Platform for BoardPlatform {
     }
 
     fn wall_time(&self) -> Option<String> {
-        // A board without a synchronised clock or RTC says "time unknown"
-        // (the station issue adds clock detection).
-        None
+        // A board without a synchronised clock or a trusted RTC says "time
+        // unknown".
+        self.trusted_unix_s()
+            .and_then(kinogram::firmware::clock::format_utc)
+    }
+
+    fn unix_time_s(&self) -> Option<i64> {
+        self.trusted_unix_s()
     }
 
     fn set_recording(&mut self, on: bool) {
@@ -141,6 +173,7 @@ fn run_board(cfg: &BoardConfig) -> ExitCode {
         led,
         watchdog,
         last_ping_us: 0,
+        rtc: cfg.clock.rtc_name().map(str::to_string),
     };
     let fw = match Firmware::new(
         cfg,

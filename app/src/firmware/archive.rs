@@ -20,16 +20,51 @@
 //! A write that fails (disk full, I/O error) removes the partial folder and
 //! returns an [`ArchiveError`] whose [`ArchiveError::is_disk_full`] lets
 //! the firmware say so on the display; older sessions are untouched.
+//!
+//! # Manifest
+//!
+//! `session.json` holds the session number, each file's name and length,
+//! the recording's time in Unix seconds when the clock was trusted
+//! (`recorded_unix_s`, see [`super::clock`]) and each file's SHA-256
+//! (`sha256`, lower-case hex). The last two are optional: manifests
+//! written before them still load (they read as "time unknown" and "no
+//! checksum", and an export computes the checksum then), and older
+//! firmware reading a new manifest ignores them. SHA-256 (the `sha2`
+//! crate, RustCrypto), not CRC-32: a clinic can check a copy with
+//! `sha256sum -c` on any PC, it also catches deliberate edits, and at a few
+//! hundred KiB per session its cost is milliseconds.
+//!
+//! # Exported and deleted sessions
+//!
+//! [`Archive::mark_exported`] writes an `exported` marker into a session
+//! (written to a temporary name, synced, renamed: it is there whole or not
+//! at all). [`Archive::delete_session`] (retention) first records the
+//! highest session number ever used in `.last-number`, so numbers are never
+//! reused even when every session is deleted (an export folder may still
+//! hold the old ones), then renames the session to `.deleting-NAME` and
+//! removes it; a power cut in between leaves a `.deleting-` folder that
+//! [`Archive::open`] finishes removing.
 
+use std::collections::BTreeMap;
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 const PARTIAL: &str = ".partial-";
+const DELETING: &str = ".deleting-";
 const PREFIX: &str = "session-";
-const MANIFEST: &str = "session.json";
+/// The manifest's file name in every session folder.
+pub const MANIFEST: &str = "session.json";
+/// The marker a finished export leaves in a session folder.
+pub const EXPORTED: &str = "exported";
+/// The marker of when retention first saw an undated session under a
+/// trusted clock (see [`super::retention`]).
+pub const FIRST_SEEN: &str = "first-seen";
+/// The file in the storage folder holding the highest number ever used.
+const LAST_NUMBER: &str = ".last-number";
 
 /// Why the archive could not do what was asked.
 #[derive(Debug, thiserror::Error)]
@@ -72,6 +107,34 @@ pub struct Manifest {
     pub session: u32,
     /// Every other file of the session with its length in bytes.
     pub files: Vec<(String, u64)>,
+    /// When the recording ended, Unix seconds, if the clock was trusted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_unix_s: Option<i64>,
+    /// SHA-256 of each file of `files`, lower-case hex, by name; empty in
+    /// manifests written before checksums were kept.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub sha256: BTreeMap<String, String>,
+}
+
+/// What [`Archive::mark_exported`] writes into a session.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExportMark {
+    /// The folder it was copied to.
+    pub to: String,
+    /// When, Unix seconds, if the clock was trusted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unix_s: Option<i64>,
+}
+
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use std::fmt::Write as _;
+    let digest = Sha256::digest(bytes);
+    let mut out = String::with_capacity(64);
+    for b in digest {
+        let _ = write!(out, "{b:02x}");
+    }
+    out
 }
 
 /// A finished session on disk.
@@ -81,6 +144,31 @@ pub struct SessionDir {
     pub number: u32,
     /// Its folder.
     pub path: PathBuf,
+}
+
+impl SessionDir {
+    /// The folder's name, `session-NNNN[-label]`.
+    pub fn name(&self) -> String {
+        self.path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+
+    /// Reads its manifest.
+    pub fn manifest(&self) -> Result<Manifest, ArchiveError> {
+        let path = self.path.join(MANIFEST);
+        let text = fs::read(&path).map_err(ArchiveError::at(&path))?;
+        serde_json::from_slice(&text).map_err(|e| ArchiveError {
+            path,
+            source: io::Error::new(io::ErrorKind::InvalidData, e),
+        })
+    }
+
+    /// Whether an export has copied and verified it.
+    pub fn is_exported(&self) -> bool {
+        self.path.join(EXPORTED).is_file()
+    }
 }
 
 /// The archive under one storage folder.
@@ -103,6 +191,12 @@ impl Archive {
             if let Some(n) = session_number(&name) {
                 max = max.max(n);
             }
+            if name.starts_with(DELETING) {
+                let path = entry.path();
+                fs::remove_dir_all(&path).map_err(ArchiveError::at(&path))?;
+                rec.removed.push(name);
+                continue;
+            }
             let Some(rest) = name.strip_prefix(PARTIAL) else {
                 continue;
             };
@@ -120,6 +214,12 @@ impl Archive {
                 fs::remove_dir_all(&path).map_err(ArchiveError::at(&path))?;
                 rec.removed.push(name);
             }
+        }
+        if let Some(last) = fs::read_to_string(root.join(LAST_NUMBER))
+            .ok()
+            .and_then(|t| t.trim().parse::<u32>().ok())
+        {
+            max = max.max(last);
         }
         sync_dir(root)?;
         rec.recovered.sort();
@@ -151,6 +251,17 @@ impl Archive {
         label: &str,
         files: &[(String, Vec<u8>)],
     ) -> Result<SessionDir, ArchiveError> {
+        self.write_session_at(label, None, files)
+    }
+
+    /// [`Archive::write_session`] for a recording made at `recorded_unix_s`
+    /// (a trusted time, or `None`), which goes into the manifest.
+    pub fn write_session_at(
+        &mut self,
+        label: &str,
+        recorded_unix_s: Option<i64>,
+        files: &[(String, Vec<u8>)],
+    ) -> Result<SessionDir, ArchiveError> {
         let number = self.next;
         self.next += 1;
         let label: String = label
@@ -163,7 +274,7 @@ impl Archive {
             format!("{PREFIX}{number:04}-{label}")
         };
         let partial = self.root.join(format!("{PARTIAL}{name}"));
-        let result = write_all(&partial, number, files);
+        let result = write_all(&partial, number, recorded_unix_s, files);
         if let Err(e) = result {
             let _ = fs::remove_dir_all(&partial);
             return Err(e);
@@ -193,6 +304,52 @@ impl Archive {
         out.sort_by_key(|s| s.number);
         Ok(out)
     }
+
+    /// Marks `session` as exported to `mark.to`, atomically.
+    pub fn mark_exported(
+        &self,
+        session: &SessionDir,
+        mark: &ExportMark,
+    ) -> Result<(), ArchiveError> {
+        let text = serde_json::to_vec_pretty(mark).map_err(|e| ArchiveError {
+            path: session.path.join(EXPORTED),
+            source: io::Error::other(e),
+        })?;
+        replace_file(&session.path, EXPORTED, &text)
+    }
+
+    /// Writes `name` into `session` atomically (a small marker file).
+    pub fn write_marker(
+        &self,
+        session: &SessionDir,
+        name: &str,
+        bytes: &[u8],
+    ) -> Result<(), ArchiveError> {
+        replace_file(&session.path, name, bytes)
+    }
+
+    /// Deletes a finished session (see the module doc); its number is not
+    /// reused.
+    pub fn delete_session(&mut self, session: &SessionDir) -> Result<(), ArchiveError> {
+        let last = self.next.saturating_sub(1).max(session.number);
+        replace_file(&self.root, LAST_NUMBER, format!("{last}\n").as_bytes())?;
+        let doomed = self.root.join(format!("{DELETING}{}", session.name()));
+        fs::rename(&session.path, &doomed).map_err(ArchiveError::at(&session.path))?;
+        sync_dir(&self.root)?;
+        fs::remove_dir_all(&doomed).map_err(ArchiveError::at(&doomed))?;
+        sync_dir(&self.root)
+    }
+}
+
+/// Writes `dir/name` through a temporary file: synced, renamed, the folder
+/// synced; a reader sees the old file or the new one, never a part.
+fn replace_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), ArchiveError> {
+    let tmp = dir.join(format!(".{name}.tmp"));
+    let _ = fs::remove_file(&tmp);
+    write_file(&tmp, bytes)?;
+    let dest = dir.join(name);
+    fs::rename(&tmp, &dest).map_err(ArchiveError::at(&tmp))?;
+    sync_dir(dir)
 }
 
 /// The number in `session-NNNN[-label]` or `.partial-session-NNNN[-label]`.
@@ -204,7 +361,7 @@ fn session_number(name: &str) -> Option<u32> {
 }
 
 /// Whether a partial folder holds a manifest whose files all have their
-/// listed lengths.
+/// listed lengths (and checksums, where the manifest has them).
 fn is_complete(dir: &Path) -> bool {
     let Ok(text) = fs::read(dir.join(MANIFEST)) else {
         return false;
@@ -213,11 +370,31 @@ fn is_complete(dir: &Path) -> bool {
         return false;
     };
     m.files.iter().all(|(name, len)| {
-        !name.contains('/') && fs::metadata(dir.join(name)).is_ok_and(|md| md.len() == *len)
+        !name.contains('/')
+            && fs::metadata(dir.join(name)).is_ok_and(|md| md.len() == *len)
+            && m.sha256
+                .get(name)
+                .is_none_or(|want| fs::read(dir.join(name)).is_ok_and(|b| sha256_hex(&b) == *want))
     })
 }
 
-fn write_all(dir: &Path, number: u32, files: &[(String, Vec<u8>)]) -> Result<(), ArchiveError> {
+fn write_all(
+    dir: &Path,
+    number: u32,
+    recorded_unix_s: Option<i64>,
+    files: &[(String, Vec<u8>)],
+) -> Result<(), ArchiveError> {
+    if let Some((name, _)) = files.iter().find(|(n, _)| {
+        n.is_empty()
+            || n.contains('/')
+            || n.starts_with('.')
+            || [MANIFEST, EXPORTED, FIRST_SEEN].contains(&n.as_str())
+    }) {
+        return Err(ArchiveError {
+            path: dir.join(name),
+            source: io::Error::new(io::ErrorKind::InvalidInput, "reserved or invalid file name"),
+        });
+    }
     if dir.exists() {
         fs::remove_dir_all(dir).map_err(ArchiveError::at(dir))?;
     }
@@ -230,6 +407,11 @@ fn write_all(dir: &Path, number: u32, files: &[(String, Vec<u8>)]) -> Result<(),
         files: files
             .iter()
             .map(|(n, b)| (n.clone(), b.len() as u64))
+            .collect(),
+        recorded_unix_s,
+        sha256: files
+            .iter()
+            .map(|(n, b)| (n.clone(), sha256_hex(b)))
             .collect(),
     };
     let text = serde_json::to_vec_pretty(&manifest).map_err(|e| ArchiveError {
@@ -302,10 +484,10 @@ mod tests {
         a.write_session("", &files()).unwrap();
         // Complete but not renamed: recovered.
         let done = tmp.path().join(".partial-session-0002");
-        write_all(&done, 2, &files()).unwrap();
+        write_all(&done, 2, None, &files()).unwrap();
         // A file cut short: removed.
         let cut = tmp.path().join(".partial-session-0003");
-        write_all(&cut, 3, &files()).unwrap();
+        write_all(&cut, 3, None, &files()).unwrap();
         fs::write(cut.join("card-01.png"), [7; 10]).unwrap();
         // No manifest yet: removed.
         let early = tmp.path().join(".partial-session-0004");
@@ -324,5 +506,75 @@ mod tests {
             5,
             "numbers of removed sessions are not reused"
         );
+    }
+
+    #[test]
+    fn the_manifest_has_time_and_checksums_and_old_ones_load() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (mut a, _) = Archive::open(tmp.path()).unwrap();
+        let s = a
+            .write_session_at("", Some(1_797_147_900), &files())
+            .unwrap();
+        let m = s.manifest().unwrap();
+        assert_eq!(m.recorded_unix_s, Some(1_797_147_900));
+        // `printf '{}' | sha256sum`
+        assert_eq!(
+            m.sha256["report.json"],
+            "44136fa355b3678a1146ad16f7e8649e94fb4fc21fe77e8310c060f61caaff8a"
+        );
+        assert_eq!(m.sha256["card-01.png"], sha256_hex(&[7; 100]));
+        let old = r#"{"session": 4, "files": [["report.json", 2]]}"#;
+        let m: Manifest = serde_json::from_str(old).unwrap();
+        assert_eq!((m.recorded_unix_s, m.sha256.len()), (None, 0));
+        let s = a.write_session("", &files()).unwrap();
+        let text = fs::read_to_string(s.path.join(MANIFEST)).unwrap();
+        assert!(!text.contains("recorded_unix_s"), "{text}");
+        let bad = vec![("exported".to_string(), vec![1])];
+        assert!(a.write_session("", &bad).is_err());
+        let bad = vec![("../x".to_string(), vec![1])];
+        assert!(a.write_session("", &bad).is_err());
+    }
+
+    #[test]
+    fn a_partial_with_a_wrong_checksum_is_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join(".partial-session-0001");
+        write_all(&p, 1, None, &files()).unwrap();
+        // Same length, other bytes.
+        fs::remove_file(p.join("card-01.png")).unwrap();
+        fs::write(p.join("card-01.png"), [8; 100]).unwrap();
+        let (_, rec) = Archive::open(tmp.path()).unwrap();
+        assert_eq!(rec.removed, [".partial-session-0001"]);
+    }
+
+    #[test]
+    fn marked_and_deleted_sessions() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (mut a, _) = Archive::open(tmp.path()).unwrap();
+        let s1 = a.write_session("", &files()).unwrap();
+        let s2 = a.write_session("", &files()).unwrap();
+        assert!(!s1.is_exported());
+        let mark = ExportMark {
+            to: "/media/x".into(),
+            unix_s: Some(5),
+        };
+        a.mark_exported(&s1, &mark).unwrap();
+        assert!(s1.is_exported());
+        let back: ExportMark =
+            serde_json::from_slice(&fs::read(s1.path.join(EXPORTED)).unwrap()).unwrap();
+        assert_eq!(back, mark);
+        a.delete_session(&s2).unwrap();
+        a.delete_session(&s1).unwrap();
+        assert!(a.sessions().unwrap().is_empty());
+        // Every session is gone; the numbers still go on.
+        let (mut a, _) = Archive::open(tmp.path()).unwrap();
+        assert_eq!(a.next_number(), 3);
+        assert_eq!(a.write_session("", &files()).unwrap().number, 3);
+        // A deletion cut by a power cut is finished at start-up.
+        fs::create_dir(tmp.path().join(".deleting-session-0003")).unwrap();
+        fs::write(tmp.path().join(".deleting-session-0003/x"), b"1").unwrap();
+        let (a, rec) = Archive::open(tmp.path()).unwrap();
+        assert_eq!(rec.removed, [".deleting-session-0003"]);
+        assert_eq!(a.next_number(), 4);
     }
 }

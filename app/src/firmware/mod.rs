@@ -28,7 +28,17 @@
 //!
 //! Nothing here reads a clock: time comes from the [`Platform`] (the board's
 //! monotonic clock, or the simulator's scripted clock), so a simulated
-//! session is reproducible to the microsecond.
+//! session is reproducible to the microsecond. The wall time, when the
+//! platform trusts it ([`clock`]), names the session, heads its cards and
+//! goes into its manifest.
+//!
+//! # Housekeeping
+//!
+//! While idle, the loop looks for a USB stick's export folder every
+//! [`export::EXPORT_POLL_US`] and exports one session per pass when it is
+//! there ([`export`]), showing progress and the result; and it prunes
+//! sessions older than `storage.retention_days` at start-up and then once a
+//! day ([`retention`]).
 //!
 //! # Faults
 //!
@@ -42,8 +52,11 @@
 //! keeps).
 
 pub mod archive;
+pub mod clock;
+pub mod export;
 pub mod gesture;
 pub mod present;
+pub mod retention;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -84,6 +97,13 @@ pub trait Platform {
     /// the clock is known to be right (synchronised, or an RTC); `None`
     /// makes cards say "time unknown".
     fn wall_time(&self) -> Option<String>;
+    /// The same trusted wall time as Unix seconds (UTC), for the manifest
+    /// and retention; `None` under the same conditions as
+    /// [`Platform::wall_time`]. Platforms that know no such time need not
+    /// override it.
+    fn unix_time_s(&self) -> Option<i64> {
+        None
+    }
     /// Turns the recording indicator (the board's LED) on or off. Boards
     /// without one need not override it.
     fn set_recording(&mut self, _on: bool) {}
@@ -262,6 +282,8 @@ where
     last_activity_us: u64,
     display_failures: u64,
     outcome: Outcome,
+    export: export::ExportWatch,
+    retention: Option<retention::Retention>,
 }
 
 impl<S, B, P, X, Q> Firmware<S, B, P, X, Q>
@@ -318,6 +340,12 @@ where
             last_activity_us: 0,
             display_failures: 0,
             outcome: Outcome::default(),
+            export: export::ExportWatch::new(&board.export.folder, &export::station_name(board)),
+            retention: board
+                .storage
+                .retention_days
+                .and_then(|d| crate::config::check_retention_days(d).ok())
+                .map(retention::Retention::new),
         };
         for name in &recovery.recovered {
             fw.log(format!(
@@ -360,6 +388,9 @@ where
             match self.state {
                 State::Recording { .. } => self.record_one(),
                 State::Idle | State::Showing { .. } => self.idle_one(),
+            }
+            if self.state == State::Idle {
+                self.housekeeping();
             }
             let now = self.platform.now_us();
             let recording = matches!(self.state, State::Recording { .. });
@@ -685,7 +716,8 @@ where
             }
         }
         let label = time.as_deref().map(label_of).unwrap_or_default();
-        match self.archive.write_session(&label, &files) {
+        let recorded = self.platform.unix_time_s();
+        match self.archive.write_session_at(&label, recorded, &files) {
             Ok(dir) => {
                 self.log(format!("archive: wrote {}", dir.path.display()));
                 self.outcome.archived += 1;
@@ -749,6 +781,77 @@ where
             self.outcome.printed += 1;
         }
         self.log(format!("printer: printed {} card(s)", rasters.len()));
+    }
+
+    /// Idle-time work: the USB stick export and retention (module doc).
+    fn housekeeping(&mut self) {
+        let now = self.platform.now_us();
+        if self.export.due(now) {
+            let wall = self.platform.unix_time_s();
+            let ev = self
+                .export
+                .tick(now, &self.archive, &mut export::MountedStick, wall);
+            if let Some(ev) = ev {
+                self.on_export(ev);
+            }
+        }
+        if self.export.busy() {
+            return;
+        }
+        let Some(r) = self.retention.as_mut() else {
+            return;
+        };
+        if r.due(now) {
+            let wall = self.platform.unix_time_s();
+            let lines = r.tick(now, wall, &mut self.archive);
+            for line in lines {
+                self.log(line);
+            }
+        }
+    }
+
+    fn on_export(&mut self, ev: export::WatchEvent) {
+        let exporting = |detail: String| Status::Message {
+            title: "Exporting".into(),
+            detail,
+        };
+        match ev {
+            export::WatchEvent::Started { sessions, to } => {
+                self.log(format!("export: {sessions} session(s) to {}", to.display()));
+                self.show_status(&exporting(format!(
+                    "{sessions} sessions to the USB stick; do not remove it"
+                )));
+            }
+            export::WatchEvent::Progress { done, total } => {
+                self.show_status(&exporting(format!("{done} of {total} sessions done")));
+            }
+            export::WatchEvent::Finished(s) => {
+                for (name, why) in &s.skipped {
+                    self.log(format!("export: skipped {name}: {why}"));
+                }
+                match &s.stopped {
+                    None => {
+                        self.log(format!(
+                            "export: {} session(s) copied and verified ({} bytes), {} already there, to {}",
+                            s.exported.len(),
+                            s.bytes,
+                            s.already.len(),
+                            s.to.display()
+                        ));
+                        let detail = format!(
+                            "{} sessions copied and verified; the stick may be removed",
+                            s.done()
+                        );
+                        self.message("Export done", &detail);
+                    }
+                    Some(e) => {
+                        self.log(format!("export: stopped: {e}"));
+                        let (title, detail) = e.message(s.done(), s.pending);
+                        self.message(&title, &detail);
+                    }
+                }
+            }
+        }
     }
 }
 
