@@ -783,9 +783,19 @@ where
         self.log(format!("printer: printed {} card(s)", rasters.len()));
     }
 
-    /// Idle-time work: the USB stick export and retention (module doc).
+    /// Idle-time work: retention, then the USB stick export (module doc);
+    /// retention first, so a session due for deletion is not exported.
     fn housekeeping(&mut self) {
         let now = self.platform.now_us();
+        if !self.export.busy() {
+            if let Some(r) = self.retention.as_mut().filter(|r| r.due(now)) {
+                let wall = self.platform.unix_time_s();
+                let lines = r.tick(now, wall, &mut self.archive);
+                for line in lines {
+                    self.log(line);
+                }
+            }
+        }
         if self.export.due(now) {
             let wall = self.platform.unix_time_s();
             let ev = self
@@ -793,19 +803,6 @@ where
                 .tick(now, &self.archive, &mut export::MountedStick, wall);
             if let Some(ev) = ev {
                 self.on_export(ev);
-            }
-        }
-        if self.export.busy() {
-            return;
-        }
-        let Some(r) = self.retention.as_mut() else {
-            return;
-        };
-        if r.due(now) {
-            let wall = self.platform.unix_time_s();
-            let lines = r.tick(now, wall, &mut self.archive);
-            for line in lines {
-                self.log(line);
             }
         }
     }
