@@ -10,7 +10,9 @@
 //! - a read-only and a full stick are reported and mark nothing (these two
 //!   need to mount a tmpfs when running as root, as on CI; elsewhere the
 //!   read-only case uses folder permissions and the full case is skipped);
-//! - the firmware prunes at start-up and exports when the folder appears.
+//! - the firmware prunes at start-up and exports when the folder appears;
+//!   a press during an export starts recording at once, and the export
+//!   resumes after it.
 
 // Helpers outside #[test] functions may unwrap too.
 #![allow(clippy::unwrap_used)]
@@ -561,4 +563,59 @@ fn the_firmware_prunes_at_start_up_and_exports_when_the_folder_appears() {
         "the old session at start-up, the new one later: {log:?}"
     );
     assert!(log.iter().any(|l| l.starts_with("Export done")), "{log:?}");
+}
+
+#[test]
+fn a_press_during_an_export_records_at_once_and_the_export_resumes() {
+    use kinogram_sim::device::run_device;
+    use kinogram_sim::run::sim_board;
+    use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+    let out = tempfile::tempdir().unwrap();
+    let (mut a, _) = Archive::open(&out.path().join("archive")).unwrap();
+    for i in 0..30 {
+        a.write_session("", &session_files(i, 1)).unwrap();
+    }
+    let folder = out.path().join("kinogram-export");
+    fs::create_dir(&folder).unwrap();
+    let mut board = sim_board();
+    board.export.folder = folder.clone();
+    board.export.station = Some("s".into());
+    let scene = SyntheticScene::new(&SynthOptions {
+        exercises: parse_exercises("arm-raise").unwrap(),
+        reps: 2,
+        width: 160,
+        height: 120,
+        ..SynthOptions::default()
+    })
+    .unwrap();
+    let outcome = run_device(
+        &board,
+        scene,
+        "press@0.3,press@2.0,press@3.0",
+        out.path(),
+        None,
+        None,
+        common::Names::fixed_cards(1),
+    )
+    .unwrap();
+    let log = &outcome.log;
+    let at = |prefix: &str| log.iter().position(|l| l.starts_with(prefix));
+    let started = at("export: 30 session(s) to").expect("export started");
+    let recording = at("recording: started at 400000 us").expect("pressed at 0.3 s");
+    assert!(started < recording, "{log:?}");
+    let done = log
+        .iter()
+        .position(|l| l.contains("copied and verified"))
+        .unwrap();
+    assert!(
+        recording < done,
+        "the export waited for the recording: {log:?}"
+    );
+    let (a, _) = Archive::open(&out.path().join("archive")).unwrap();
+    assert_eq!(a.sessions().unwrap().len(), 31);
+    assert!(
+        a.sessions().unwrap().iter().all(|s| s.is_exported()),
+        "{log:?}"
+    );
+    assert_eq!(check_stick(&folder.join("s"), &a).len(), 31);
 }

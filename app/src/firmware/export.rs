@@ -49,10 +49,12 @@
 //! export resumes when the device is idle again).
 //!
 //! Numbers (`cargo test --release -p kinogram-tests --test export --
-//! --nocapture hundred`): 100 sessions of 4 files, 18.6 MB in all, are
-//! copied and verified to a tmpfs-backed folder in about 0.3 s on this
-//! machine; on a USB 2 stick the stick's write speed (typically 5–20 MB/s)
-//! dominates.
+//! --nocapture hundred`): 100 sessions shaped like the board's (report,
+//! numbers, three cards, a print: 203 KB each with manifest and sums,
+//! 20,343,392 bytes in all) are copied, synced, read back and verified
+//! into a folder on this machine's virtual disk in 3.5 s (5.8 MB/s; the
+//! per-file `fsync`s dominate). On a board the stick's own write speed
+//! (often 5–20 MB/s for USB 2 sticks) bounds it in the same way.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};

@@ -36,9 +36,11 @@
 //!
 //! While idle, the loop looks for a USB stick's export folder every
 //! [`export::EXPORT_POLL_US`] and exports one session per pass when it is
-//! there ([`export`]), showing progress and the result; and it prunes
-//! sessions older than `storage.retention_days` at start-up and then once a
-//! day ([`retention`]).
+//! there ([`export`]), showing progress and the result; a press meanwhile
+//! starts recording at once and the export resumes when the device is idle
+//! again. Except while recording or exporting, it prunes sessions older
+//! than `storage.retention_days` at start-up and then once a day
+//! ([`retention`]).
 //!
 //! # Faults
 //!
@@ -389,7 +391,7 @@ where
                 State::Recording { .. } => self.record_one(),
                 State::Idle | State::Showing { .. } => self.idle_one(),
             }
-            if self.state == State::Idle {
+            if !matches!(self.state, State::Recording { .. }) {
                 self.housekeeping();
             }
             let now = self.platform.now_us();
@@ -783,8 +785,10 @@ where
         self.log(format!("printer: printed {} card(s)", rasters.len()));
     }
 
-    /// Idle-time work: retention, then the USB stick export (module doc);
-    /// retention first, so a session due for deletion is not exported.
+    /// Work between recordings: retention (also while cards are shown),
+    /// then the USB stick export (only while idle, so it never covers a
+    /// card); retention first, so a session due for deletion is not
+    /// exported.
     fn housekeeping(&mut self) {
         let now = self.platform.now_us();
         if !self.export.busy() {
@@ -796,7 +800,7 @@ where
                 }
             }
         }
-        if self.export.due(now) {
+        if self.state == State::Idle && self.export.due(now) {
             let wall = self.platform.unix_time_s();
             let ev = self
                 .export
