@@ -52,9 +52,11 @@
 //! --nocapture hundred`): 100 sessions shaped like the board's (report,
 //! numbers, three cards, a print: 203 KB each with manifest and sums,
 //! 20,343,392 bytes in all) are copied, synced, read back and verified
-//! into a folder on this machine's virtual disk in 3.5 s (5.8 MB/s; the
-//! per-file `fsync`s dominate). On a board the stick's own write speed
-//! (often 5–20 MB/s for USB 2 sticks) bounds it in the same way.
+//! into a folder on this machine's shared virtual disk in 3.5–7.9 s over
+//! four runs (median of three back-to-back runs 7.5 s, 2.7 MB/s; the
+//! per-file `fsync`s and the read-back from the disk dominate, and other
+//! jobs share the disk). On a board the stick's own write speed (often
+//! 5–20 MB/s for USB 2 sticks) bounds it in the same way.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
