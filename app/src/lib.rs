@@ -10,6 +10,7 @@
 //! - [`report`]: the `report.json` that outside tools read.
 //! - [`firmware`]: the appliance loop (press to record, cards, archive),
 //!   shared by the board binary and the simulator.
+//! - [`patient`]: pseudonymous patient codes and the camera's QR card reader.
 //! - `devices` (feature `board`, default): the board's real devices opened
 //!   from its configuration.
 
@@ -19,6 +20,7 @@ pub mod devices;
 pub mod firmware;
 #[cfg(feature = "nn-reference")]
 pub mod nnref;
+pub mod patient;
 pub mod pipeline;
 pub mod recorder;
 pub mod render;
