@@ -306,7 +306,7 @@ pub struct Attempt {
     pub finder_hits: usize,
     /// The region handed to the decoder, `[x0, y0, x1, y1)`, if any.
     pub roi: Option<[usize; 4]>,
-    /// Its decimation factor.
+    /// Its decimation factor (0: upsampled twice).
     pub decimation: usize,
     /// QR symbols the decoder located in the region.
     pub grids: usize,
@@ -326,8 +326,9 @@ pub const MAX_HITS: usize = 256;
 /// the far corner of the symbol is 17.5 modules away, plus the quiet zone
 /// and some rotation.
 pub const ROI_MARGIN_MODULES: usize = 22;
-/// Decimation keeps at least this many pixels a module.
-pub const DECIMATED_MODULE_PX: usize = 3;
+/// Decimation keeps at least this many pixels a module; smaller modules
+/// are upsampled twice instead (see the module doc).
+pub const DECIMATED_MODULE_PX: usize = 6;
 /// Largest decimation factor.
 pub const MAX_DECIMATION: usize = 4;
 /// Attempts in a row that find a symbol they cannot decode before it is
@@ -408,6 +409,26 @@ impl QrReader {
         }
     }
 
+    /// One attempt on the whole plane without the pre-check, region or
+    /// decimation: the decoder alone, the baseline of the benchmark.
+    pub fn read_whole(&mut self, plane: &LumaPlane<'_>) -> Seen {
+        self.last = Attempt::default();
+        if !plane.is_valid() {
+            return Seen::None;
+        }
+        let roi = [0, 0, plane.width, plane.height];
+        let decoded = catch_unwind(AssertUnwindSafe(|| decode_region(plane, roi, 1)));
+        let (seen, grids, failed) = decoded.unwrap_or((Seen::None, 1, 1));
+        self.last = Attempt {
+            roi: Some(roi),
+            decimation: 1,
+            grids,
+            failed,
+            ..Attempt::default()
+        };
+        seen
+    }
+
     /// The pre-check: fills `self.hits`.
     fn scan(&mut self, p: &LumaPlane<'_>) {
         self.hits.clear();
@@ -472,7 +493,11 @@ impl QrReader {
             (x1 + margin + 1).min(p.width),
             (y1 + margin + 1).min(p.height),
         ];
-        let f = (total / (7 * DECIMATED_MODULE_PX)).clamp(1, MAX_DECIMATION);
+        let f = if total < 7 * DECIMATED_MODULE_PX {
+            0
+        } else {
+            (total / (7 * DECIMATED_MODULE_PX)).clamp(1, MAX_DECIMATION)
+        };
         (roi, f)
     }
 }
@@ -537,23 +562,43 @@ fn vertical_ok(p: &LumaPlane<'_>, x: usize, y: usize, mean: u32, total: usize) -
 
 /// Runs `rqrr` on `roi` decimated by `f`: what it saw, symbols located and
 /// symbols that failed to decode.
+///
+/// `f` = 0 upsamples the region twice (linear interpolation at the
+/// half-pixel points), which gives the decoder's binarisation sub-pixel
+/// edges where modules are small.
 fn decode_region(p: &LumaPlane<'_>, roi: [usize; 4], f: usize) -> (Seen, usize, usize) {
     let [x0, y0, x1, y1] = roi;
-    let (w, h) = ((x1 - x0) / f, (y1 - y0) / f);
+    let (w, h) = if f == 0 {
+        (2 * (x1 - x0) - 1, 2 * (y1 - y0) - 1)
+    } else {
+        ((x1 - x0) / f, (y1 - y0) / f)
+    };
     if w < 21 || h < 21 {
         return (Seen::None, 0, 0);
     }
-    let area = u32::try_from(f * f).unwrap_or(1);
-    let mut img = rqrr::PreparedImage::prepare_from_greyscale(w, h, |x, y| {
-        let (sx, sy) = (x0 + x * f, y0 + y * f);
-        let mut sum = 0u32;
-        for dy in 0..f {
-            for dx in 0..f {
-                sum += u32::from(p.at(sx + dx, sy + dy));
+    let mut img = if f == 0 {
+        rqrr::PreparedImage::prepare_from_greyscale(w, h, |x, y| {
+            let (sx, sy) = (x0 + x / 2, y0 + y / 2);
+            let (ex, ey) = (x % 2, y % 2);
+            let sum = u32::from(p.at(sx, sy))
+                + u32::from(p.at(sx + ex, sy))
+                + u32::from(p.at(sx, sy + ey))
+                + u32::from(p.at(sx + ex, sy + ey));
+            u8::try_from((sum + 2) / 4).unwrap_or(u8::MAX)
+        })
+    } else {
+        let area = u32::try_from(f * f).unwrap_or(1);
+        rqrr::PreparedImage::prepare_from_greyscale(w, h, |x, y| {
+            let (sx, sy) = (x0 + x * f, y0 + y * f);
+            let mut sum = 0u32;
+            for dy in 0..f {
+                for dx in 0..f {
+                    sum += u32::from(p.at(sx + dx, sy + dy));
+                }
             }
-        }
-        u8::try_from(sum / area).unwrap_or(u8::MAX)
-    });
+            u8::try_from(sum / area).unwrap_or(u8::MAX)
+        })
+    };
     let grids = img.detect_grids();
     let mut seen = Seen::None;
     let mut failed = 0;
@@ -567,6 +612,120 @@ fn decode_region(p: &LumaPlane<'_>, roi: [usize; 4], f: usize) -> (Seen, usize, 
         }
     }
     (seen, grids.len(), failed)
+}
+
+/// Pause between two attempts while idle, µs (4 a second: a card held up
+/// is read within half a second, and an idle station spends well under
+/// 1 % of a core on it; see the measured time per attempt).
+pub const ATTEMPT_INTERVAL_US: u64 = 250_000;
+/// A code read while idle is forgotten when no recording starts within
+/// this long of the card last being seen, µs (the patient walked away).
+pub const PATIENT_TIMEOUT_US: u64 = 120_000_000;
+/// The Ready screen's note after a QR code that is not a patient card.
+pub const NOTE_NOT_RECOGNISED: &str = "card not recognised";
+
+/// What changed on the Ready screen after [`CardWatch::idle_frame`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CardEvent {
+    /// A new patient code was read: it is now the current patient.
+    Read(PatientCode),
+    /// A QR code that is not a patient card: the note is now set.
+    NotRecognised,
+    /// The current patient was not seen for [`PATIENT_TIMEOUT_US`] and is
+    /// forgotten.
+    Expired(PatientCode),
+}
+
+/// The firmware's view of the card reader: who the next session belongs
+/// to. Fed the camera's frames while the station is idle; attempts are
+/// time-based ([`ATTEMPT_INTERVAL_US`]), so the rate does not follow the
+/// camera's frame rate.
+///
+/// - A valid code becomes the current patient (a different one replaces
+///   it; the same one seen again keeps it alive) and clears the note.
+/// - A foreign or unreadable code sets the note once; it stays until a code
+///   is read or a session ends.
+/// - The current patient belongs to the next recording and is cleared when
+///   that session has been archived ([`Self::end_session`]), or after
+///   [`PATIENT_TIMEOUT_US`] without a recording. A cancelled recording
+///   keeps it (the patient usually records again at once).
+#[derive(Debug)]
+pub struct CardWatch {
+    reader: QrReader,
+    next_attempt_us: u64,
+    patient: Option<PatientCode>,
+    seen_us: u64,
+    note: bool,
+}
+
+impl CardWatch {
+    /// A watch for camera frames up to `width` pixels wide.
+    pub fn new(width: usize) -> Self {
+        Self {
+            reader: QrReader::new(width),
+            next_attempt_us: 0,
+            patient: None,
+            seen_us: 0,
+            note: false,
+        }
+    }
+
+    /// The current patient.
+    pub fn patient(&self) -> Option<PatientCode> {
+        self.patient
+    }
+
+    /// The Ready screen's note, if any.
+    pub fn note(&self) -> Option<&'static str> {
+        self.note.then_some(NOTE_NOT_RECOGNISED)
+    }
+
+    /// One idle camera frame at time `now_us`: expires an old patient, and
+    /// tries a decode when one is due.
+    pub fn idle_frame(&mut self, now_us: u64, plane: &LumaPlane<'_>) -> Option<CardEvent> {
+        if let Some(p) = self.patient {
+            if now_us.saturating_sub(self.seen_us) >= PATIENT_TIMEOUT_US {
+                self.patient = None;
+                return Some(CardEvent::Expired(p));
+            }
+        }
+        if now_us < self.next_attempt_us {
+            return None;
+        }
+        self.next_attempt_us = now_us.saturating_add(ATTEMPT_INTERVAL_US);
+        match self.reader.read(plane) {
+            Seen::None => None,
+            Seen::Code(c) => {
+                self.seen_us = now_us;
+                let new = self.patient != Some(c);
+                self.patient = Some(c);
+                self.note = false;
+                new.then_some(CardEvent::Read(c))
+            }
+            Seen::Foreign if !self.note => {
+                self.note = true;
+                Some(CardEvent::NotRecognised)
+            }
+            Seen::Foreign => None,
+        }
+    }
+
+    /// A recording began: the note is done with; the patient stays for the
+    /// session.
+    pub fn start_session(&mut self) {
+        self.note = false;
+    }
+
+    /// The session was archived: its patient is done with.
+    pub fn end_session(&mut self) {
+        self.patient = None;
+        self.note = false;
+    }
+
+    /// A recording was cancelled: the patient stays, with a fresh timeout.
+    pub fn cancel_session(&mut self, now_us: u64) {
+        self.seen_us = now_us;
+    }
 }
 
 #[cfg(test)]

@@ -1,7 +1,9 @@
 //! `kinogram-sim device`: the whole appliance ([`kinogram::firmware`]) on
 //! simulated devices — a clip as the camera, a scripted button, a PNG panel
 //! (every screen it shows lands in `OUT/display/`), a PNG printer
-//! (`OUT/prints/`) and the session archive in `OUT/archive/`.
+//! (`OUT/prints/`) and the session archive in `OUT/archive/`. With
+//! `--qr CODE@TIME` the camera is wrapped in a
+//! [`crate::qrscene::QrScene`], which holds a patient card up to it.
 //!
 //! Time is simulated: the [`SimClock`] follows the frames' timestamps and
 //! the button script reads it, so the clip plays in accelerated time and a

@@ -17,6 +17,7 @@ pub mod imagedir;
 pub mod panel_emulator;
 pub mod printer;
 pub mod printer_emulator;
+pub mod qrscene;
 pub mod run;
 pub mod synth;
 pub mod truth;

@@ -130,6 +130,11 @@ struct DeviceArgs {
     /// Body-part detector: landmark, classical or none.
     #[arg(long, default_value = "landmark")]
     detector: String,
+    /// Hold a QR card up to the camera: CODE@TIME shows a card with the
+    /// text CODE (a patient code such as KG-0000012, or any other text)
+    /// from TIME seconds for 3 s. May be repeated.
+    #[arg(long)]
+    qr: Vec<String>,
 }
 
 #[derive(Args)]
@@ -235,9 +240,10 @@ fn device(a: &DeviceArgs) -> Result<(), SimError> {
     let mut src = open_input(&a.input, &a.fps)?;
     let detector = DetectorChoice::parse(&a.detector)?.build(&board, src.format());
     let presenter = CardPresenter::new(board.display.port.is_some());
+    let camera = kinogram_sim::qrscene::QrScene::from_specs(src.as_mut(), &a.qr)?;
     let outcome = kinogram_sim::device::run_device(
         &board,
-        src.as_mut(),
+        camera,
         &a.button,
         &a.out,
         detector,

@@ -6,7 +6,7 @@
 //!
 //! | state | screen | short press | long press | double press |
 //! |---|---|---|---|---|
-//! | Idle | "Ready — press to record", the longest recording the budget allows | start recording | reprint the last session's cards | — |
+//! | Idle | "Ready — show your card, or press to record without one", the longest recording the budget allows, the patient code read | start recording | reprint the last session's cards | — |
 //! | Recording | elapsed time and "press to stop", refreshed every [`RECORDING_REFRESH_S`] s | stop → Processing | cancel (nothing archived) | — |
 //! | Processing | "Processing" | — | — | — |
 //! | Showing | card *i* of *n* | next card; after the last, Ready | print this card | print every card |
@@ -23,6 +23,17 @@
 //! grow the heap. While idle, every [`IDLE_STRIDE`]-th frame refines the
 //! background model (the room), so the first frames of a recording are
 //! already separated from the wall.
+//!
+//! # Patient cards
+//!
+//! While idle, the camera frame (at the camera's resolution) is searched
+//! for a patient card a few times a second ([`crate::patient::CardWatch`]):
+//! a valid code becomes the current patient, shown on the Ready screen
+//! and carried by the next session (its folder name and `report.json`'s
+//! `patient`) until that session is archived or the card has not been seen
+//! for [`crate::patient::PATIENT_TIMEOUT_US`]; a foreign or unreadable QR
+//! code sets the note "card not recognised" once. A session recorded
+//! without a card has no code.
 //!
 //! # Time
 //!
@@ -54,6 +65,7 @@ use kinogram_hal::printer::{CardPrinter, PrintRaster};
 use kinogram_hal::{FrameBuf, FrameInfo, FrameSource, RecordButton};
 
 use crate::config::BoardConfig;
+use crate::patient::{CardEvent, CardWatch, LumaPlane};
 use crate::recorder::{BoxedDetector, Recorder};
 use crate::report::{InputInfo, MemoryJson, Report};
 use crate::summarize::{summarize, Summary};
@@ -262,6 +274,7 @@ where
     last_activity_us: u64,
     display_failures: u64,
     outcome: Outcome,
+    card_watch: CardWatch,
 }
 
 impl<S, B, P, X, Q> Firmware<S, B, P, X, Q>
@@ -318,6 +331,7 @@ where
             last_activity_us: 0,
             display_failures: 0,
             outcome: Outcome::default(),
+            card_watch: CardWatch::new(format.width as usize),
         };
         for name in &recovery.recovered {
             fw.log(format!(
@@ -342,9 +356,9 @@ where
     fn ready_status(&self) -> Status {
         Status::Ready {
             max_recording_s: self.max_recording_s(),
-            patient: None,
+            patient: self.card_watch.patient().map(|c| c.to_string()),
             framing: None,
-            note: None,
+            note: self.card_watch.note().map(String::from),
         }
     }
 
@@ -484,6 +498,7 @@ where
             return;
         }
         self.recorder.reset();
+        self.card_watch.start_session();
         self.platform.set_recording(true);
         let now = self.platform.now_us();
         self.state = State::Recording {
@@ -502,6 +517,7 @@ where
         self.platform.set_recording(false);
         let frames = self.recorder.frames();
         self.recorder.reset();
+        self.card_watch.cancel_session(self.platform.now_us());
         self.outcome.cancelled += 1;
         self.log(format!(
             "recording: cancelled after {frames} frames; nothing archived"
@@ -591,6 +607,9 @@ where
                         self.log("pipeline: background update failed on an idle frame".into());
                     }
                 }
+                if self.state == State::Idle {
+                    self.watch_cards();
+                }
             }
             Ok(None) => {
                 self.source_ended = true;
@@ -645,6 +664,8 @@ where
                 budget_bytes: self.board.memory_budget_bytes,
             },
         );
+        let patient = self.card_watch.patient().map(|c| c.to_string());
+        let report = Report { patient, ..report };
         let time = self.platform.wall_time();
         let view = SessionView {
             recorder: &self.recorder,
@@ -685,6 +706,7 @@ where
             }
         }
         let label = time.as_deref().map(label_of).unwrap_or_default();
+        let label = session_label(label, report.patient.as_deref());
         match self.archive.write_session(&label, &files) {
             Ok(dir) => {
                 self.log(format!("archive: wrote {}", dir.path.display()));
@@ -703,6 +725,7 @@ where
         self.last_prints = cards.iter().filter_map(|c| c.print.clone()).collect();
         self.cards = cards;
         self.recorder.reset();
+        self.card_watch.end_session();
         if self.cards.is_empty() {
             self.go_idle();
             return;
@@ -749,6 +772,42 @@ where
             self.outcome.printed += 1;
         }
         self.log(format!("printer: printed {} card(s)", rasters.len()));
+    }
+
+    /// One idle frame for the patient-card reader; the Ready screen is
+    /// redrawn when what it shows changed.
+    fn watch_cards(&mut self) {
+        let now = self.platform.now_us();
+        let plane = LumaPlane {
+            width: self.frame.width() as usize,
+            height: self.frame.height() as usize,
+            stride: self.frame.width() as usize,
+            bytes: &self.frame.luma,
+        };
+        let line = match self.card_watch.idle_frame(now, &plane) {
+            None => return,
+            Some(CardEvent::Read(c)) => format!("patient: card {c} read"),
+            Some(CardEvent::NotRecognised) => {
+                "patient: a QR code that is not a patient card; ignored".to_string()
+            }
+            Some(CardEvent::Expired(c)) => {
+                format!("patient: {c} forgotten, no recording since the card was shown")
+            }
+        };
+        self.log(line);
+        if !self.camera_down {
+            self.show_status(&self.ready_status());
+        }
+    }
+}
+
+/// The session folder's label: the time label and the patient code, each
+/// when known.
+fn session_label(time: String, patient: Option<&str>) -> String {
+    match (time.is_empty(), patient) {
+        (_, None) => time,
+        (true, Some(p)) => p.to_string(),
+        (false, Some(p)) => format!("{time}-{p}"),
     }
 }
 

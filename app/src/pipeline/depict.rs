@@ -376,7 +376,7 @@ impl StatusScreen {
             StatusKind::Ready => (
                 "Ready".to_string(),
                 vec![
-                    "Press the button to start recording.".to_string(),
+                    "Show your card, or press to record without one.".to_string(),
                     "Press again to stop.".to_string(),
                 ],
                 None,
