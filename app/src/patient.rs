@@ -568,10 +568,9 @@ fn vertical_ok(p: &LumaPlane<'_>, x: usize, y: usize, mean: u32, total: usize) -
 /// edges where modules are small.
 fn decode_region(p: &LumaPlane<'_>, roi: [usize; 4], f: usize) -> (Seen, usize, usize) {
     let [x0, y0, x1, y1] = roi;
-    let (w, h) = if f == 0 {
-        (2 * (x1 - x0) - 1, 2 * (y1 - y0) - 1)
-    } else {
-        ((x1 - x0) / f, (y1 - y0) / f)
+    let (w, h) = match ((x1 - x0).checked_div(f), (y1 - y0).checked_div(f)) {
+        (Some(w), Some(h)) => (w, h),
+        _ => (2 * (x1 - x0) - 1, 2 * (y1 - y0) - 1),
     };
     if w < 21 || h < 21 {
         return (Seen::None, 0, 0);

@@ -154,8 +154,6 @@ fn where_attempts_fail() {
         }
         if seen != Seen::Code(code) && env("QR_VERBOSE", 0) == 1 {
             println!("{t}: {a:?} pose {pose:?}");
-
-            img.save(format!("/tmp/qrfail-{t}.png")).expect("save");
         }
         if reader.read_whole(&plane(&f)) == Seen::Code(code) {
             whole_ok += 1;

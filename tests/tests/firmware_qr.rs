@@ -21,11 +21,14 @@ use kinogram_sim::qrscene::QrScene;
 use kinogram_sim::run::sim_board;
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
 
+/// The patient and note of every Ready screen, in order.
+type Ready = Vec<(Option<String>, Option<String>)>;
+
 /// Every Ready screen's patient and note, in order; one card per session.
 #[derive(Clone)]
 struct ReadyLog {
     names: Names,
-    ready: Arc<Mutex<Vec<(Option<String>, Option<String>)>>>,
+    ready: Arc<Mutex<Ready>>,
 }
 
 impl Presenter for ReadyLog {
@@ -43,8 +46,6 @@ impl Presenter for ReadyLog {
         self.names.cards(s)
     }
 }
-
-type Ready = Vec<(Option<String>, Option<String>)>;
 
 /// Runs the device over a 320×240 arm-raise clip with the cards of `qr`
 /// (`CODE@TIME`) and the button `script`.
