@@ -83,10 +83,51 @@
 //!
 //! # Measured
 //!
-//! See `simulator/benches/qr_decode.rs` (time per attempt) and the ignored
-//! test `simulator/tests/qr_rate.rs` (decode rate per distance and camera
-//! resolution); the numbers are in the crate README's table of what is
-//! built.
+//! Decode rate, one attempt per frame, 200 random hand-held poses a cell
+//! (anywhere in the frame, roll ±15°, yaw ±20°, pitch ±15°) over rooms of
+//! `synth --noise 4` with σ = 4 on the card, seeds ≥ 1 (seed 0 was used
+//! to find the sub-pixel failure below):
+//! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
+//!
+//! | camera | 0.5 m | 0.75 m | 1 m | 1.25 m | 1.5 m | 2 m |
+//! |---|---|---|---|---|---|---|
+//! | 320×240 | 69 % | 34 % | 8.5 % | 0 | 0 | 0 |
+//! | 640×480 | 99.0 % | 91 % | 69.5 % | 50.5 % | 33.5 % | 4 % |
+//! | 1280×720 | 99.5 % | 100 % | 99.5 % | 97.5 % | 88 % | 68.5 % |
+//!
+//! No wrong code was ever read (the check symbol and the QR's own error
+//! correction), and no QR was reported on the 12 rooms without a card.
+//! **The gate (≥ 99 % over 0.5–2 m) is met only at 1280×720 up to
+//! 1 m and at 640×480 at 0.5 m.** Beyond that the module is under ~4
+//! pixels and `rqrr`'s grid fit and sampling lose it, worst under
+//! perspective; at 320×240 the card must be held nearer than 0.5 m (or be
+//! larger). Retrying on the next attempts (4 a second) makes a card held
+//! for a second at 640×480 / 0.75 m all but certain to be read, if the
+//! failures of successive frames are independent, which for a still
+//! card they are not fully.
+//!
+//! `rqrr` is sensitive to the sub-pixel phase of small modules: on one
+//! axis-aligned card at 3.94 pixels a module, 40 of 40 codes failed at one
+//! position and none half a pixel away (`drawn_axis_aligned` in that
+//! test). Upsampling the region twice before decoding removed that
+//! failure and raised the 640×480 / 0.75 m rate from 65 % to 92 % on seed
+//! 0, so modules under [`DECIMATED_MODULE_PX`] are upsampled.
+//!
+//! Time per attempt on one core of this (shared, noisy) machine, criterion
+//! medians, `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`:
+//!
+//! | camera | no card | card at 0.5 m | card at the far limit |
+//! |---|---|---|---|
+//! | 320×240 | 0.75 ms | 22.7 ms | — |
+//! | 640×480 | 2.9 ms | 39.9 ms | 23.4 ms (1 m) |
+//! | 1280×720 | 6.8 ms | 59.7 ms | 106.8 ms (2 m) |
+//!
+//! (The rate test's rooms without a card averaged 0.9 / 5.0 / 45 ms: some
+//! rooms pass the pre-check and send a large region to the decoder.)
+//! With no card in view an idle station spends < 3 % of a core at
+//! [`ATTEMPT_INTERVAL_US`] here; with a card in view an attempt costs tens
+//! of ms (the upsampled region), which the idle loop can afford but a
+//! Zero 2 W's Cortex-A53 will stretch several times.
 
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
