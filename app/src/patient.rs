@@ -684,7 +684,8 @@ pub enum CardEvent {
 /// - A valid code becomes the current patient (a different one replaces
 ///   it; the same one seen again keeps it alive) and clears the note.
 /// - A foreign or unreadable code sets the note once; it stays until a code
-///   is read or a session ends.
+///   is read or a session ends. A symbol that cannot be read while a
+///   patient is current is taken for that patient's card and ignored.
 /// - The current patient belongs to the next recording and is cleared when
 ///   that session has been archived ([`Self::end_session`]), or after
 ///   [`PATIENT_TIMEOUT_US`] without a recording. A cancelled recording
@@ -742,11 +743,17 @@ impl CardWatch {
                 self.note = false;
                 new.then_some(CardEvent::Read(c))
             }
-            Seen::Foreign if !self.note => {
+            Seen::Foreign => {
+                // A symbol that only failed to decode while a patient's
+                // card was just read is that card, moving or tilted.
+                let a = self.reader.last_attempt();
+                let unreadable = a.grids > 0 && a.grids == a.failed;
+                if self.note || (unreadable && self.patient.is_some()) {
+                    return None;
+                }
                 self.note = true;
                 Some(CardEvent::NotRecognised)
             }
-            Seen::Foreign => None,
         }
     }
 

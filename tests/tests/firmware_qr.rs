@@ -114,6 +114,11 @@ fn a_card_shown_before_recording_names_the_session() {
     );
     let read = format!("patient: card {c} read");
     assert!(outcome.log.contains(&read), "{:?}", outcome.log);
+    assert!(
+        !outcome.log.iter().any(|l| l.contains("not a patient card")),
+        "the patient's own card is never 'not recognised': {:?}",
+        outcome.log
+    );
     // After the session, Ready shows no patient.
     assert_eq!(ready.last(), Some(&(None, None)), "{ready:?}");
 }
