@@ -62,8 +62,10 @@
 //! mean (a box of ±`width/16` pixels, from a prefix sum in a buffer sized
 //! once) and scanned for the finder pattern's 1 : 1 : 3 : 1 : 1 dark/light
 //! runs; each horizontal hit is confirmed by the same ratio down its
-//! column. With fewer than [`MIN_HITS`] confirmed hits the attempt ends
-//! there (`Seen::None`), which is the common case when no card is shown.
+//! column. With fewer than [`MIN_HITS`] confirmed hits, or without two
+//! clusters of hits of like size 7–40 modules apart (two finders), the
+//! attempt ends there (`Seen::None`), which is the common case when no
+//! card is shown.
 //! Otherwise the hits give a region of interest (their bounding box plus
 //! [`ROI_MARGIN_MODULES`] modules of the median hit's size on every side,
 //! enough for the whole symbol when only one finder was hit) and a
@@ -422,7 +424,7 @@ impl QrReader {
         }
         self.scan(plane);
         self.last.finder_hits = self.hits.len();
-        if self.hits.len() < MIN_HITS {
+        if self.hits.len() < MIN_HITS || !self.two_finders() {
             self.unreadable_run = 0;
             return Seen::None;
         }
@@ -516,6 +518,40 @@ impl QrReader {
         }
     }
 
+    /// Whether the hits show at least two finder patterns: clusters of two
+    /// or more hits each (hits within half a pattern across and one pattern
+    /// down of the cluster's first), of sizes within a factor of two, 7 to
+    /// 40 modules apart. Stray 1:1:3:1:1 crossings in a room rarely repeat
+    /// in two such places; a card's three finders always do.
+    fn two_finders(&self) -> bool {
+        const MAX_CLUSTERS: usize = 16;
+        // (x, y, total, hits) of each cluster's first hit.
+        let mut clusters = [(0usize, 0usize, 0usize, 0u32); MAX_CLUSTERS];
+        let mut n = 0;
+        for h in &self.hits {
+            let found = clusters[..n].iter_mut().find(|c| {
+                c.0.abs_diff(h.x) * 2 <= c.2 && c.1.abs_diff(h.y) <= c.2 && similar(c.2, h.total)
+            });
+            match found {
+                Some(c) => c.3 += 1,
+                None if n < MAX_CLUSTERS => {
+                    clusters[n] = (h.x, h.y, h.total, 1);
+                    n += 1;
+                }
+                None => {}
+            }
+        }
+        let real = &clusters[..n];
+        real.iter().enumerate().any(|(i, a)| {
+            real[i + 1..].iter().any(|b| {
+                let d2 = a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2);
+                let m = a.2.max(b.2);
+                // 7 modules = one pattern width `m`; 40 modules = 40/7 m.
+                a.3 >= 2 && b.3 >= 2 && similar(a.2, b.2) && d2 >= m * m && 49 * d2 <= 1600 * m * m
+            })
+        })
+    }
+
     /// The decoder's region and decimation factor from the hits.
     fn region(&mut self, p: &LumaPlane<'_>) -> ([usize; 4], usize) {
         self.hits.sort_unstable_by_key(|h| h.total);
@@ -541,6 +577,11 @@ impl QrReader {
         };
         (roi, f)
     }
+}
+
+/// Whether two pattern widths are within a factor of two.
+fn similar(a: usize, b: usize) -> bool {
+    a <= 2 * b && b <= 2 * a
 }
 
 /// Dark against the local mean: below 7/8 of it.
