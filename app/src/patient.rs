@@ -124,8 +124,10 @@
 //! | 640×480 | 2.9 ms | 39.9 ms | 23.4 ms (1 m) |
 //! | 1280×720 | 6.8 ms | 59.7 ms | 106.8 ms (2 m) |
 //!
-//! (The rate test's rooms without a card averaged 0.9 / 5.0 / 45 ms: some
-//! rooms pass the pre-check and send a large region to the decoder.)
+//! (The rate test's 12 rooms without a card: 0.15 / 1.3 / 3.6 ms on
+//! average, after the two-finder check; before it some rooms sent a large
+//! region to the decoder, up to 45 ms at 1280×720. The bench's no-card
+//! numbers above were measured before that check.)
 //! With no card in view an idle station spends < 3 % of a core at
 //! [`ATTEMPT_INTERVAL_US`] here; with a card in view an attempt costs tens
 //! of ms (the upsampled region), which the idle loop can afford but a
