@@ -12,5 +12,6 @@ pub mod clip;
 pub mod flow;
 pub mod fx;
 pub mod image;
+pub mod nn;
 pub mod parts;
 pub mod segment;
