@@ -97,7 +97,7 @@ pub const MAX_DEPTHWISE_TAPS: usize = 256;
 const LANES: usize = 16;
 
 /// Fractional bits of the bilinear-resize weights along each axis.
-pub const RESIZE_FRAC_BITS: u32 = 15;
+pub const RESIZE_FRAC_BITS: u32 = 20;
 
 /// Why a kernel refused its arguments.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
@@ -1060,6 +1060,499 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
     Ok(())
 }
 
+// ---------------------------------------------------------------------------
+// ADD
+// ---------------------------------------------------------------------------
+
+/// Parameters of [`add`]: both inputs are brought to a common intermediate
+/// scale `2·max(s1, s2) / 2^left_shift`, summed, and requantised to the
+/// output (TFLite's scheme). Build with [`AddParams::from_scales`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AddParams {
+    /// Zero point of the first input.
+    pub input1_zero_point: i32,
+    /// `s1 / (2·max(s1, s2))`, at most 1/2.
+    pub input1: Requant,
+    /// Zero point of the second input.
+    pub input2_zero_point: i32,
+    /// `s2 / (2·max(s1, s2))`, at most 1/2.
+    pub input2: Requant,
+    /// Left shift of `q − zp` before scaling: 20 for `i8` inputs, 15 when
+    /// an input is `i16` (so that `(q − zp) << shift` fits an `i32`).
+    pub left_shift: u32,
+    /// `2·max(s1, s2) / (2^left_shift · s_out)`.
+    pub output: Requant,
+    /// Output zero point and fused-activation clamp.
+    pub output_stage: OutputStage,
+}
+
+impl AddParams {
+    /// The parameters for inputs `(s1, z1)`, `(s2, z2)` of types `A`, `B`
+    /// and an output of scale `s_out` with `output_stage`. Runs at load
+    /// time; floats as in [`quantize_multiplier`] (quotients and products
+    /// only, IEEE-exact).
+    #[allow(clippy::float_arithmetic)]
+    pub fn from_scales<A: QuantValue, B: QuantValue>(
+        (s1, z1): (f64, i32),
+        (s2, z2): (f64, i32),
+        s_out: f64,
+        output_stage: OutputStage,
+    ) -> Result<Self, KernelError> {
+        const K: &str = "AddParams";
+        let ok = |s: f64| s.is_finite() && s > 0.0;
+        if !(ok(s1) && ok(s2) && ok(s_out)) {
+            return Err(param(K, "scales must be finite and positive"));
+        }
+        check_zero_point::<A>(K, z1)?;
+        check_zero_point::<B>(K, z2)?;
+        let left_shift = if A::WIDE || B::WIDE { 15 } else { 20 };
+        let twice_max = 2.0 * s1.max(s2);
+        Ok(Self {
+            input1_zero_point: z1,
+            input1: quantize_multiplier(s1 / twice_max)?,
+            input2_zero_point: z2,
+            input2: quantize_multiplier(s2 / twice_max)?,
+            left_shift,
+            output: quantize_multiplier(twice_max / (f64::from(1u32 << left_shift) * s_out))?,
+            output_stage,
+        })
+    }
+}
+
+/// ADD of two tensors of the same shape (no broadcasting):
+/// `out = clamp(rq_out(rq1((a − z1) << ls) + rq2((b − z2) << ls)) + zp)`.
+pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
+    p: &AddParams,
+    a: &[A],
+    b: &[B],
+    output: &mut [O],
+) -> Result<(), KernelError> {
+    const K: &str = "add";
+    check_len(K, "b", b.len(), a.len())?;
+    check_len(K, "output", output.len(), a.len())?;
+    check_zero_point::<A>(K, p.input1_zero_point)?;
+    check_zero_point::<B>(K, p.input2_zero_point)?;
+    if p.left_shift > 20 || ((A::WIDE || B::WIDE) && p.left_shift > 15) {
+        return Err(param(K, "left shift above 20 (15 with an i16 input)"));
+    }
+    let (lo, hi) = p.output_stage.range::<O>(K)?;
+    let zp = p.output_stage.zero_point;
+    let (z1, z2, ls) = (p.input1_zero_point, p.input2_zero_point, p.left_shift);
+    for ((o, &x), &y) in output.iter_mut().zip(a).zip(b) {
+        // |q − zp| < 2^16 (2^15 + 1 for i16), shifted by ≤ 20 (15): < 2^31.
+        let xa = p.input1.apply_i32((x.get() - z1) << ls);
+        let yb = p.input2.apply_i32((y.get() - z2) << ls);
+        // Each term is at most half its shifted input: the sum fits.
+        *o = finish32(xa + yb, p.output, zp, lo, hi);
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// MAX_POOL_2D
+// ---------------------------------------------------------------------------
+
+/// Parameters of [`max_pool2d`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PoolParams {
+    /// Strides and padding.
+    pub window: Window,
+    /// Window height.
+    pub filter_h: usize,
+    /// Window width.
+    pub filter_w: usize,
+    /// Fused-activation clamp (`zero_point` is unused: input and output
+    /// share their quantisation, as TFLite requires).
+    pub output: OutputStage,
+}
+
+impl Default for PoolParams {
+    fn default() -> Self {
+        Self {
+            window: Window {
+                stride_h: 2,
+                stride_w: 2,
+                padding: Padding::Valid,
+            },
+            filter_h: 2,
+            filter_w: 2,
+            output: OutputStage::default(),
+        }
+    }
+}
+
+/// Output shape of [`max_pool2d`] for `input`.
+pub fn pool_output_shape(p: &PoolParams, input: Shape) -> Result<Shape, KernelError> {
+    Ok(p.window
+        .geometry(input, p.filter_h, p.filter_w, input.c)?
+        .out)
+}
+
+/// MAX_POOL_2D: the maximum over the window's positions inside the input
+/// (padded positions are ignored), clamped to the activation range.
+pub fn max_pool2d<T: QuantValue>(
+    p: &PoolParams,
+    input: &[T],
+    in_shape: Shape,
+    output: &mut [T],
+    out_shape: Shape,
+) -> Result<(), KernelError> {
+    const K: &str = "max_pool2d";
+    check_len(K, "input", input.len(), shape_len(K, in_shape)?)?;
+    let g = p
+        .window
+        .geometry(in_shape, p.filter_h, p.filter_w, in_shape.c)?;
+    if g.out != out_shape {
+        return Err(KernelError::OutputShape {
+            kernel: K,
+            got: out_shape,
+            want: g.out,
+        });
+    }
+    check_len(K, "output", output.len(), shape_len(K, out_shape)?)?;
+    let (lo, hi) = p.output.range::<T>(K)?;
+    let (lo, hi) = (T::narrow(lo), T::narrow(hi));
+    let c = in_shape.c;
+    if out_shape.is_empty() {
+        return Ok(());
+    }
+    for (idx, dst) in output.chunks_exact_mut(c).enumerate() {
+        let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
+        let (ky0, ky1, iy0) = tap_range(oy, p.window.stride_h, g.pad_t, p.filter_h, in_shape.h);
+        let (kx0, kx1, ix0) = tap_range(ox, p.window.stride_w, g.pad_l, p.filter_w, in_shape.w);
+        // SAME and VALID windows always overlap the input, so at least one
+        // tap is inside and `lo` is replaced.
+        dst.fill(T::narrow(T::MIN));
+        for iy in iy0..iy0 + (ky1 - ky0) {
+            for ix in ix0..ix0 + (kx1 - kx0) {
+                let src = &input[(iy * in_shape.w + ix) * c..][..c];
+                for (d, &v) in dst.iter_mut().zip(src) {
+                    *d = (*d).max(v);
+                }
+            }
+        }
+        for d in dst.iter_mut() {
+            *d = (*d).clamp(lo, hi);
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// PAD
+// ---------------------------------------------------------------------------
+
+/// Amounts of a [`pad`]: elements added before and after each axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PadParams {
+    /// Rows, columns and channels added before the input's.
+    pub before: Shape,
+    /// Rows, columns and channels added after the input's.
+    pub after: Shape,
+}
+
+/// Output shape of [`pad`] for `input`.
+pub fn pad_output_shape(p: &PadParams, input: Shape) -> Result<Shape, KernelError> {
+    let add = |a: usize, b: usize, c: usize| {
+        a.checked_add(b)
+            .and_then(|v| v.checked_add(c))
+            .ok_or(param("pad", "padded size overflows"))
+    };
+    Ok(Shape::new(
+        add(input.h, p.before.h, p.after.h)?,
+        add(input.w, p.before.w, p.after.w)?,
+        add(input.c, p.before.c, p.after.c)?,
+    ))
+}
+
+/// PAD: copies `input` into the middle of `output` and fills the rest with
+/// `value` (the quantised real 0, i.e. the zero point, for TFLite's PAD).
+pub fn pad<T: QuantValue>(
+    p: &PadParams,
+    input: &[T],
+    in_shape: Shape,
+    value: T,
+    output: &mut [T],
+    out_shape: Shape,
+) -> Result<(), KernelError> {
+    const K: &str = "pad";
+    check_len(K, "input", input.len(), shape_len(K, in_shape)?)?;
+    let want = pad_output_shape(p, in_shape)?;
+    if want != out_shape {
+        return Err(KernelError::OutputShape {
+            kernel: K,
+            got: out_shape,
+            want,
+        });
+    }
+    check_len(K, "output", output.len(), shape_len(K, out_shape)?)?;
+    output.fill(value);
+    if in_shape.is_empty() {
+        return Ok(());
+    }
+    let (c_in, c_out) = (in_shape.c, out_shape.c);
+    for (y, src_row) in input.chunks_exact(in_shape.w * c_in).enumerate() {
+        let oy = y + p.before.h;
+        let dst_row = &mut output[(oy * out_shape.w + p.before.w) * c_out..][..in_shape.w * c_out];
+        for (dst, src) in dst_row
+            .chunks_exact_mut(c_out)
+            .zip(src_row.chunks_exact(c_in))
+        {
+            dst[p.before.c..p.before.c + c_in].copy_from_slice(src);
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// RESIZE_BILINEAR
+// ---------------------------------------------------------------------------
+
+/// The flags of TFLite's RESIZE_BILINEAR.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ResizeParams {
+    /// Map the corner pixels' centres onto each other:
+    /// `src = dst · (in − 1) / (out − 1)`.
+    pub align_corners: bool,
+    /// Sample at pixel centres: `src = (dst + ½) · in / out − ½`.
+    /// Without either flag `src = dst · in / out`.
+    pub half_pixel_centers: bool,
+}
+
+/// One axis of a bilinear sample: the two source indices and the weight of
+/// the second in Q.[`RESIZE_FRAC_BITS`].
+#[inline(always)]
+fn resize_axis(p: &ResizeParams, o: usize, n_in: usize, n_out: usize) -> (usize, usize, i64) {
+    // The source coordinate num / den, exactly.
+    let (o, n_in, n_out) = (o as i128, n_in as i128, n_out as i128);
+    let (num, den) = if p.align_corners && n_out > 1 {
+        (o * (n_in - 1), n_out - 1)
+    } else if p.half_pixel_centers {
+        ((2 * o + 1) * n_in - n_out, 2 * n_out)
+    } else {
+        (o * n_in, n_out)
+    };
+    // TFLite clamps the lower index at 0 and the upper at in − 1; with both
+    // equal the weight does not matter, so clamping the coordinate to
+    // [0, in − 1] is the same.
+    let num = num.clamp(0, (n_in - 1) * den);
+    let lo = num / den;
+    let hi = (lo + 1).min(n_in - 1);
+    let rem = num - lo * den;
+    let frac = ((rem << (RESIZE_FRAC_BITS + 1)) + den) / (2 * den);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    // 0 ≤ lo, hi < n_in; frac ≤ 2^RESIZE_FRAC_BITS
+    let r = (lo as usize, hi as usize, frac as i64);
+    r
+}
+
+/// RESIZE_BILINEAR with TFLite's coordinate conventions. Input and output
+/// share their quantisation (TFLite requires it), so the raw values are
+/// interpolated; weights are Q.[`RESIZE_FRAC_BITS`] per axis, the sum is
+/// rounded half up.
+pub fn resize_bilinear<T: QuantValue>(
+    p: &ResizeParams,
+    input: &[T],
+    in_shape: Shape,
+    output: &mut [T],
+    out_shape: Shape,
+) -> Result<(), KernelError> {
+    const K: &str = "resize_bilinear";
+    check_len(K, "input", input.len(), shape_len(K, in_shape)?)?;
+    check_len(K, "output", output.len(), shape_len(K, out_shape)?)?;
+    if p.align_corners && p.half_pixel_centers {
+        return Err(param(
+            K,
+            "align_corners and half_pixel_centers are exclusive",
+        ));
+    }
+    if in_shape.c != out_shape.c {
+        return Err(param(K, "input and output channels differ"));
+    }
+    if out_shape.is_empty() {
+        return Ok(());
+    }
+    if in_shape.is_empty() {
+        return Err(param(K, "empty input"));
+    }
+    if in_shape.h.max(in_shape.w).max(out_shape.h).max(out_shape.w) > 1 << 20 {
+        return Err(param(K, "sizes above 2^20"));
+    }
+    let one = 1i64 << RESIZE_FRAC_BITS;
+    let round = 1i64 << (2 * RESIZE_FRAC_BITS - 1);
+    let c = in_shape.c;
+    let row_len = in_shape.w * c;
+    for (oy, out_row) in output.chunks_exact_mut(out_shape.w * c).enumerate() {
+        let (y0, y1, fy) = resize_axis(p, oy, in_shape.h, out_shape.h);
+        let r0 = &input[y0 * row_len..][..row_len];
+        let r1 = &input[y1 * row_len..][..row_len];
+        for (ox, dst) in out_row.chunks_exact_mut(c).enumerate() {
+            let (x0, x1, fx) = resize_axis(p, ox, in_shape.w, out_shape.w);
+            let w00 = (one - fy) * (one - fx);
+            let w01 = (one - fy) * fx;
+            let w10 = fy * (one - fx);
+            let w11 = fy * fx;
+            let (a, b) = (&r0[x0 * c..][..c], &r0[x1 * c..][..c]);
+            let (d, e) = (&r1[x0 * c..][..c], &r1[x1 * c..][..c]);
+            for ((((o, &v00), &v01), &v10), &v11) in dst.iter_mut().zip(a).zip(b).zip(d).zip(e) {
+                // Weights sum to 2^40 and |v| ≤ 2^15: the sum stays below 2^56.
+                let s = i64::from(v00.get()) * w00
+                    + i64::from(v01.get()) * w01
+                    + i64::from(v10.get()) * w10
+                    + i64::from(v11.get()) * w11;
+                #[allow(clippy::cast_possible_truncation)] // a convex combination of T values
+                let v = ((s + round) >> (2 * RESIZE_FRAC_BITS)) as i32;
+                *o = T::saturate(v);
+            }
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// LOGISTIC
+// ---------------------------------------------------------------------------
+
+/// Fractional bits of the sigmoid's fixed-point argument.
+const SIG_IN_FRAC: u32 = 24;
+/// `log2(e) · 2^30` (1.442 695 040 9).
+const LOG2E_Q30: i64 = 1_549_082_005;
+/// `ln(2) · 2^30` (0.693 147 180 6).
+const LN2_Q30: i64 = 744_261_118;
+
+/// σ(x) in Q30 for `x` in Q24, in integer arithmetic only (so the tables
+/// built from it are the same on every platform): `e^-|x|` as
+/// `2^-n · e^-(f·ln 2)` with a degree-12 Taylor series in Q30, then one
+/// division. Absolute error below `2^-26` (tested).
+fn sigmoid_q30(x: i64) -> i64 {
+    let one = 1i64 << 30;
+    let ax = i64::try_from(x.unsigned_abs().min(32 << SIG_IN_FRAC)).unwrap_or(32 << SIG_IN_FRAC);
+    // t = |x| · log2(e) in Q24; |x| ≤ 2^29, so the product is below 2^61.
+    let t = (ax * LOG2E_Q30) >> 30;
+    let n = t >> SIG_IN_FRAC;
+    let f = t & ((1 << SIG_IN_FRAC) - 1);
+    // u = f · ln 2 in Q30, in [0, ln 2).
+    let u = (f * LN2_Q30) >> SIG_IN_FRAC;
+    // e^-u = 1 − u(1 − u/2(1 − u/3(…))).
+    let mut r = one;
+    for k in (1..=12i64).rev() {
+        r = one - ((u * r) >> 30) / k;
+    }
+    let e = if n >= 62 { 0 } else { r >> n };
+    let den = one + e;
+    let pos = ((1i64 << 60) + den / 2) / den;
+    if x >= 0 {
+        pos
+    } else {
+        one - pos
+    }
+}
+
+/// The fixed-point argument `x · 2^24` of each input value: `Requant` of
+/// `input_scale · 2^24`. Load time; floats as in [`quantize_multiplier`]
+/// (a scaling by a power of two, exact).
+#[allow(clippy::float_arithmetic)]
+fn sigmoid_input(input_scale: f64) -> Result<Requant, KernelError> {
+    if !(input_scale.is_finite() && input_scale > 0.0) {
+        return Err(param("logistic", "input scale must be finite and positive"));
+    }
+    quantize_multiplier(input_scale * f64::from(1u32 << SIG_IN_FRAC))
+}
+
+/// LOGISTIC for `i8` tensors: a 256-entry table built at load time from the
+/// input's scale and zero point. The output has TFLite's fixed quantisation:
+/// scale 1/256, zero point −128. Each entry is the exact sigmoid rounded half
+/// up (to within `2^-26`, see `sigmoid_q30`), so the result is within 1 LSB
+/// of the `f64` reference (0 except at ties).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogisticI8 {
+    table: [i8; 256],
+}
+
+impl LogisticI8 {
+    /// The output scale is `2^OUTPUT_SCALE_LOG2` = 1/256.
+    pub const OUTPUT_SCALE_LOG2: i32 = -8;
+    /// Output zero point.
+    pub const OUTPUT_ZERO_POINT: i32 = -128;
+
+    /// The table for an input of `input_scale` and `input_zero_point`.
+    pub fn new(input_scale: f64, input_zero_point: i32) -> Result<Self, KernelError> {
+        check_zero_point::<i8>("LogisticI8", input_zero_point)?;
+        let rq = sigmoid_input(input_scale)?;
+        let mut table = [0i8; 256];
+        for (q, t) in (-128i32..=127).zip(table.iter_mut()) {
+            let s = sigmoid_q30(rq.apply(i64::from(q - input_zero_point)));
+            // round(σ · 256) half up, minus 128.
+            #[allow(clippy::cast_possible_truncation)] // s ≤ 2^30, so ≤ 256
+            let v = ((s + (1 << 21)) >> 22) as i32 - 128;
+            *t = i8::saturate(v);
+        }
+        Ok(Self { table })
+    }
+
+    /// Applies the table elementwise.
+    pub fn run(&self, input: &[i8], output: &mut [i8]) -> Result<(), KernelError> {
+        check_len("LogisticI8", "output", output.len(), input.len())?;
+        for (o, &q) in output.iter_mut().zip(input) {
+            *o = self.table[usize::from(q.to_le_bytes()[0] ^ 0x80)];
+        }
+        Ok(())
+    }
+}
+
+/// Table step of [`LogisticI16`]: 1/64 (6 bits) over `[-16, 16]`.
+const SIG16_STEP_BITS: u32 = 6;
+/// Entries of the [`LogisticI16`] table: 32 · 64 + 1.
+const SIG16_ENTRIES: usize = (32 << SIG16_STEP_BITS) + 1;
+
+/// LOGISTIC for symmetric `i16` tensors: σ tabulated in Q30 every 1/64 over
+/// `[-16, 16]`, interpolated linearly (error ≤ `(1/64)²/8 · max|σ''|` ≈
+/// 2.9e-6, 0.1 LSB of the output); output in Q15 (scale 1/32768, zero point
+/// 0, 1.0 saturating to 32767). Within 1 LSB of the `f64` reference.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogisticI16 {
+    input: Requant,
+    table: Vec<i32>,
+}
+
+impl LogisticI16 {
+    /// The table for an input of `input_scale` (zero point 0). Allocates
+    /// 8 KiB; call at load time.
+    pub fn new(input_scale: f64) -> Result<Self, KernelError> {
+        let input = sigmoid_input(input_scale)?;
+        let table = (0..SIG16_ENTRIES)
+            .map(|i| {
+                let x = (i64::try_from(i).unwrap_or(0) - (16 << SIG16_STEP_BITS))
+                    << (SIG_IN_FRAC - SIG16_STEP_BITS);
+                i32::try_from(sigmoid_q30(x)).unwrap_or(1 << 30)
+            })
+            .collect();
+        Ok(Self { input, table })
+    }
+
+    /// Applies the sigmoid elementwise.
+    pub fn run(&self, input: &[i16], output: &mut [i16]) -> Result<(), KernelError> {
+        check_len("LogisticI16", "output", output.len(), input.len())?;
+        let span = 16i64 << SIG_IN_FRAC;
+        let frac_bits = SIG_IN_FRAC - SIG16_STEP_BITS;
+        let last = SIG16_ENTRIES - 2;
+        for (o, &q) in output.iter_mut().zip(input) {
+            let x = self.input.apply(i64::from(q)).clamp(-span, span - 1) + span;
+            let idx = usize::try_from(x >> frac_bits).unwrap_or(0).min(last);
+            let fr = x & ((1 << frac_bits) - 1);
+            let (t0, t1) = match self.table.get(idx..idx + 2) {
+                Some(&[a, b]) => (i64::from(a), i64::from(b)),
+                _ => (0, 0),
+            };
+            let v = t0 + (((t1 - t0) * fr) >> frac_bits);
+            #[allow(clippy::cast_possible_truncation)] // v ≤ 2^30, so ≤ 2^15
+            let r = ((v + (1 << 14)) >> 15) as i32;
+            *o = i16::saturate(r);
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 #[allow(
     clippy::float_arithmetic,
@@ -1614,6 +2107,324 @@ mod tests {
             let (rs, want) = ref_conv(&case, true, -32768, 32767);
             prop_assert_eq!(s, rs);
             assert_within_one(&got, &want)?;
+        }
+    }
+
+    // ---- ADD ---------------------------------------------------------------
+
+    proptest! {
+        #[test]
+        fn add_i8_matches_f64(seed in any::<u64>(), n in 1usize..200, act in 0usize..3) {
+            let mut rng = Rng(seed);
+            let (s1, s2) = (0.01 * rng.real(0.2, 5.0), 0.01 * rng.real(0.2, 5.0));
+            let s_out = (s1 + s2) * rng.real(0.5, 2.0);
+            let (z1, z2, zo) = (rng.int(-128, 127), rng.int(-128, 127), rng.int(-128, 127));
+            let act = [FusedActivation::None, FusedActivation::Relu, FusedActivation::Relu6][act];
+            let stage = OutputStage::from_activation::<i8>(act, s_out, zo).unwrap();
+            let p = AddParams::from_scales::<i8, i8>((s1, z1), (s2, z2), s_out, stage).unwrap();
+            let a: Vec<i8> = (0..n).map(|_| rng.int(-128, 127) as i8).collect();
+            let b: Vec<i8> = (0..n).map(|_| rng.int(-128, 127) as i8).collect();
+            let mut out = vec![0i8; n];
+            add(&p, &a, &b, &mut out).unwrap();
+            for i in 0..n {
+                let r = s1 * f64::from(i32::from(a[i]) - z1) + s2 * f64::from(i32::from(b[i]) - z2);
+                let want = requant_ref(r / s_out, zo, stage.act_min, stage.act_max);
+                prop_assert!((i32::from(out[i]) - want).abs() <= 1, "{} vs {}", out[i], want);
+            }
+        }
+
+        #[test]
+        fn add_i16_i8_matches_f64(seed in any::<u64>(), n in 1usize..200) {
+            let mut rng = Rng(seed);
+            let (s1, s2) = (1e-4 * rng.real(0.2, 5.0), 0.01 * rng.real(0.2, 5.0));
+            let s_out = 1e-4 * rng.real(1.0, 10.0);
+            let z2 = rng.int(-128, 127);
+            let stage = OutputStage::from_activation::<i16>(FusedActivation::None, s_out, 0).unwrap();
+            let p = AddParams::from_scales::<i16, i8>((s1, 0), (s2, z2), s_out, stage).unwrap();
+            let a: Vec<i16> = (0..n).map(|_| rng.int(-32768, 32767) as i16).collect();
+            let b: Vec<i8> = (0..n).map(|_| rng.int(-128, 127) as i8).collect();
+            let mut out = vec![0i16; n];
+            add(&p, &a, &b, &mut out).unwrap();
+            for i in 0..n {
+                let r = s1 * f64::from(a[i]) + s2 * f64::from(i32::from(b[i]) - z2);
+                let want = requant_ref(r / s_out, 0, -32768, 32767);
+                prop_assert!((i32::from(out[i]) - want).abs() <= 1, "{} vs {}", out[i], want);
+            }
+        }
+    }
+
+    // ---- MAX_POOL, PAD -----------------------------------------------------
+
+    #[test]
+    fn max_pool_2x2_literal() {
+        #[rustfmt::skip]
+        let img: [i8; 20] = [
+            1, 5, -3, 2, 9,
+            0, 4, 7, -8, 1,
+            3, 3, 3, 3, 3,
+            -1, 6, 2, 10, 4,
+        ];
+        let p = PoolParams::default();
+        let s = pool_output_shape(&p, Shape::new(4, 5, 1)).unwrap();
+        assert_eq!(s, Shape::new(2, 2, 1)); // VALID drops the last column
+        let mut out = [0i8; 4];
+        max_pool2d(&p, &img, Shape::new(4, 5, 1), &mut out, s).unwrap();
+        assert_eq!(out, [5, 7, 6, 10]);
+        // SAME on an odd width: the last window sees one column.
+        let ps = PoolParams {
+            window: Window {
+                padding: Padding::Same,
+                ..p.window
+            },
+            ..p
+        };
+        let s = pool_output_shape(&ps, Shape::new(4, 5, 1)).unwrap();
+        assert_eq!(s, Shape::new(2, 3, 1));
+        let mut out = [0i8; 6];
+        max_pool2d(&ps, &img, Shape::new(4, 5, 1), &mut out, s).unwrap();
+        assert_eq!(out, [5, 7, 9, 6, 10, 4]);
+        // A RELU6-like clamp.
+        let pc = PoolParams {
+            output: OutputStage {
+                zero_point: 0,
+                act_min: 0,
+                act_max: 6,
+            },
+            ..ps
+        };
+        max_pool2d(&pc, &img, Shape::new(4, 5, 1), &mut out, s).unwrap();
+        assert_eq!(out, [5, 6, 6, 6, 6, 4]);
+    }
+
+    proptest! {
+        #[test]
+        fn max_pool_matches_naive(seed in any::<u64>(), h in 1usize..9, w in 1usize..9, c in 1usize..5, k in 1usize..4, st in 1usize..3, same in any::<bool>()) {
+            prop_assume!(same || (k <= h && k <= w));
+            let mut rng = Rng(seed);
+            let img: Vec<i16> = (0..h * w * c).map(|_| rng.int(-32768, 32767) as i16).collect();
+            let p = PoolParams {
+                window: Window { stride_h: st, stride_w: st, padding: if same { Padding::Same } else { Padding::Valid } },
+                filter_h: k, filter_w: k, output: OutputStage::default(),
+            };
+            let s = pool_output_shape(&p, Shape::new(h, w, c)).unwrap();
+            let mut out = vec![0i16; s.len().unwrap()];
+            max_pool2d(&p, &img, Shape::new(h, w, c), &mut out, s).unwrap();
+            let pt = if same { ((s.h - 1) * st + k).saturating_sub(h) / 2 } else { 0 };
+            let pl = if same { ((s.w - 1) * st + k).saturating_sub(w) / 2 } else { 0 };
+            for oy in 0..s.h { for ox in 0..s.w { for ch in 0..c {
+                let mut m = i16::MIN;
+                for ky in 0..k { for kx in 0..k {
+                    let iy = (oy * st + ky) as isize - pt as isize;
+                    let ix = (ox * st + kx) as isize - pl as isize;
+                    if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
+                        m = m.max(img[((iy as usize) * w + ix as usize) * c + ch]);
+                    }
+                }}
+                prop_assert_eq!(out[(oy * s.w + ox) * c + ch], m);
+            }}}
+        }
+    }
+
+    #[test]
+    fn pad_literal_spatial_and_channels() {
+        let img: [i8; 4] = [1, 2, 3, 4]; // 1×2×2
+        let p = PadParams {
+            before: Shape::new(1, 0, 1),
+            after: Shape::new(0, 1, 0),
+        };
+        let s = pad_output_shape(&p, Shape::new(1, 2, 2)).unwrap();
+        assert_eq!(s, Shape::new(2, 3, 3));
+        let mut out = [0i8; 18];
+        pad(&p, &img, Shape::new(1, 2, 2), -7, &mut out, s).unwrap();
+        #[rustfmt::skip]
+        let want: [i8; 18] = [
+            -7, -7, -7,  -7, -7, -7,  -7, -7, -7,
+            -7, 1, 2,    -7, 3, 4,    -7, -7, -7,
+        ];
+        assert_eq!(out, want);
+        assert!(pad(
+            &p,
+            &img,
+            Shape::new(1, 2, 2),
+            0,
+            &mut out,
+            Shape::new(3, 2, 3)
+        )
+        .is_err());
+    }
+
+    // ---- RESIZE_BILINEAR ---------------------------------------------------
+
+    /// TFLite's float reference (`reference_ops::ResizeBilinear`) in f64.
+    fn ref_resize(p: &ResizeParams, img: &[i32], si: Shape, so: Shape) -> Vec<i32> {
+        let scale = |i: usize, o: usize| {
+            if p.align_corners && o > 1 {
+                (i as f64 - 1.0) / (o as f64 - 1.0)
+            } else {
+                i as f64 / o as f64
+            }
+        };
+        let (sy, sx) = (scale(si.h, so.h), scale(si.w, so.w));
+        let coord = |v: usize, s: f64, n: usize| {
+            let x = if p.half_pixel_centers {
+                (v as f64 + 0.5) * s - 0.5
+            } else {
+                v as f64 * s
+            };
+            let lo = (x.floor() as isize).max(0) as usize;
+            let hi = (x.ceil() as usize).min(n - 1);
+            (x, lo, hi)
+        };
+        let mut out = vec![0; so.len().unwrap()];
+        for oy in 0..so.h {
+            for ox in 0..so.w {
+                for c in 0..so.c {
+                    let (y, y0, y1) = coord(oy, sy, si.h);
+                    let (x, x0, x1) = coord(ox, sx, si.w);
+                    let v = |yy: usize, xx: usize| f64::from(img[(yy * si.w + xx) * si.c + c]);
+                    let (dy, dx) = (y - y0 as f64, x - x0 as f64);
+                    let r = v(y0, x0) * (1.0 - dy) * (1.0 - dx)
+                        + v(y1, x0) * dy * (1.0 - dx)
+                        + v(y0, x1) * (1.0 - dy) * dx
+                        + v(y1, x1) * dy * dx;
+                    out[(oy * so.w + ox) * so.c + c] = round_half_up(r) as i32;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn resize_literal_half_pixel_and_align_corners() {
+        let img: [i8; 4] = [0, 40, 80, 120]; // 2×2×1
+        let mut out = [0i8; 16];
+        let hp = ResizeParams {
+            align_corners: false,
+            half_pixel_centers: true,
+        };
+        resize_bilinear(
+            &hp,
+            &img,
+            Shape::new(2, 2, 1),
+            &mut out,
+            Shape::new(4, 4, 1),
+        )
+        .unwrap();
+        // Source x of the output columns: -0.25→0, 0.25, 0.75, 1.25→1.
+        #[rustfmt::skip]
+        assert_eq!(out, [
+            0, 10, 30, 40,
+            20, 30, 50, 60,
+            60, 70, 90, 100,
+            80, 90, 110, 120,
+        ]);
+        let ac = ResizeParams {
+            align_corners: true,
+            half_pixel_centers: false,
+        };
+        let mut out = [0i8; 9];
+        resize_bilinear(
+            &ac,
+            &img,
+            Shape::new(2, 2, 1),
+            &mut out,
+            Shape::new(3, 3, 1),
+        )
+        .unwrap();
+        assert_eq!(out, [0, 20, 40, 40, 60, 80, 80, 100, 120]);
+        let plain = ResizeParams::default();
+        resize_bilinear(
+            &plain,
+            &img,
+            Shape::new(2, 2, 1),
+            &mut out,
+            Shape::new(3, 3, 1),
+        )
+        .unwrap();
+        // Source 0, 2/3, 4/3→1: 0, 26.67→27, 40.
+        assert_eq!(out[..3], [0, 27, 40]);
+        let both = ResizeParams {
+            align_corners: true,
+            half_pixel_centers: true,
+        };
+        assert!(resize_bilinear(
+            &both,
+            &img,
+            Shape::new(2, 2, 1),
+            &mut out,
+            Shape::new(3, 3, 1)
+        )
+        .is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn resize_matches_f64(seed in any::<u64>(), hi_ in 1usize..7, wi in 1usize..7, ho in 1usize..13, wo in 1usize..13, c in 1usize..4, mode in 0usize..3, wide in any::<bool>()) {
+            let mut rng = Rng(seed);
+            let p = [ResizeParams::default(), ResizeParams { align_corners: true, half_pixel_centers: false }, ResizeParams { align_corners: false, half_pixel_centers: true }][mode];
+            let (si, so) = (Shape::new(hi_, wi, c), Shape::new(ho, wo, c));
+            let (lo, hi) = if wide { (-32768, 32767) } else { (-128, 127) };
+            let img: Vec<i32> = (0..si.len().unwrap()).map(|_| rng.int(lo, hi)).collect();
+            let want = ref_resize(&p, &img, si, so);
+            let got: Vec<i32> = if wide {
+                let x: Vec<i16> = img.iter().map(|&v| v as i16).collect();
+                let mut o = vec![0i16; so.len().unwrap()];
+                resize_bilinear(&p, &x, si, &mut o, so).unwrap();
+                o.iter().map(|&v| i32::from(v)).collect()
+            } else {
+                let x: Vec<i8> = img.iter().map(|&v| v as i8).collect();
+                let mut o = vec![0i8; so.len().unwrap()];
+                resize_bilinear(&p, &x, si, &mut o, so).unwrap();
+                o.iter().map(|&v| i32::from(v)).collect()
+            };
+            assert_within_one(&got, &want)?;
+        }
+    }
+
+    // ---- LOGISTIC ----------------------------------------------------------
+
+    fn sigmoid(x: f64) -> f64 {
+        1.0 / (1.0 + (-x).exp())
+    }
+
+    #[test]
+    fn sigmoid_q30_is_accurate() {
+        let mut worst = 0.0f64;
+        for i in -(40 << 10)..=(40 << 10) {
+            let x = i64::from(i) << (SIG_IN_FRAC - 10);
+            let got = sigmoid_q30(x) as f64 / (1u64 << 30) as f64;
+            let want = sigmoid(x as f64 / (1u64 << SIG_IN_FRAC) as f64);
+            worst = worst.max((got - want).abs());
+        }
+        assert!(worst < 2.0f64.powi(-26), "worst error {worst:e}");
+        assert_eq!(sigmoid_q30(0), 1 << 29);
+    }
+
+    proptest! {
+        #[test]
+        fn logistic_i8_matches_f64(scale in 0.005f64..0.5, zp in -128i32..=127) {
+            let lut = LogisticI8::new(scale, zp).unwrap();
+            let input: Vec<i8> = (-128..=127).collect();
+            let mut out = vec![0i8; 256];
+            lut.run(&input, &mut out).unwrap();
+            for (&q, &o) in input.iter().zip(&out) {
+                let want = requant_ref(sigmoid(scale * f64::from(i32::from(q) - zp)) * 256.0, -128, -128, 127);
+                prop_assert!((i32::from(o) - want).abs() <= 1, "q {}: {} vs {}", q, o, want);
+            }
+        }
+
+        #[test]
+        fn logistic_i16_matches_f64(scale in 1e-5f64..2e-3, seed in any::<u64>()) {
+            let lut = LogisticI16::new(scale).unwrap();
+            let mut rng = Rng(seed);
+            let mut input: Vec<i16> = (0..500).map(|_| rng.int(-32768, 32767) as i16).collect();
+            input.extend([i16::MIN, -1, 0, 1, i16::MAX]);
+            let mut out = vec![0i16; input.len()];
+            lut.run(&input, &mut out).unwrap();
+            for (&q, &o) in input.iter().zip(&out) {
+                let want = requant_ref(sigmoid(scale * f64::from(q)) * 32768.0, 0, -32768, 32767);
+                prop_assert!((i32::from(o) - want).abs() <= 1, "q {}: {} vs {}", q, o, want);
+            }
         }
     }
 }
