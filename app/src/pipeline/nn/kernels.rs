@@ -533,6 +533,19 @@ fn finish32<O: QuantValue>(acc: i32, rq: Requant, zp: i32, lo: i32, hi: i32) -> 
     O::narrow(v)
 }
 
+/// [`finish32`] of `acc + bias` for a dot product with `|acc| ≤ 2^30` (the
+/// bound of every `i32` accumulator here): `|(acc + bias) · m| < 2^62.6`, and
+/// with the rounding term below `2^63`, so the sum needs no saturation.
+#[inline(always)]
+fn finish_biased<O: QuantValue>(acc: i32, bias: i32, rq: Requant, zp: i32, lo: i32, hi: i32) -> O {
+    let x = i64::from(acc) + i64::from(bias);
+    let v = (x * i64::from(rq.multiplier) + (1i64 << (rq.shift - 1))) >> rq.shift;
+    let v = v + i64::from(zp);
+    #[allow(clippy::cast_possible_truncation)] // clamped to [lo, hi] ⊂ i32 first
+    let v = v.max(i64::from(lo)).min(i64::from(hi)) as i32;
+    O::narrow(v)
+}
+
 /// Elementwise `out = clamp(rq(q − in_zp) + out.zero_point)`: changes the
 /// scale, zero point or type (`i8` ↔ `i16`) of a tensor.
 pub fn requantize<I: QuantValue, O: QuantValue>(
@@ -565,9 +578,22 @@ pub enum Padding {
     Same,
     /// No padding: `out = (in − k) / stride + 1`.
     Valid,
+    /// Explicit zero rows/columns (a PAD folded into the op):
+    /// `out = (in + before + after − k) / stride + 1` on each axis.
+    Explicit {
+        /// Rows above.
+        top: usize,
+        /// Rows below.
+        bottom: usize,
+        /// Columns left.
+        left: usize,
+        /// Columns right.
+        right: usize,
+    },
 }
 
-/// Output size and leading pad of one axis: `(out, pad_before)`.
+/// Output size and leading pad of one axis: `(out, pad_before)`. For
+/// [`Padding::Explicit`] this is the vertical axis (`top`, `bottom`).
 pub fn output_size(
     input: usize,
     kernel: usize,
@@ -589,6 +615,16 @@ pub fn output_size(
                 return Err(param(K, "VALID window larger than the input"));
             }
             Ok(((input - kernel) / stride + 1, 0))
+        }
+        Padding::Explicit { top, bottom, .. } => {
+            let total = input
+                .checked_add(top)
+                .and_then(|v| v.checked_add(bottom))
+                .ok_or(param(K, "padded size overflows"))?;
+            if total < kernel {
+                return Err(param(K, "window larger than the padded input"));
+            }
+            Ok(((total - kernel) / stride + 1, top))
         }
     }
 }
@@ -631,7 +667,21 @@ impl Window {
         out_c: usize,
     ) -> Result<Geometry, KernelError> {
         let (oh, pad_t) = output_size(input.h, kh, self.stride_h, self.padding)?;
-        let (ow, pad_l) = output_size(input.w, kw, self.stride_w, self.padding)?;
+        let horizontal = match self.padding {
+            Padding::Explicit {
+                left,
+                right,
+                top: _,
+                bottom: _,
+            } => Padding::Explicit {
+                top: left,
+                bottom: right,
+                left: 0,
+                right: 0,
+            },
+            other => other,
+        };
+        let (ow, pad_l) = output_size(input.w, kw, self.stride_w, horizontal)?;
         Ok(Geometry {
             out: Shape::new(oh, ow, out_c),
             pad_t,
@@ -645,7 +695,8 @@ impl Window {
 #[inline(always)]
 fn tap_range(o: usize, stride: usize, pad: usize, k: usize, size: usize) -> (usize, usize, usize) {
     let start = o * stride; // window start + pad
-    let k0 = pad.saturating_sub(start);
+                            // Clamped to k: with explicit padding a window may lie wholly in it.
+    let k0 = pad.saturating_sub(start).min(k);
     let k1 = k.min((size + pad).saturating_sub(start));
     let first = (start + k0).saturating_sub(pad);
     (k0, k1.max(k0), first)
@@ -838,7 +889,8 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
         if partial {
             patch[..pixel_taps * c].fill(0);
         }
-        for (ky, iy) in (ky0..ky1).zip(iy0..) {
+        let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
+        for (ky, iy) in rows.zip(iy0..) {
             let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
             let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
             for (d, &s) in dst_row.iter_mut().zip(src_row) {
@@ -855,13 +907,7 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
             *o = if I::WIDE {
                 finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi)
             } else {
-                finish32(
-                    dot_narrow(patch, wrow).saturating_add(b),
-                    rq,
-                    zp_out,
-                    lo,
-                    hi,
-                )
+                finish_biased(dot_narrow(patch, wrow), b, rq, zp_out, lo, hi)
             };
         }
     }
@@ -957,7 +1003,7 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize>(
     }
     let (zp_out, lo, hi) = out;
     for (((o, &a), &b), &rq) in dst.iter_mut().zip(&acc).zip(bias).zip(requant) {
-        *o = finish32(a.saturating_add(b), rq, zp_out, lo, hi);
+        *o = finish_biased(a, b, rq, zp_out, lo, hi);
     }
 }
 
@@ -1011,22 +1057,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
         let (kx0, kx1, ix0) = tap_range(ox, p.window.stride_w, g.pad_l, filter.kw, in_shape.w);
         let taps = (ky0, ky1, iy0, kx0, kx1, ix0);
         let mut c0 = 0;
-        while c0 + 16 <= c {
-            depthwise_block::<I, O, 16>(
-                input,
-                in_shape,
-                filter,
-                c0,
-                taps,
-                zp_in,
-                &bias[c0..c0 + 16],
-                &requant[c0..c0 + 16],
-                &mut dst[c0..c0 + 16],
-                out,
-            );
-            c0 += 16;
-        }
-        if c0 + 8 <= c {
+        while c0 + 8 <= c {
             depthwise_block::<I, O, 8>(
                 input,
                 in_shape,
@@ -1723,6 +1754,61 @@ mod tests {
         assert_eq!(out, [54, 45, 72, 54]);
     }
 
+    /// A PAD folded into a conv: 3×3 input, one zero row above and two
+    /// columns right, 2×2 VALID window, stride 1.
+    #[test]
+    fn explicit_padding_literal() {
+        let img: [i8; 9] = [1, 2, 3, 4, 5, 6, 7, 8, 9];
+        let filter = ConvFilter::from_ohwi(&[1; 4], 1, 2, 2, 1).unwrap();
+        let p = ConvParams {
+            window: Window {
+                stride_h: 1,
+                stride_w: 1,
+                padding: Padding::Explicit {
+                    top: 1,
+                    bottom: 0,
+                    left: 0,
+                    right: 2,
+                },
+            },
+            ..ConvParams::default()
+        };
+        let s = conv2d_output_shape(&p, Shape::new(3, 3, 1), &filter).unwrap();
+        assert_eq!(s, Shape::new(3, 4, 1));
+        let mut out = [0i8; 12];
+        conv2d(
+            &p,
+            &img,
+            Shape::new(3, 3, 1),
+            &filter,
+            &[0],
+            &[Requant::ONE],
+            &mut out,
+            s,
+        )
+        .unwrap();
+        #[rustfmt::skip]
+        assert_eq!(out, [
+            3, 5, 3, 0,
+            12, 16, 9, 0,
+            24, 28, 15, 0,
+        ]);
+        let dw = DepthwiseFilter::from_hwc(&[1; 4], 2, 2, 1).unwrap();
+        let mut out2 = [0i8; 12];
+        depthwise_conv2d(
+            &p,
+            &img,
+            Shape::new(3, 3, 1),
+            &dw,
+            &[0],
+            &[Requant::ONE],
+            &mut out2,
+            s,
+        )
+        .unwrap();
+        assert_eq!(out, out2);
+    }
+
     /// 5×5 input, 3×3 stride 2 SAME: pad 1 on every side.
     #[test]
     fn depthwise_same_stride2_odd_input_literal() {
@@ -1885,7 +1971,20 @@ mod tests {
             1usize..21,
             prop_oneof![Just(1usize), Just(3), Just(5)],
             1usize..3,
-            prop_oneof![Just(Padding::Same), Just(Padding::Valid)],
+            prop_oneof![
+                Just(Padding::Same),
+                Just(Padding::Valid),
+                (0usize..3, 0usize..3, 0usize..3, 0usize..3).prop_map(
+                    |(top, bottom, left, right)| {
+                        Padding::Explicit {
+                            top,
+                            bottom,
+                            left,
+                            right,
+                        }
+                    }
+                )
+            ],
             prop_oneof![
                 Just(FusedActivation::None),
                 Just(FusedActivation::Relu),
@@ -1893,9 +1992,19 @@ mod tests {
             ],
             any::<u64>(),
         )
-            .prop_filter("VALID needs k ≤ size", |(h, w, _, _, k, _, pad, _, _)| {
-                *pad == Padding::Same || (*k <= *h && *k <= *w)
-            })
+            .prop_filter(
+                "VALID needs k ≤ padded size",
+                |(h, w, _, _, k, _, pad, _, _)| match *pad {
+                    Padding::Same => true,
+                    Padding::Valid => *k <= *h && *k <= *w,
+                    Padding::Explicit {
+                        top,
+                        bottom,
+                        left,
+                        right,
+                    } => *k <= *h + top + bottom && *k <= *w + left + right,
+                },
+            )
             .prop_map(move |(h, w, cin, cout, k, stride, padding, act, seed)| {
                 let mut rng = Rng(seed);
                 let cout = if depthwise { cin } else { cout };
@@ -1952,16 +2061,26 @@ mod tests {
 
     fn ref_conv(case: &ConvCase, depthwise: bool, qmin: i32, qmax: i32) -> (Shape, Vec<i32>) {
         // TFLite's rule, written out independently of `output_size`.
-        let axis = |n: usize| match case.padding {
+        let axis = |n: usize, before: usize, after: usize| match case.padding {
             Padding::Valid => ((n - case.k) / case.stride + 1, 0),
             Padding::Same => {
                 let out = n.div_ceil(case.stride);
                 let total = ((out - 1) * case.stride + case.k).saturating_sub(n);
                 (out, total / 2)
             }
+            Padding::Explicit { .. } => ((n + before + after - case.k) / case.stride + 1, before),
         };
-        let (oh, pt) = axis(case.h);
-        let (ow, pl) = axis(case.w);
+        let (t, b, l, r) = match case.padding {
+            Padding::Explicit {
+                top,
+                bottom,
+                left,
+                right,
+            } => (top, bottom, left, right),
+            _ => (0, 0, 0, 0),
+        };
+        let (oh, pt) = axis(case.h, t, b);
+        let (ow, pl) = axis(case.w, l, r);
         let st = stage(case, qmin, qmax);
         let mut out = vec![0; oh * ow * case.cout];
         for oy in 0..oh {
