@@ -716,6 +716,8 @@ pub struct ConvFilter {
     in_ch: usize,
     row: usize,
     weights: Vec<i16>,
+    /// `max_o Σ |w[o]|`: bounds the dot products.
+    max_abs_sum: i64,
 }
 
 impl ConvFilter {
@@ -746,6 +748,11 @@ impl ConvFilter {
                 *d = i16::from(s);
             }
         }
+        let max_abs_sum = data
+            .chunks_exact(patch)
+            .map(|r| r.iter().map(|&w| i64::from(w).abs()).sum::<i64>())
+            .max()
+            .unwrap_or(0);
         Ok(Self {
             out_ch,
             kh,
@@ -753,6 +760,7 @@ impl ConvFilter {
             in_ch,
             row,
             weights,
+            max_abs_sum,
         })
     }
 
@@ -810,8 +818,9 @@ fn dot_wide(a: &[i16], b: &[i16]) -> i64 {
     dot_lanes(a, b).iter().map(|&v| i64::from(v)).sum()
 }
 
-/// The dot product of a patch with one filter row for `i8` activations:
-/// `|total| ≤ MAX_PATCH · 255 · 128 < 2^28`, so `i32` holds it.
+/// The dot product of a patch with one filter row in `i32`, for when it is
+/// known to be at most 2^30 in magnitude (always for `i8` activations:
+/// `MAX_PATCH · 255 · 128 < 2^28`; for `i16` when `2^15 · Σ|w| ≤ 2^30`).
 #[inline(always)]
 fn dot_narrow(a: &[i16], b: &[i16]) -> i32 {
     dot_lanes(a, b).iter().fold(0i32, |s, &v| s.wrapping_add(v))
@@ -878,6 +887,10 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
     let mut patch_buf = [0i16; MAX_PATCH];
     let patch = &mut patch_buf[..row];
     let pixel_taps = filter.kh * kw;
+    // The i32 path is exact when every dot product is at most 2^30:
+    // |q − zp| ≤ amax and Σ|w| ≤ max_abs_sum bound it (always true for i8).
+    let amax = i64::from((I::MAX - zp_in).max(zp_in - I::MIN));
+    let narrow = amax.saturating_mul(filter.max_abs_sum) <= 1 << 30;
     let full_window = g.pad_t == 0 && g.pad_l == 0 && p.window.padding == Padding::Valid;
 
     let out_px = output.chunks_exact_mut(filter.out_ch);
@@ -904,10 +917,10 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
             .zip(bias)
             .zip(requant)
         {
-            *o = if I::WIDE {
-                finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi)
-            } else {
+            *o = if narrow {
                 finish_biased(dot_narrow(patch, wrow), b, rq, zp_out, lo, hi)
+            } else {
+                finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi)
             };
         }
     }
@@ -973,7 +986,7 @@ pub fn depthwise_output_shape(
 /// taps and writes it out.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 #[inline(always)]
-fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize>(
+fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>(
     input: &[I],
     in_shape: Shape,
     filter: &DepthwiseFilter,
@@ -990,19 +1003,28 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize>(
     // Fits: check_zero_point accepted it.
     #[allow(clippy::cast_possible_truncation)]
     let zp_in = zp_in as i16;
-    let mut acc = [0i32; N];
+    // G groups of N lanes. Measured: N = 8, G = 1 vectorises cleanly for
+    // i8 and i16; N = 16 or G = 2 made the compiler build vectors lane by
+    // lane and ran 2× slower.
+    let mut acc = [[0i32; N]; G];
+    let width = N * G;
     for (ky, iy) in (ky0..ky1).zip(iy0..) {
         for (kx, ix) in (kx0..kx1).zip(ix0..) {
-            let src = &input[(iy * in_shape.w + ix) * c + c0..][..N];
-            let w = &filter.weights[(ky * filter.kw + kx) * c + c0..][..N];
-            for l in 0..N {
-                // |q − zp| ≤ 2^15, |w| ≤ 2^7, ≤ MAX_DEPTHWISE_TAPS taps: no overflow.
-                acc[l] += I::centred_mul(src[l], zp_in, w[l]);
+            let src = &input[(iy * in_shape.w + ix) * c + c0..][..width];
+            let w = &filter.weights[(ky * filter.kw + kx) * c + c0..][..width];
+            let (src, _) = src.as_chunks::<N>();
+            let (w, _) = w.as_chunks::<N>();
+            for ((a, sv), wv) in acc.iter_mut().zip(src).zip(w) {
+                for l in 0..N {
+                    // |q − zp| ≤ 2^15, |w| ≤ 2^7, ≤ MAX_DEPTHWISE_TAPS taps: no overflow.
+                    a[l] += I::centred_mul(sv[l], zp_in, wv[l]);
+                }
             }
         }
     }
+    let acc = acc.as_flattened();
     let (zp_out, lo, hi) = out;
-    for (((o, &a), &b), &rq) in dst.iter_mut().zip(&acc).zip(bias).zip(requant) {
+    for (((o, &a), &b), &rq) in dst.iter_mut().zip(acc).zip(bias).zip(requant) {
         *o = finish_biased(a, b, rq, zp_out, lo, hi);
     }
 }
@@ -1058,7 +1080,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
         let taps = (ky0, ky1, iy0, kx0, kx1, ix0);
         let mut c0 = 0;
         while c0 + 8 <= c {
-            depthwise_block::<I, O, 8>(
+            depthwise_block::<I, O, 8, 1>(
                 input,
                 in_shape,
                 filter,
@@ -1073,7 +1095,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
             c0 += 8;
         }
         while c0 < c {
-            depthwise_block::<I, O, 1>(
+            depthwise_block::<I, O, 1, 1>(
                 input,
                 in_shape,
                 filter,
@@ -1807,6 +1829,33 @@ mod tests {
         )
         .unwrap();
         assert_eq!(out, out2);
+    }
+
+    /// Dot products beyond i32: the wide (i64) path.
+    #[test]
+    fn conv_i16_wide_accumulator() {
+        let c = 600;
+        let filter = ConvFilter::from_ohwi(&vec![127; c], 1, 1, 1, c).unwrap();
+        let input: Vec<i16> = (0..c)
+            .map(|i| if i % 50 == 0 { -32768 } else { 32767 })
+            .collect();
+        let exact: i64 = input.iter().map(|&v| i64::from(v) * 127).sum::<i64>() + 5;
+        assert!(exact > i64::from(i32::MAX));
+        let rq = quantize_multiplier(1.0 / 131_072.0).unwrap();
+        let s = Shape::new(1, 1, c);
+        let mut out = [0i16; 1];
+        conv2d(
+            &ConvParams::default(),
+            &input,
+            s,
+            &filter,
+            &[5],
+            &[rq],
+            &mut out,
+            Shape::new(1, 1, 1),
+        )
+        .unwrap();
+        assert_eq!(i64::from(out[0]), (exact + 65536) >> 17);
     }
 
     /// 5×5 input, 3×3 stride 2 SAME: pad 1 on every side.
