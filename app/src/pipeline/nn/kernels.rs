@@ -20,10 +20,13 @@
 //! * **weights** are `i8`, symmetric (zero point 0), one scale per output
 //!   channel (`s_w[o]`);
 //! * **biases** are `i32` in units of `s_in · s_w[o]`;
-//! * **accumulators** are `i32` lanes inside the dot products; a dot product
-//!   is summed into an `i64` when the activations are `i16`, so no
-//!   intermediate overflows for any patch up to [`MAX_PATCH`] values
-//!   (`|q − zp| ≤ 2^15`, `|w| ≤ 2^7`, 256 products per lane ≤ 2^30);
+//! * **accumulators** are `i32` lanes inside the dot products (each lane
+//!   sums at most [`MAX_PATCH`]/16 = 256 products of at most `2^15 · 2^7`,
+//!   so below `2^30`). A whole conv dot product is summed in `i32` when
+//!   `max|q − zp| · max_o Σ|w[o]| ≤ 2^30` — always for `i8` activations,
+//!   and for `i16` ones whenever the filter's largest weight sum is at most
+//!   32768 (checked per call from a sum kept in [`ConvFilter`]) — and in
+//!   `i64` otherwise, so no intermediate ever overflows;
 //! * **requantisation** maps an accumulator to the output by a [`Requant`]:
 //!   a Q31 multiplier `m ∈ [2^30, 2^31)` and a right shift `s ∈ 1..=62`, so
 //!   `out = (acc · m + 2^(s−1)) >> s` — one rounding, round half up, the
@@ -50,15 +53,22 @@
 //!   padding of SAME convolutions exact at the borders, where the weight sum
 //!   would have to be taken over the taps that are inside, and it yields the
 //!   `i16 × i16` products that compilers turn into `pmaddwd`/`smlal`.
-//! * Dot products run over 16 `i32` lanes on zero-padded rows of a multiple
-//!   of 16 ([`ConvFilter`] packs the weights so at load time). Measured on
-//!   this machine (2-core Xeon with AVX-512; the build targets baseline
-//!   x86-64): 16 lanes beat 8 lanes, a plain iterator sum, and blocks of 2
-//!   pixels or 4 output channels by 1.3–5×, because only the 16-lane form is
-//!   reliably vectorised.
-//! * SAME padding follows TFLite: `out = ceil(in / stride)`, the total pad
-//!   `max((out − 1)·stride + k − in, 0)` is split with the smaller half at
-//!   the top/left. MAX_POOL ignores padded positions.
+//! * Conv dot products run over 16 `i32` lanes (`as_chunks::<16>`) on
+//!   zero-padded rows of a multiple of 16 ([`ConvFilter`] packs the weights
+//!   so at load time, widened to `i16`). Measured on this machine (2-core
+//!   Xeon; the build targets baseline x86-64, SSE2): 16 lanes beat 8 lanes,
+//!   a plain iterator sum, and blocks of 2 pixels or 2–4 output channels by
+//!   1.3–5×, because only the 16-lane form is reliably turned into `pmaddwd`.
+//!   Depthwise convs accumulate 8 channels at a time over the taps (16 or
+//!   2×8 channels were vectorised lane by lane and ran 2× slower).
+//! * Requantisation is per output element and scalar (a per-channel shift
+//!   cannot be vectorised on SSE2); with 9 MACs per output it is a large
+//!   share of a depthwise conv's time.
+//! * Padding: SAME as TFLite (`out = ceil(in / stride)`, the total pad
+//!   `max((out − 1)·stride + k − in, 0)` split with the smaller half at the
+//!   top/left), VALID, or [`Padding::Explicit`] rows and columns on each
+//!   side, so that a PAD that feeds a conv can be folded into it.
+//!   MAX_POOL ignores padded positions.
 //! * RESIZE_BILINEAR uses TFLite's source coordinates exactly (rational
 //!   arithmetic, then a Q.[`RESIZE_FRAC_BITS`] fraction), with `align_corners`
 //!   and `half_pixel_centers` as TFLite defines them.
@@ -72,15 +82,30 @@
 //! | add | 1 LSB |
 //! | max_pool2d, pad | exact |
 //! | resize_bilinear | 1 LSB |
-//! | [`LogisticI8`] | 1 LSB (the table is within `2^-20` of the exact sigmoid) |
+//! | [`LogisticI8`] | 1 LSB (the table is within `2^-26` of the exact sigmoid) |
 //! | [`LogisticI16`] | 1 LSB (interpolation error ≤ 0.1 LSB of Q15) |
 //!
 //! No kernel allocates, panics on bad input or uses `unsafe`; shapes and
 //! buffer lengths are checked once per call and the inner loops run over
 //! `chunks_exact` slices without bounds checks.
 //!
-//! Speed: `cargo bench -p kinogram --bench nn_kernels` (numbers in that
-//! file's doc).
+//! # Speed
+//!
+//! `cargo bench -p kinogram --bench nn_kernels`, on this 2-core machine
+//! while other jobs kept the load average near 11 (criterion medians; the
+//! best of 200 back-to-back calls in one process in brackets, closer to an
+//! idle core):
+//!
+//! | kernel | MACs | median | (best) | GMAC/s at best |
+//! |---|---|---|---|---|
+//! | 1×1 conv 64×64×48 → 96, `i8` | 18.9 M | 9.0 ms | (1.7 ms) | 11 |
+//! | 1×1 conv 64×64×48 → 96, `i16` | 18.9 M | 8.5 ms | (1.8 ms) | 10 |
+//! | 3×3 depthwise 128×128×24, `i8` | 3.5 M | 7.2 ms | (1.8 ms) | 1.9 |
+//! | 3×3 depthwise 128×128×24, `i16` | 3.5 M | 7.9 ms | (1.7 ms) | 2.1 |
+//!
+//! Building with `-C target-cpu=x86-64-v3` (AVX2) gave 11.8 GMAC/s for the
+//! conv and 2.8 for the depthwise (best of 200); the results are the same
+//! bits either way.
 
 use thiserror::Error;
 
