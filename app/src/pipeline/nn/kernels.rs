@@ -582,6 +582,7 @@ pub fn requantize<I: QuantValue, O: QuantValue>(
 ) -> Result<(), KernelError> {
     const K: &str = "requantize";
     check_len(K, "output", output.len(), input.len())?;
+    check_zero_point::<I>(K, input_zero_point)?;
     let (lo, hi) = out_stage.range::<O>(K)?;
     let zp = out_stage.zero_point;
     for (o, &q) in output.iter_mut().zip(input) {
@@ -1220,8 +1221,9 @@ pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
         // |q − zp| < 2^16 (2^15 + 1 for i16), shifted by ≤ 20 (15): < 2^31.
         let xa = p.input1.apply_i32((x.get() - z1) << ls);
         let yb = p.input2.apply_i32((y.get() - z2) << ls);
-        // Each term is at most half its shifted input: the sum fits.
-        *o = finish32(xa + yb, p.output, zp, lo, hi);
+        // With from_scales each term is at most half its shifted input and
+        // the sum fits; saturating keeps hand-made parameters panic-free.
+        *o = finish32(xa.saturating_add(yb), p.output, zp, lo, hi);
     }
     Ok(())
 }
@@ -1402,7 +1404,9 @@ pub struct ResizeParams {
 #[inline(always)]
 fn resize_axis(p: &ResizeParams, o: usize, n_in: usize, n_out: usize) -> (usize, usize, i64) {
     // The source coordinate num / den, exactly.
-    let (o, n_in, n_out) = (o as i128, n_in as i128, n_out as i128);
+    // Sizes are below 2^20 (checked), so every product stays below 2^42.
+    #[allow(clippy::cast_possible_wrap)]
+    let (o, n_in, n_out) = (o as i64, n_in as i64, n_out as i64);
     let (num, den) = if p.align_corners && n_out > 1 {
         (o * (n_in - 1), n_out - 1)
     } else if p.half_pixel_centers {
@@ -1420,7 +1424,7 @@ fn resize_axis(p: &ResizeParams, o: usize, n_in: usize, n_out: usize) -> (usize,
     let frac = ((rem << (RESIZE_FRAC_BITS + 1)) + den) / (2 * den);
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     // 0 ≤ lo, hi < n_in; frac ≤ 2^RESIZE_FRAC_BITS
-    let r = (lo as usize, hi as usize, frac as i64);
+    let r = (lo as usize, hi as usize, frac);
     r
 }
 
