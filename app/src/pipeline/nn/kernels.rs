@@ -1143,24 +1143,25 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
 // ADD
 // ---------------------------------------------------------------------------
 
-/// Parameters of [`add`]: both inputs are brought to a common intermediate
-/// scale `2·max(s1, s2) / 2^left_shift`, summed, and requantised to the
-/// output (TFLite's scheme). Build with [`AddParams::from_scales`].
+/// Parameters of [`add`]: `out = clamp(((a − z1)·m1 + (b − z2)·m2 +
+/// 2^(shift−1)) >> shift + zp)`, where `m1 / 2^shift ≈ s1 / s_out` and
+/// `m2 / 2^shift ≈ s2 / s_out` share one shift (the larger multiplier is
+/// normalised to `[2^30, 2^31)`). One product per input and a single
+/// rounding, instead of TFLite's three roundings through a common
+/// intermediate scale; the error from the multipliers is below
+/// `2^-14` LSB. Build with [`AddParams::from_scales`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AddParams {
     /// Zero point of the first input.
     pub input1_zero_point: i32,
-    /// `s1 / (2·max(s1, s2))`, at most 1/2.
-    pub input1: Requant,
+    /// Multiplier of the first input, in `[0, 2^31)`.
+    pub input1_multiplier: i32,
     /// Zero point of the second input.
     pub input2_zero_point: i32,
-    /// `s2 / (2·max(s1, s2))`, at most 1/2.
-    pub input2: Requant,
-    /// Left shift of `q − zp` before scaling: 20 for `i8` inputs, 15 when
-    /// an input is `i16` (so that `(q − zp) << shift` fits an `i32`).
-    pub left_shift: u32,
-    /// `2·max(s1, s2) / (2^left_shift · s_out)`.
-    pub output: Requant,
+    /// Multiplier of the second input, in `[0, 2^31)`.
+    pub input2_multiplier: i32,
+    /// The shared right shift, `1..=62`.
+    pub shift: u32,
     /// Output zero point and fused-activation clamp.
     pub output_stage: OutputStage,
 }
@@ -1168,8 +1169,8 @@ pub struct AddParams {
 impl AddParams {
     /// The parameters for inputs `(s1, z1)`, `(s2, z2)` of types `A`, `B`
     /// and an output of scale `s_out` with `output_stage`. Runs at load
-    /// time; floats as in [`quantize_multiplier`] (quotients and products
-    /// only, IEEE-exact).
+    /// time; floats as in [`quantize_multiplier`] (quotients, scalings by
+    /// powers of two and `round`, IEEE-exact).
     #[allow(clippy::float_arithmetic)]
     pub fn from_scales<A: QuantValue, B: QuantValue>(
         (s1, z1): (f64, i32),
@@ -1184,22 +1185,32 @@ impl AddParams {
         }
         check_zero_point::<A>(K, z1)?;
         check_zero_point::<B>(K, z2)?;
-        let left_shift = if A::WIDE || B::WIDE { 15 } else { 20 };
-        let twice_max = 2.0 * s1.max(s2);
+        let (r1, r2) = (s1 / s_out, s2 / s_out);
+        let big = quantize_multiplier(r1.max(r2))?;
+        if big == Requant::ZERO {
+            return Err(param(K, "input scales negligible against the output's"));
+        }
+        let shift = big.shift();
+        let scale = f64::from_bits((1023 + u64::from(shift)) << 52); // 2^shift
+        let fixed = |r: f64| -> i32 {
+            // r · 2^shift ≤ the normalised multiplier < 2^31.
+            #[allow(clippy::cast_possible_truncation)]
+            let m = (r * scale).round().min(f64::from(i32::MAX)) as i32;
+            m
+        };
         Ok(Self {
             input1_zero_point: z1,
-            input1: quantize_multiplier(s1 / twice_max)?,
+            input1_multiplier: fixed(r1),
             input2_zero_point: z2,
-            input2: quantize_multiplier(s2 / twice_max)?,
-            left_shift,
-            output: quantize_multiplier(twice_max / (f64::from(1u32 << left_shift) * s_out))?,
+            input2_multiplier: fixed(r2),
+            shift,
             output_stage,
         })
     }
 }
 
-/// ADD of two tensors of the same shape (no broadcasting):
-/// `out = clamp(rq_out(rq1((a − z1) << ls) + rq2((b − z2) << ls)) + zp)`.
+/// ADD of two tensors of the same shape (no broadcasting), see
+/// [`AddParams`].
 pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
     p: &AddParams,
     a: &[A],
@@ -1211,19 +1222,28 @@ pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
     check_len(K, "output", output.len(), a.len())?;
     check_zero_point::<A>(K, p.input1_zero_point)?;
     check_zero_point::<B>(K, p.input2_zero_point)?;
-    if p.left_shift > 20 || ((A::WIDE || B::WIDE) && p.left_shift > 15) {
-        return Err(param(K, "left shift above 20 (15 with an i16 input)"));
+    if !(1..=62).contains(&p.shift) || p.input1_multiplier < 0 || p.input2_multiplier < 0 {
+        return Err(param(
+            K,
+            "shift must be in 1..=62 and multipliers non-negative",
+        ));
     }
     let (lo, hi) = p.output_stage.range::<O>(K)?;
-    let zp = p.output_stage.zero_point;
-    let (z1, z2, ls) = (p.input1_zero_point, p.input2_zero_point, p.left_shift);
+    let (lo, hi) = (i64::from(lo), i64::from(hi));
+    let zp = i64::from(p.output_stage.zero_point);
+    let (z1, z2) = (p.input1_zero_point, p.input2_zero_point);
+    let (m1, m2) = (
+        i64::from(p.input1_multiplier),
+        i64::from(p.input2_multiplier),
+    );
+    let (shift, round) = (p.shift, 1i64 << (p.shift - 1));
     for ((o, &x), &y) in output.iter_mut().zip(a).zip(b) {
-        // |q − zp| < 2^16 (2^15 + 1 for i16), shifted by ≤ 20 (15): < 2^31.
-        let xa = p.input1.apply_i32((x.get() - z1) << ls);
-        let yb = p.input2.apply_i32((y.get() - z2) << ls);
-        // With from_scales each term is at most half its shifted input and
-        // the sum fits; saturating keeps hand-made parameters panic-free.
-        *o = finish32(xa.saturating_add(yb), p.output, zp, lo, hi);
+        // |q − zp| ≤ 2^15 and m < 2^31: each product is below 2^46, the
+        // sum with the rounding term below 2^62.
+        let v = (i64::from(x.get() - z1) * m1 + i64::from(y.get() - z2) * m2 + round) >> shift;
+        #[allow(clippy::cast_possible_truncation)] // clamped to [lo, hi] ⊂ i32 first
+        let v = (v + zp).max(lo).min(hi) as i32;
+        *o = O::narrow(v);
     }
     Ok(())
 }
