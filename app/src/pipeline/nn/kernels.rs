@@ -103,9 +103,20 @@
 //! | 3×3 depthwise 128×128×24, `i8` | 3.5 M | 7.2 ms | (1.8 ms) | 1.9 |
 //! | 3×3 depthwise 128×128×24, `i16` | 3.5 M | 7.9 ms | (1.7 ms) | 2.1 |
 //!
-//! Building with `-C target-cpu=x86-64-v3` (AVX2) gave 11.8 GMAC/s for the
-//! conv and 2.8 for the depthwise (best of 200); the results are the same
-//! bits either way.
+//! ADD of 128×128×24 `i16` (or `i8`) tensors: best 2.8 ms, 7 ns per
+//! element, because the `i64` products stay scalar on SSE2.
+//!
+//! Built with `-C target-cpu=x86-64-v3` (AVX2; best of 200 in the same
+//! conditions): conv 11.3 GMAC/s (unchanged: it is bound by the per-output
+//! work at K = 48), depthwise 2.8 GMAC/s, and ADD 0.30 ms (10× faster: the
+//! `i64` multiplies vectorise). The results are the same bits either way.
+//!
+//! The lite model (counted from its graph) has 49 1×1 convs with 141 M
+//! MACs, 5 other convs with 15.6 M, 34 depthwise convs with 41 M MACs over
+//! 3.5 M outputs, 25 ADDs over 1.9 M elements, and 2.3 M elements of
+//! PAD / RESIZE / MAX_POOL output; at the rates above, ADD and the
+//! depthwise convs cost about as much as all the 1×1 convs on baseline
+//! x86-64.
 
 use thiserror::Error;
 
