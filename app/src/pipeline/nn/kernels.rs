@@ -103,20 +103,22 @@
 //! | 3×3 depthwise 128×128×24, `i8` | 3.5 M | 7.2 ms | (1.8 ms) | 1.9 |
 //! | 3×3 depthwise 128×128×24, `i16` | 3.5 M | 7.9 ms | (1.7 ms) | 2.1 |
 //!
-//! ADD of 128×128×24 `i16` (or `i8`) tensors: best 2.8 ms, 7 ns per
-//! element, because the `i64` products stay scalar on SSE2.
+//! ADD of 128×128×24 `i16` (or `i8`) tensors: best 0.50 ms (0.57 for
+//! `i8`), 1.3 ns per element, with the split `i32` evaluation described at
+//! [`AddParams`]; the plain `i64` formula took 2.8 ms (scalar on SSE2).
 //!
 //! Built with `-C target-cpu=x86-64-v3` (AVX2; best of 200 in the same
 //! conditions): conv 11.3 GMAC/s (unchanged: it is bound by the per-output
-//! work at K = 48), depthwise 2.8 GMAC/s, and ADD 0.30 ms (10× faster: the
-//! `i64` multiplies vectorise). The results are the same bits either way.
+//! work at K = 48), depthwise 2.8 GMAC/s, and the `i64` ADD 0.30 ms. The
+//! results are the same bits either way.
 //!
 //! The lite model (counted from its graph) has 49 1×1 convs with 141 M
 //! MACs, 5 other convs with 15.6 M, 34 depthwise convs with 41 M MACs over
 //! 3.5 M outputs, 25 ADDs over 1.9 M elements, and 2.3 M elements of
-//! PAD / RESIZE / MAX_POOL output; at the rates above, ADD and the
-//! depthwise convs cost about as much as all the 1×1 convs on baseline
-//! x86-64.
+//! PAD / RESIZE / MAX_POOL output. At the rates above that is roughly
+//! 13 ms of 1×1 convs, 15–18 ms of depthwise convs (the requantisation of
+//! their 3.5 M outputs is the larger part), 2.5 ms of ADD and 2 ms of the
+//! rest on one baseline x86-64 core under this load.
 
 use thiserror::Error;
 
@@ -1157,10 +1159,18 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
 /// Parameters of [`add`]: `out = clamp(((a − z1)·m1 + (b − z2)·m2 +
 /// 2^(shift−1)) >> shift + zp)`, where `m1 / 2^shift ≈ s1 / s_out` and
 /// `m2 / 2^shift ≈ s2 / s_out` share one shift (the larger multiplier is
-/// normalised to `[2^30, 2^31)`). One product per input and a single
+/// normalised to `[2^28, 2^29)`). One product per input and a single
 /// rounding, instead of TFLite's three roundings through a common
 /// intermediate scale; the error from the multipliers is below
-/// `2^-14` LSB. Build with [`AddParams::from_scales`].
+/// `2^-12` LSB. Build with [`AddParams::from_scales`].
+///
+/// With `shift` in `16..=45` and multipliers below `2^29` (what
+/// `from_scales` gives for any ratio of scales between `2^-16` and `2^13`)
+/// the kernel evaluates the same formula exactly in `i32`: each multiplier
+/// is split as `h·2^15 + l`, the four `i16 × i16` products are summed in
+/// two `i32`s and recombined with `⌊(P_h·2^15 + P_l + 2^(s−1)) / 2^s⌋ =
+/// (P_h + ⌊P_l / 2^15⌋ + 2^(s−16)) >> (s − 15)`, which vectorises on
+/// SSE2 and NEON; otherwise in `i64`. Both give the same bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AddParams {
     /// Zero point of the first input.
@@ -1201,7 +1211,12 @@ impl AddParams {
         if big == Requant::ZERO {
             return Err(param(K, "input scales negligible against the output's"));
         }
-        let shift = big.shift();
+        // Normalise the larger multiplier to [2^28, 2^29) rather than
+        // [2^30, 2^31): the split-product path of `add` needs m < 2^29.
+        let shift = big.shift().saturating_sub(2);
+        if shift == 0 {
+            return Err(param(K, "input scales above 2^28 times the output's"));
+        }
         let scale = f64::from_bits((1023 + u64::from(shift)) << 52); // 2^shift
         let fixed = |r: f64| -> i32 {
             // r · 2^shift ≤ the normalised multiplier < 2^31.
@@ -1247,6 +1262,13 @@ pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
         i64::from(p.input1_multiplier),
         i64::from(p.input2_multiplier),
     );
+    let split = (16..=45).contains(&p.shift)
+        && p.input1_multiplier < 1 << 29
+        && p.input2_multiplier < 1 << 29;
+    if split {
+        add_split(p, a, b, output, (lo, hi));
+        return Ok(());
+    }
     let (shift, round) = (p.shift, 1i64 << (p.shift - 1));
     for ((o, &x), &y) in output.iter_mut().zip(a).zip(b) {
         // |q − zp| ≤ 2^15 and m < 2^31: each product is below 2^46, the
@@ -1257,6 +1279,41 @@ pub fn add<A: QuantValue, B: QuantValue, O: QuantValue>(
         *o = O::narrow(v);
     }
     Ok(())
+}
+
+/// The `i32` evaluation of [`add`] (see [`AddParams`]); the caller has
+/// checked `shift ∈ 16..=45` and both multipliers `< 2^29`.
+#[allow(clippy::cast_possible_truncation)] // the halves fit i16: h < 2^14, l < 2^15
+fn add_split<A: QuantValue, B: QuantValue, O: QuantValue>(
+    p: &AddParams,
+    a: &[A],
+    b: &[B],
+    output: &mut [O],
+    (lo, hi): (i64, i64),
+) {
+    let (lo, hi) = (lo as i32, hi as i32);
+    let (z1, z2) = (p.input1_zero_point, p.input2_zero_point);
+    let (h1, l1) = (
+        i32::from((p.input1_multiplier >> 15) as i16),
+        i32::from((p.input1_multiplier & 0x7fff) as i16),
+    );
+    let (h2, l2) = (
+        i32::from((p.input2_multiplier >> 15) as i16),
+        i32::from((p.input2_multiplier & 0x7fff) as i16),
+    );
+    let round_h = 1i32 << (p.shift - 16);
+    let down = p.shift - 15;
+    let zp = p.output_stage.zero_point;
+    for ((o, &x), &y) in output.iter_mut().zip(a).zip(b) {
+        // |dx|, |dy| ≤ 2^15: |P_h| < 2^30, |P_l| < 2^31 − 2^16, and the
+        // recombined sum below 2^30 + 2^16 + 2^29.
+        let dx = i32::from(centre(x, z1));
+        let dy = i32::from(centre(y, z2));
+        let ph = dx * h1 + dy * h2;
+        let pl = dx * l1 + dy * l2;
+        let v = ((ph + (pl >> 15) + round_h) >> down) + zp;
+        *o = O::narrow(v.max(lo).min(hi));
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -2377,6 +2434,34 @@ mod tests {
                 let r = s1 * f64::from(a[i]) + s2 * f64::from(i32::from(b[i]) - z2);
                 let want = requant_ref(r / s_out, 0, -32768, 32767);
                 prop_assert!((i32::from(out[i]) - want).abs() <= 1, "{} vs {}", out[i], want);
+            }
+        }
+    }
+
+    proptest! {
+        /// The i32 split evaluation is bit-identical to the i64 formula,
+        /// extremes included.
+        #[test]
+        fn add_split_is_exact(seed in any::<u64>(), m1 in 0i32..(1 << 29), m2 in 0i32..(1 << 29), shift in 16u32..=45, zo in -100i32..100) {
+            let mut rng = Rng(seed);
+            let p = AddParams {
+                input1_zero_point: 0,
+                input1_multiplier: m1,
+                input2_zero_point: 0,
+                input2_multiplier: m2,
+                shift,
+                output_stage: OutputStage { zero_point: zo, act_min: i32::MIN, act_max: i32::MAX },
+            };
+            let mut a: Vec<i16> = (0..64).map(|_| rng.int(-32768, 32767) as i16).collect();
+            let mut b: Vec<i16> = (0..64).map(|_| rng.int(-32768, 32767) as i16).collect();
+            a.extend([i16::MIN, i16::MIN, i16::MAX, i16::MAX, 0, -1]);
+            b.extend([i16::MIN, i16::MAX, i16::MIN, i16::MAX, -1, 0]);
+            let mut out = vec![0i16; a.len()];
+            add(&p, &a, &b, &mut out).unwrap();
+            for i in 0..a.len() {
+                let v = (i64::from(a[i]) * i64::from(m1) + i64::from(b[i]) * i64::from(m2) + (1i64 << (shift - 1))) >> shift;
+                let want = (v + i64::from(zo)).clamp(-32768, 32767);
+                prop_assert_eq!(i64::from(out[i]), want, "element {}", i);
             }
         }
     }
