@@ -1027,18 +1027,15 @@ pub fn depthwise_output_shape(
 #[inline(always)]
 fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>(
     input: &[I],
-    in_shape: Shape,
     filter: &DepthwiseFilter,
     c0: usize,
-    taps: (usize, usize, usize, usize, usize, usize),
+    taps: &[(usize, usize)],
     zp_in: i32,
     bias: &[i32],
     requant: &[Requant],
     dst: &mut [O],
     out: (i32, i32, i32),
 ) {
-    let (ky0, ky1, iy0, kx0, kx1, ix0) = taps;
-    let c = in_shape.c;
     // Fits: check_zero_point accepted it.
     #[allow(clippy::cast_possible_truncation)]
     let zp_in = zp_in as i16;
@@ -1047,17 +1044,15 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>
     // lane and ran 2× slower.
     let mut acc = [[0i32; N]; G];
     let width = N * G;
-    for (ky, iy) in (ky0..ky1).zip(iy0..) {
-        for (kx, ix) in (kx0..kx1).zip(ix0..) {
-            let src = &input[(iy * in_shape.w + ix) * c + c0..][..width];
-            let w = &filter.weights[(ky * filter.kw + kx) * c + c0..][..width];
-            let (src, _) = src.as_chunks::<N>();
-            let (w, _) = w.as_chunks::<N>();
-            for ((a, sv), wv) in acc.iter_mut().zip(src).zip(w) {
-                for l in 0..N {
-                    // |q − zp| ≤ 2^15, |w| ≤ 2^7, ≤ MAX_DEPTHWISE_TAPS taps: no overflow.
-                    a[l] += I::centred_mul(sv[l], zp_in, wv[l]);
-                }
+    for &(io, wo) in taps {
+        let src = &input[io + c0..][..width];
+        let w = &filter.weights[wo + c0..][..width];
+        let (src, _) = src.as_chunks::<N>();
+        let (w, _) = w.as_chunks::<N>();
+        for ((a, sv), wv) in acc.iter_mut().zip(src).zip(w) {
+            for l in 0..N {
+                // |q − zp| ≤ 2^15, |w| ≤ 2^7, ≤ MAX_DEPTHWISE_TAPS taps: no overflow.
+                a[l] += I::centred_mul(sv[l], zp_in, wv[l]);
             }
         }
     }
@@ -1112,16 +1107,27 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
     if out_shape.is_empty() {
         return Ok(());
     }
+    let mut offsets = [(0usize, 0usize); MAX_DEPTHWISE_TAPS];
     for (idx, dst) in output.chunks_exact_mut(c).enumerate() {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, p.window.stride_h, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, p.window.stride_w, g.pad_l, filter.kw, in_shape.w);
-        let taps = (ky0, ky1, iy0, kx0, kx1, ix0);
+        // Offsets of the valid taps in the input and the filter, computed
+        // once per pixel for all channel blocks.
+        let mut n = 0;
+        for (ky, iy) in (ky0..ky1).zip(iy0..) {
+            for (kx, ix) in (kx0..kx1).zip(ix0..) {
+                if let Some(slot) = offsets.get_mut(n) {
+                    *slot = ((iy * in_shape.w + ix) * c, (ky * filter.kw + kx) * c);
+                    n += 1;
+                }
+            }
+        }
+        let taps = &offsets[..n];
         let mut c0 = 0;
         while c0 + 8 <= c {
             depthwise_block::<I, O, 8, 1>(
                 input,
-                in_shape,
                 filter,
                 c0,
                 taps,
@@ -1136,7 +1142,6 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
         while c0 < c {
             depthwise_block::<I, O, 1, 1>(
                 input,
-                in_shape,
                 filter,
                 c0,
                 taps,
