@@ -4,10 +4,11 @@
 //! the same two with `i16` activations). Run by hand:
 //! `cargo bench -p kinogram --bench nn_kernels`.
 //!
-//! Measured (load average ≈ 11 on 2 cores, criterion medians): conv 9.0 ms
-//! (`i8`) / 8.5 ms (`i16`) for 18.9 M MACs, depthwise 7.2 / 7.9 ms for
-//! 3.5 M MACs; best of 200 calls in one process 1.7 / 1.8 / 1.8 / 1.7 ms
-//! (11, 10, 1.9, 2.1 GMAC/s). See the table in `pipeline/nn/kernels.rs`.
+//! Measured (load average 6–11 on 2 cores, criterion medians): conv 4.3 ms
+//! (`i8`) / 5.3 ms (`i16`) for 18.9 M MACs, depthwise 4.4 / 3.9 ms for
+//! 3.5 M MACs; best of 200 calls in one process 1.73 / 1.76 / 1.57 /
+//! 1.36 ms (10.9, 10.7, 2.3, 2.6 GMAC/s). See the table in
+//! `pipeline/nn/kernels.rs`.
 
 use std::hint::black_box;
 

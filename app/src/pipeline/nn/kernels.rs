@@ -94,18 +94,18 @@
 //! # Speed
 //!
 //! `cargo bench -p kinogram --bench nn_kernels`, on this 2-core machine
-//! while other jobs kept the load average near 11 (criterion medians; the
-//! best of 200 back-to-back calls in one process in brackets, closer to an
-//! idle core):
+//! while other jobs kept the load average between 6 and 11 (criterion
+//! medians; in brackets the best of 200 back-to-back calls in one process,
+//! closer to an idle core):
 //!
 //! | kernel | MACs | median | (best) | GMAC/s at best |
 //! |---|---|---|---|---|
-//! | 1×1 conv 64×64×48 → 96, `i8` | 18.9 M | 9.0 ms | (1.7 ms) | 11 |
-//! | 1×1 conv 64×64×48 → 96, `i16` | 18.9 M | 8.5 ms | (1.8 ms) | 10 |
-//! | 3×3 depthwise 128×128×24, `i8` | 3.5 M | 7.2 ms | (1.8 ms) | 1.9 |
-//! | 3×3 depthwise 128×128×24, `i16` | 3.5 M | 7.9 ms | (1.7 ms) | 2.1 |
+//! | 1×1 conv 64×64×48 → 96, `i8` | 18.9 M | 4.3 ms | (1.73 ms) | 10.9 |
+//! | 1×1 conv 64×64×48 → 96, `i16` | 18.9 M | 5.3 ms | (1.76 ms) | 10.7 |
+//! | 3×3 depthwise 128×128×24, `i8` | 3.5 M | 4.4 ms | (1.57 ms; 1.48 with a shared shift) | 2.3 |
+//! | 3×3 depthwise 128×128×24, `i16` | 3.5 M | 3.9 ms | (1.36 ms) | 2.6 |
 //!
-//! ADD of 128×128×24 `i16` (or `i8`) tensors: best 0.50 ms (0.57 for
+//! ADD of 128×128×24 `i16` (or `i8`) tensors: best 0.52 ms (0.59 for
 //! `i8`), 1.3 ns per element, with the split `i32` evaluation described at
 //! [`AddParams`]; the plain `i64` formula took 2.8 ms (scalar on SSE2).
 //!
