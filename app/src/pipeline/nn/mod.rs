@@ -39,6 +39,7 @@
 //!   labels), 0.500 davis_dance-twirl.
 pub mod crop;
 pub mod engine;
+pub mod kernels;
 pub mod model;
 pub mod tflite;
 
