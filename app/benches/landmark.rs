@@ -1,15 +1,61 @@
 //! Criterion bench of one 256×256 inference of the integer landmark engine
 //! (the vendored, quantised BlazePose lite model) on a fixed pseudo-random
 //! crop (the engine's work does not depend on the pixels), plus the crop
-//! resampling. Run by hand: `cargo bench -p kinogram --bench landmark`;
+//! resampling. Before the timed runs it prints a per-operator-kind profile
+//! (median of 15 runs per operator, summed by kind). Run by hand:
+//! `cargo bench -p kinogram --bench landmark`;
 //! `bench/mediapipe_landmark.sh` times it next to MediaPipe's runtime.
 
+use std::collections::BTreeMap;
 use std::hint::black_box;
+use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinogram::pipeline::image::Plane;
 use kinogram::pipeline::nn::crop::{Crop, CROP};
+use kinogram::pipeline::nn::engine::Engine;
 use kinogram::pipeline::nn::lite_engine;
+
+/// Prints, per operator kind, the count, MACs (or elements) and the summed
+/// per-operator median time.
+fn profile(engine: &mut Engine, rgb: &[u8]) {
+    const RUNS: usize = 15;
+    let n = engine.op_count();
+    let mut t = vec![Vec::with_capacity(RUNS); n];
+    for _ in 0..RUNS {
+        engine.load_input(rgb);
+        for (k, tk) in t.iter_mut().enumerate() {
+            let s = Instant::now();
+            engine.run_op(k);
+            tk.push(s.elapsed().as_nanos());
+        }
+    }
+    let mut by: BTreeMap<&str, (usize, usize, u128)> = BTreeMap::new();
+    let mut total = 0;
+    for (k, tk) in t.iter_mut().enumerate() {
+        tk.sort_unstable();
+        let med = tk[RUNS / 2];
+        let (label, macs) = engine.op_label(k);
+        let e = by.entry(label).or_default();
+        e.0 += 1;
+        e.1 += macs;
+        e.2 += med;
+        total += med;
+    }
+    eprintln!("# per-op profile (sum of per-op medians of {RUNS} runs)");
+    eprintln!("# kind           ops   MACs/elems      ms   share");
+    for (label, (count, macs, ns)) in &by {
+        eprintln!(
+            "# {label:<14} {count:>4} {macs:>12} {:>8.2} {:>6.1}%",
+            *ns as f64 / 1e6,
+            100.0 * *ns as f64 / total.max(1) as f64
+        );
+    }
+    eprintln!(
+        "# total                            {:>8.2}",
+        total as f64 / 1e6
+    );
+}
 
 fn bench(c: &mut Criterion) {
     let mut engine = lite_engine().expect("vendored model");
@@ -21,6 +67,7 @@ fn bench(c: &mut Criterion) {
         s ^= s << 5;
         *v = s.to_le_bytes()[0];
     }
+    profile(&mut engine, &rgb);
     c.bench_function("landmark_lite_inference_256", |b| {
         b.iter(|| {
             engine.run(black_box(&rgb));

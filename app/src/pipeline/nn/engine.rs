@@ -13,6 +13,10 @@
 //! `nnk` branch's kernels (int8 activations) can replace the loops below
 //! kernel by kernel, the model format and the arena plan stay.
 
+use super::kernels::{
+    self, AddParams, ConvFilter, ConvParams, DepthwiseFilter, OutputStage, Padding, Requant, Shape,
+    Window,
+};
 use super::model::{QConv, QHead, QModel, QOp, QTensor, ACT_MAX, OUT_FRAC};
 
 /// A model that the engine refuses, with the reason.
@@ -29,15 +33,133 @@ pub struct EngineError {
 #[derive(Debug, Clone)]
 pub struct Engine {
     model: QModel,
+    /// Per operator: its parameters packed for [`kernels`], or
+    /// [`Packed::Own`] for the loops in this file.
+    packed: Vec<Packed>,
     /// Arena offset of each tensor.
     offset: Vec<usize>,
     arena: Vec<i16>,
-    /// Accumulator scratch (largest channel count).
-    acc: Vec<i32>,
-    /// The same for 16-bit layers.
+    /// Accumulator scratch of the 16-bit layers (largest channel count).
     acc64: Vec<i64>,
     out0: Vec<i32>,
     out1: Vec<i32>,
+}
+
+/// An operator packed for [`kernels`] at load time.
+#[derive(Debug, Clone)]
+enum Packed {
+    /// Run by the loops in this file (16-bit weights, heads, pools, resize).
+    Own,
+    /// CONV_2D with 8-bit weights.
+    Conv(Box<PackedConv<ConvFilter>>),
+    /// DEPTHWISE_CONV_2D with 8-bit weights.
+    Depthwise(Box<PackedConv<DepthwiseFilter>>),
+    /// ADD.
+    Add(AddParams),
+}
+
+/// A convolution's kernel arguments.
+#[derive(Debug, Clone)]
+struct PackedConv<F> {
+    params: ConvParams,
+    xs: Shape,
+    ys: Shape,
+    filter: F,
+    bias: Vec<i32>,
+    requant: Vec<Requant>,
+}
+
+fn shape(t: QTensor) -> Shape {
+    Shape::new(usize::from(t.h), usize::from(t.w), usize::from(t.c))
+}
+
+/// Packs an 8-bit convolution for [`kernels`]: explicit padding (the rows
+/// and columns after the input follow from the recorded output shape),
+/// `i32` biases, [`Requant`]s and the output clamp. Checks that the kernel
+/// computes exactly the recorded output shape.
+fn pack_conv(
+    op: usize,
+    c: &QConv,
+    xs: QTensor,
+    ys: QTensor,
+    dw: bool,
+) -> Result<Packed, EngineError> {
+    let kerr = |e: kernels::KernelError| EngineError {
+        op,
+        what: e.to_string(),
+    };
+    let (kh, kw) = (usize::from(c.k.0), usize::from(c.k.1));
+    let (sh, sw) = (usize::from(c.stride.0), usize::from(c.stride.1));
+    let (pt, pl) = (usize::from(c.pad.0), usize::from(c.pad.1));
+    let after = |o: u16, k: usize, s: usize, n: u16, before: usize| {
+        (usize::from(o).saturating_sub(1) * s + k).saturating_sub(usize::from(n) + before)
+    };
+    let params = ConvParams {
+        window: Window {
+            stride_h: sh,
+            stride_w: sw,
+            padding: Padding::Explicit {
+                top: pt,
+                bottom: after(ys.h, kh, sh, xs.h, pt),
+                left: pl,
+                right: after(ys.w, kw, sw, xs.w, pl),
+            },
+        },
+        input_zero_point: 0,
+        output: OutputStage {
+            zero_point: 0,
+            act_min: i32::from(c.lo),
+            act_max: i32::from(c.hi),
+        },
+    };
+    let bias = c
+        .bias
+        .iter()
+        .map(|&b| i32::try_from(b))
+        .collect::<Result<Vec<i32>, _>>()
+        .map_err(|_| EngineError {
+            op,
+            what: "8-bit layer bias beyond i32".into(),
+        })?;
+    let requant = c
+        .mult
+        .iter()
+        .zip(&c.shift)
+        .map(|(&m, &s)| Requant::new(m, u32::from(s)))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(kerr)?;
+    let (xs, ys) = (shape(xs), shape(ys));
+    let got = |want: Shape| -> Result<(), EngineError> {
+        if want == ys {
+            Ok(())
+        } else {
+            err(op, format!("kernel output {want:?}, model says {ys:?}"))
+        }
+    };
+    if dw {
+        let filter = DepthwiseFilter::from_hwc(&c.weights, kh, kw, ys.c).map_err(kerr)?;
+        got(kernels::depthwise_output_shape(&params, xs, &filter).map_err(kerr)?)?;
+        Ok(Packed::Depthwise(Box::new(PackedConv {
+            params,
+            xs,
+            ys,
+            filter,
+            bias,
+            requant,
+        })))
+    } else {
+        // The model stores [o][ky][kx][i], TFLite's OHWI.
+        let filter = ConvFilter::from_ohwi(&c.weights, ys.c, kh, kw, xs.c).map_err(kerr)?;
+        got(kernels::conv2d_output_shape(&params, xs, &filter).map_err(kerr)?)?;
+        Ok(Packed::Conv(Box::new(PackedConv {
+            params,
+            xs,
+            ys,
+            filter,
+            bias,
+            requant,
+        })))
+    }
 }
 
 fn err<T>(op: usize, what: impl Into<String>) -> Result<T, EngineError> {
@@ -260,27 +382,62 @@ impl Engine {
         }
         let (n0, n1) = (usize::from(model.outputs.0), usize::from(model.outputs.1));
         let mut model = model;
-        let cins: Vec<usize> = model
-            .ops
-            .iter()
-            .map(|op| match op {
-                QOp::Conv(c) => usize::from(model.tensors[usize::from(c.x)].c),
-                _ => 0,
-            })
-            .collect();
-        for (op, &cin) in model.ops.iter_mut().zip(&cins) {
-            if let QOp::Conv(c) = op {
-                // [o][ky][kx][i] → [ky][kx][i][o]: the kernel then sums
-                // outer products across the output channels.
-                let oc = c.bias.len();
-                c.weights = to_tap_major(&c.weights, oc, cin);
-                c.weights16 = to_tap_major(&c.weights16, oc, cin);
-            }
+        let mut packed = Vec::with_capacity(model.ops.len());
+        let tensors = model.tensors.clone();
+        for (k, op) in model.ops.iter_mut().enumerate() {
+            let p = match op {
+                QOp::Conv(c) | QOp::Depthwise(c) if c.weights16.is_empty() => {
+                    let dw = matches!(op, QOp::Depthwise(_));
+                    let c = match op {
+                        QOp::Conv(c) | QOp::Depthwise(c) => c,
+                        _ => continue,
+                    };
+                    let xs = tensors[usize::from(c.x)];
+                    let ys = tensors[usize::from(c.y)];
+                    let p = pack_conv(k, c, xs, ys, dw)?;
+                    // The kernel holds its own (widened) copy.
+                    c.weights = Vec::new();
+                    p
+                }
+                QOp::Conv(c) => {
+                    // [o][ky][kx][i] → [ky][kx][i][o]: the 16-bit loop then
+                    // sums outer products across the output channels.
+                    let cin = usize::from(tensors[usize::from(c.x)].c);
+                    c.weights16 = to_tap_major(&c.weights16, c.bias.len(), cin);
+                    Packed::Own
+                }
+                QOp::Add {
+                    ma,
+                    mb,
+                    shift,
+                    lo,
+                    hi,
+                    ..
+                } => {
+                    if *ma < 0 || *mb < 0 {
+                        return err(k, "negative ADD multiplier");
+                    }
+                    Packed::Add(AddParams {
+                        input1_zero_point: 0,
+                        input1_multiplier: *ma,
+                        input2_zero_point: 0,
+                        input2_multiplier: *mb,
+                        shift: u32::from(*shift),
+                        output_stage: OutputStage {
+                            zero_point: 0,
+                            act_min: i32::from(*lo),
+                            act_max: i32::from(*hi),
+                        },
+                    })
+                }
+                _ => Packed::Own,
+            };
+            packed.push(p);
         }
         Ok(Self {
+            packed,
             offset,
             arena: vec![0; size],
-            acc: vec![0; max_c],
             acc64: vec![0; max_c],
             out0: vec![0; n0],
             out1: vec![0; n1],
@@ -291,9 +448,7 @@ impl Engine {
     /// Bytes of the activation arena and scratch (the memory one inference
     /// needs beyond the weights).
     pub fn arena_bytes(&self) -> usize {
-        self.arena.len() * 2
-            + (self.acc.len() + self.out0.len() + self.out1.len()) * 4
-            + self.acc64.len() * 8
+        self.arena.len() * 2 + (self.out0.len() + self.out1.len()) * 4 + self.acc64.len() * 8
     }
 
     /// Heap bytes held: arena, scratch and the weights.
@@ -310,7 +465,19 @@ impl Engine {
                 _ => 0,
             })
             .sum();
-        self.arena_bytes() + w + self.offset.len() * 8
+        let p: usize = self
+            .packed
+            .iter()
+            .map(|p| match p {
+                Packed::Conv(c) => c.filter.packed_bytes() + 8 * c.bias.len(),
+                Packed::Depthwise(c) => {
+                    let (kh, kw) = c.filter.kernel_size();
+                    2 * kh * kw * c.filter.channels() + 8 * c.bias.len()
+                }
+                _ => 0,
+            })
+            .sum();
+        self.arena_bytes() + w + p + self.offset.len() * 8
     }
 
     /// The landmark output (Q[`OUT_FRAC`]) of the last run.
@@ -325,27 +492,121 @@ impl Engine {
 
     /// Runs on `rgb` (256×256×3 bytes; shorter input leaves zeros).
     pub fn run(&mut self, rgb: &[u8]) {
+        self.load_input(rgb);
+        for k in 0..self.model.ops.len() {
+            self.step(k);
+        }
+    }
+
+    /// Copies `rgb` into the input tensor: the first half of [`Self::run`],
+    /// for profiling with [`Self::run_op`].
+    pub fn load_input(&mut self, rgb: &[u8]) {
         let n = self.model.tensors[0].len();
         for (d, &s) in self.arena[..n].iter_mut().zip(rgb) {
             *d = i16::from(s);
         }
-        for k in 0..self.model.ops.len() {
+    }
+
+    /// Number of operators; [`Self::run`] is [`Self::load_input`] then
+    /// [`Self::run_op`] for `0..op_count()`.
+    pub fn op_count(&self) -> usize {
+        self.model.ops.len()
+    }
+
+    /// Runs operator `k` alone (nothing for `k ≥ op_count()`), for
+    /// profiling per operator.
+    pub fn run_op(&mut self, k: usize) {
+        if k < self.model.ops.len() {
             self.step(k);
+        }
+    }
+
+    /// A short label of operator `k`'s kind (`conv1x1`, `conv3x3`,
+    /// `depthwise`, the `/w16` suffix for 16-bit weights, `add`,
+    /// `maxpool`, `resize`, `head`), and its multiply-accumulates.
+    pub fn op_label(&self, k: usize) -> (&'static str, usize) {
+        let t = |i: u16| self.model.tensors[usize::from(i)];
+        match self.model.ops.get(k) {
+            Some(QOp::Conv(c)) => {
+                let wide = !c.weights16.is_empty();
+                let macs =
+                    t(c.y).len() * usize::from(c.k.0) * usize::from(c.k.1) * usize::from(t(c.x).c);
+                let l = match (c.k == (1, 1), wide) {
+                    (true, false) => "conv1x1",
+                    (true, true) => "conv1x1/w16",
+                    (false, false) => "conv_kxk",
+                    (false, true) => "conv_kxk/w16",
+                };
+                (l, macs)
+            }
+            Some(QOp::Depthwise(c)) => {
+                let macs = t(c.y).len() * usize::from(c.k.0) * usize::from(c.k.1);
+                let l = if c.weights16.is_empty() {
+                    "depthwise"
+                } else {
+                    "depthwise/w16"
+                };
+                (l, macs)
+            }
+            Some(QOp::Head(h)) => ("head", h.weights.len()),
+            Some(QOp::Add { y, .. }) => ("add", t(*y).len()),
+            Some(QOp::MaxPool { y, .. }) => ("maxpool", t(*y).len()),
+            Some(QOp::Resize2x { y, .. }) => ("resize", t(*y).len()),
+            None => ("none", 0),
         }
     }
 
     fn step(&mut self, k: usize) {
         let Self {
             model,
+            packed,
             offset,
             arena,
-            acc,
             acc64,
             out0,
             out1,
+            ..
         } = self;
         let op = &model.ops[k];
         let tens = |i: u16| (model.tensors[usize::from(i)], offset[usize::from(i)]);
+        // The kernels were handed exactly these shapes and lengths at load
+        // time, so they cannot refuse here; a refusal would leave the
+        // output as it was.
+        match (&packed[k], op) {
+            (Packed::Conv(p), QOp::Conv(c)) => {
+                let (xs, xo) = tens(c.x);
+                let (ys, yo) = tens(c.y);
+                let (left, right) = arena.split_at_mut(yo);
+                let (y, rest) = right.split_at_mut(ys.len());
+                let x = pick(left, rest, yo + ys.len(), xo, xs.len());
+                let _ = kernels::conv2d::<i16, i16>(
+                    &p.params, x, p.xs, &p.filter, &p.bias, &p.requant, y, p.ys,
+                );
+                return;
+            }
+            (Packed::Depthwise(p), QOp::Depthwise(c)) => {
+                let (xs, xo) = tens(c.x);
+                let (ys, yo) = tens(c.y);
+                let (left, right) = arena.split_at_mut(yo);
+                let (y, rest) = right.split_at_mut(ys.len());
+                let x = pick(left, rest, yo + ys.len(), xo, xs.len());
+                let _ = kernels::depthwise_conv2d::<i16, i16>(
+                    &p.params, x, p.xs, &p.filter, &p.bias, &p.requant, y, p.ys,
+                );
+                return;
+            }
+            (Packed::Add(p), QOp::Add { a, b, y, .. }) => {
+                let ((ys, yo), (_, ao), (_, bo)) = (tens(*y), tens(*a), tens(*b));
+                let n = ys.len();
+                let (left, right) = arena.split_at_mut(yo);
+                let (yv, rest) = right.split_at_mut(n);
+                let av = pick(left, rest, yo + n, ao, n);
+                let bv = pick(left, rest, yo + n, bo, n);
+                let _ = kernels::add::<i16, i16, i16>(p, av, bv, yv);
+                return;
+            }
+            _ => {}
+        }
         match op {
             QOp::Conv(c) | QOp::Depthwise(c) => {
                 let (xs, xo) = tens(c.x);
@@ -358,12 +619,11 @@ impl Engine {
                     let v = requant_wide(a, c.mult[o], c.shift[o]).clamp(lo, hi);
                     y[i] = i16::try_from(v).unwrap_or(0);
                 };
-                let dw = matches!(op, QOp::Depthwise(_));
-                match (dw, c.weights16.is_empty()) {
-                    (true, true) => depthwise(c, &c.weights, x, xs, ys, acc, &mut store),
-                    (true, false) => depthwise(c, &c.weights16, x, xs, ys, acc64, &mut store),
-                    (false, true) => conv(c, &c.weights, x, xs, ys, acc, &mut store),
-                    (false, false) => conv(c, &c.weights16, x, xs, ys, acc64, &mut store),
+                // 8-bit layers are packed for the kernels above.
+                if matches!(op, QOp::Depthwise(_)) {
+                    depthwise(c, &c.weights16, x, xs, ys, acc64, &mut store);
+                } else {
+                    conv(c, &c.weights16, x, xs, ys, acc64, &mut store);
                 }
             }
             QOp::Head(hd) => {
@@ -482,8 +742,8 @@ fn requant_wide(a: i64, mult: i32, shift: u8) -> i32 {
     }
 }
 
-/// A weight type with its accumulator: `i8` → `i32` (bounded at load
-/// time), `i16` → `i64`.
+/// A weight type with its accumulator for the loops in this file: `i16`
+/// → `i64` (the 8-bit layers run in [`kernels`]).
 trait Weight: Copy {
     /// The accumulator.
     type Acc: Copy;
@@ -493,23 +753,6 @@ trait Weight: Copy {
     fn mac(a: Self::Acc, x: i16, w: Self) -> Self::Acc;
     /// Widened.
     fn wide(a: Self::Acc) -> i64;
-}
-
-impl Weight for i8 {
-    type Acc = i32;
-    #[inline]
-    fn acc(b: i64) -> i32 {
-        i32::try_from(b).unwrap_or(0)
-    }
-    #[inline]
-    fn mac(a: i32, x: i16, w: i8) -> i32 {
-        // The load-time bound keeps every partial sum inside i32.
-        a.wrapping_add(i32::from(x) * i32::from(w))
-    }
-    #[inline]
-    fn wide(a: i32) -> i64 {
-        i64::from(a)
-    }
 }
 
 impl Weight for i16 {

@@ -138,6 +138,44 @@ mod tests {
         assert!(engine::sigmoid_q15(e.pose_flag()) < 16384);
     }
 
+    /// FNV-1a of the landmark and pose-flag outputs on a fixed
+    /// pseudo-random crop.
+    fn output_hash(e: &engine::Engine) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325_u64;
+        for v in e.landmarks().iter().chain([e.pose_flag()].iter()) {
+            for b in v.to_le_bytes() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        h
+    }
+
+    /// The pseudo-random crop of the `landmark` bench.
+    pub(crate) fn noise_crop() -> Vec<u8> {
+        let mut rgb = vec![0u8; 256 * 256 * 3];
+        let mut s = 0x9e37_79b9_u32;
+        for v in &mut rgb {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            *v = s.to_le_bytes()[0];
+        }
+        rgb
+    }
+
+    #[test]
+    fn engine_output_is_pinned() {
+        // The engine is all integer: the same bits on every platform and
+        // build profile. This hash was taken on x86-64; CI on another
+        // architecture (or a kernel change that alters a rounding) fails
+        // here. Regenerating the model changes it.
+        let mut e = lite_engine().expect("model");
+        e.run(&noise_crop());
+        assert_eq!(output_hash(&e), GOLDEN, "{:?}", &e.landmarks()[..6]);
+    }
+
+    const GOLDEN: u64 = 7_699_936_091_788_487_095;
+
     #[test]
     fn truncated_model_names_file_and_offset() {
         for cut in [
