@@ -11,7 +11,11 @@
 #
 # usage: bench/mediapipe_landmark.sh [N_PER_ROUND=50] [ROUNDS=5]
 # env:   LM_FRAME (default ../shared/data/real/jumping_jacks_a/frames/000040.jpg),
-#        LM_VENV (default target/mp-venv), LM_CORE (default 1)
+#        LM_VENV (default target/mp-venv), LM_CORE (default 1),
+#        LM_BASE (optional: another build of the landmark_time example, e.g.
+#          main's, timed in the same rounds for a before/after ratio),
+#        LM_CRITERION=1 (then also run the `landmark` criterion bench, with
+#          its per-operator profile, on the same core after the rounds)
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 N=${1:-50}
@@ -37,10 +41,17 @@ echo "# $("$PY" -c 'import mediapipe; print("mediapipe", mediapipe.__version__)'
 echo "# N=$N per round, $ROUNDS rounds, core $CORE, loadavg $(cut -d' ' -f1-3 /proc/loadavg)"
 ours=()
 theirs=()
+base=()
 for r in $(seq 1 "$ROUNDS"); do
-    o=$(taskset -c "$CORE" "$OURS" "$FRAME" "$N" | awk '/^median_ms:/ {print $2}')
+    o=$(taskset -c "$CORE" "$OURS" "$FRAME" "$N" 2>/dev/null | awk '/^median_ms:/ {print $2}')
     m=$(taskset -c "$CORE" "$PY" "$ROOT/bench/mediapipe_landmark.py" "$FRAME" "$N" 2>/dev/null | awk '/^median_ms:/ {print $2}')
-    echo "round $r: kinogram $o ms, mediapipe lite $m ms"
+    b=""
+    if [ -n "${LM_BASE:-}" ]; then
+        b=$(taskset -c "$CORE" "$LM_BASE" "$FRAME" "$N" 2>/dev/null | awk '/^median_ms:/ {print $2}')
+        base+=("$b")
+        b=", base $b ms"
+    fi
+    echo "round $r: kinogram $o ms, mediapipe lite $m ms$b"
     ours+=("$o")
     theirs+=("$m")
 done
@@ -51,3 +62,12 @@ echo "# loadavg after $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "kinogram median_ms: $mo"
 echo "mediapipe-lite median_ms: $mm"
 awk -v o="$mo" -v m="$mm" 'BEGIN {printf "ratio kinogram/mediapipe: %.2f\n", o / m}'
+if [ -n "${LM_BASE:-}" ]; then
+    mb=$(median "${base[@]}")
+    echo "base median_ms: $mb"
+    awk -v b="$mb" -v m="$mm" -v o="$mo" 'BEGIN {printf "ratio base/mediapipe: %.2f, speed-up base/kinogram: %.2f\n", b / m, b / o}'
+fi
+if [ "${LM_CRITERION:-0}" = 1 ]; then
+    taskset -c "$CORE" cargo bench -q -p kinogram --bench landmark -- landmark_lite_inference 2>&1 |
+        grep -E '^#|time:|landmark_lite'
+fi

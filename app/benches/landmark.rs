@@ -2,7 +2,8 @@
 //! (the vendored, quantised BlazePose lite model) on a fixed pseudo-random
 //! crop (the engine's work does not depend on the pixels), plus the crop
 //! resampling. Before the timed runs it prints a per-operator-kind profile
-//! (median of 15 runs per operator, summed by kind). Run by hand:
+//! (median of 15 runs per operator, summed by kind; every operator
+//! with `LM_PROFILE_OPS=1`). Run by hand:
 //! `cargo bench -p kinogram --bench landmark`;
 //! `bench/mediapipe_landmark.sh` times it next to MediaPipe's runtime.
 
@@ -36,6 +37,16 @@ fn profile(engine: &mut Engine, rgb: &[u8]) {
         tk.sort_unstable();
         let med = tk[RUNS / 2];
         let (label, macs) = engine.op_label(k);
+        if std::env::var_os("LM_PROFILE_OPS").is_some() {
+            let io = engine
+                .op_shapes(k)
+                .map(|(x, y)| format!("{}x{}x{} -> {}x{}x{}", x.h, x.w, x.c, y.h, y.w, y.c))
+                .unwrap_or_default();
+            eprintln!(
+                "# op {k:>3} {label:<14} {io:<24} {macs:>10} {:>8.3} ms",
+                med as f64 / 1e6
+            );
+        }
         let e = by.entry(label).or_default();
         e.0 += 1;
         e.1 += macs;

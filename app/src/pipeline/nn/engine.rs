@@ -41,6 +41,7 @@ pub struct Engine {
     arena: Vec<i16>,
     /// Accumulator scratch of the 16-bit layers (largest channel count).
     acc64: Vec<i64>,
+
     out0: Vec<i32>,
     out1: Vec<i32>,
 }
@@ -54,6 +55,7 @@ enum Packed {
     Conv(Box<PackedConv<ConvFilter>>),
     /// DEPTHWISE_CONV_2D with 8-bit weights.
     Depthwise(Box<PackedConv<DepthwiseFilter>>),
+
     /// ADD.
     Add(AddParams),
 }
@@ -518,6 +520,18 @@ impl Engine {
     pub fn run_op(&mut self, k: usize) {
         if k < self.model.ops.len() {
             self.step(k);
+        }
+    }
+
+    /// Input and output shapes of operator `k` (the first input of an
+    /// ADD), for profiles.
+    pub fn op_shapes(&self, k: usize) -> Option<(QTensor, QTensor)> {
+        let t = |i: u16| self.model.tensors.get(usize::from(i)).copied();
+        match self.model.ops.get(k)? {
+            QOp::Conv(c) | QOp::Depthwise(c) => Some((t(c.x)?, t(c.y)?)),
+            QOp::Head(h) => Some((t(h.x)?, t(h.x)?)),
+            QOp::Add { a, y, .. } => Some((t(*a)?, t(*y)?)),
+            QOp::MaxPool { x, y, .. } | QOp::Resize2x { x, y } => Some((t(*x)?, t(*y)?)),
         }
     }
 
