@@ -313,6 +313,11 @@ pub struct LandmarkConfig {
     /// Run the network on every `stride`-th frame.
     #[serde(default = "one")]
     pub stride: u32,
+    /// Run the part detector on a second core, overlapping the other
+    /// per-frame stages, when the board has one (default `true`; ignored on
+    /// a single core).
+    #[serde(default = "yes")]
+    pub second_core: bool,
 }
 
 fn one() -> u32 {
@@ -324,6 +329,7 @@ impl Default for LandmarkConfig {
         Self {
             model: LandmarkModel::Lite,
             stride: 1,
+            second_core: true,
         }
     }
 }

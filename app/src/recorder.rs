@@ -32,6 +32,7 @@ use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
 use crate::pipeline::fx::Px;
 use crate::pipeline::image::{Downscaler, WorkingFrame};
+use crate::pipeline::nn::worker::{second_core_available, DetectorStage};
 use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector, Pt};
 use crate::pipeline::segment::{SegmentParams, StreamlineTracker};
 use crate::pipeline::store::{FrameInput, FrameStore, StoreLayout};
@@ -59,7 +60,7 @@ pub struct Recorder {
     streamlines: StreamlineTracker,
     foreground: Foreground,
     fg_frame: ForegroundFrame,
-    detector: Option<BoxedDetector>,
+    detector: Option<DetectorStage>,
     parts: FrameParts,
     store: FrameStore,
     thumbs: ThumbRing,
@@ -139,6 +140,8 @@ impl Recorder {
                 ..ThumbParams::default()
             },
         );
+        let threaded = board.landmark.second_core && second_core_available();
+        let detector = detector.map(|d| DetectorStage::new(d, threaded, &current, &fg_frame));
         let fixed = 2 * frame_bytes(&current)
             + flow.heap_bytes()
             + field.heap_bytes()
@@ -271,6 +274,16 @@ impl Recorder {
         self.down.downscale_mut(frame, &mut self.current);
         self.foreground.step(&self.current, &mut self.fg_frame);
         let flowed = index > 0;
+        // The detector starts before the flow: on a second core the two
+        // overlap (nn::worker).
+        let detect = index.is_multiple_of(self.detect_stride) || !flowed;
+        if let (Some(d), true) = (self.detector.as_mut(), detect) {
+            d.begin(&DetectorInput {
+                frame: &self.current,
+                foreground: &self.fg_frame,
+                index,
+            });
+        }
         if flowed {
             self.flow
                 .estimate_mut(
@@ -282,13 +295,8 @@ impl Recorder {
             self.streamlines.push_field(&self.field);
         }
         if let Some(d) = self.detector.as_mut() {
-            if index.is_multiple_of(self.detect_stride) || !flowed {
-                let input = DetectorInput {
-                    frame: &self.current,
-                    foreground: &self.fg_frame,
-                    index,
-                };
-                d.detect(&input, &mut self.parts);
+            if detect {
+                d.finish(&mut self.parts);
             } else {
                 carry_by_flow(&mut self.parts, &self.field);
             }
@@ -427,6 +435,38 @@ mod tests {
         assert!(s.parts_source.unwrap().starts_with("box-top"));
         let last = parts[11][0].unwrap();
         assert_eq!(last.0.y, 20 * 16, "top of the square");
+    }
+
+    #[test]
+    fn the_detector_on_a_second_core_changes_nothing() {
+        let fmt = FrameFormat {
+            width: 64,
+            height: 48,
+            pixel: PixelFormat::LumaRgb8,
+            fps: Fps::new(10, 1).unwrap(),
+        };
+        let mut parts = Vec::new();
+        for second_core in [false, true] {
+            let mut b = board(32 << 20, 2);
+            b.landmark.second_core = second_core;
+            let det: BoxedDetector = Box::new(BoxTop);
+            let mut rec =
+                Recorder::with_stages(&b, fmt, &SegmentParams::default(), Some(det)).unwrap();
+            let mut f = FrameBuf::new(fmt);
+            for i in 0..8u64 {
+                for (k, v) in f.luma.iter_mut().enumerate() {
+                    let on = (10 + 2 * i..26 + 2 * i).contains(&(k as u64 % 64));
+                    *v = if on { 230 } else { 60 + (k % 37) as u8 };
+                }
+                let info = FrameInfo {
+                    index: i,
+                    timestamp_us: i * 100_000,
+                };
+                rec.push(&f, info).unwrap();
+            }
+            parts.push(rec.store().parts().to_vec());
+        }
+        assert_eq!(parts[0], parts[1]);
     }
 
     #[test]

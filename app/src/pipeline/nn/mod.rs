@@ -6,6 +6,8 @@
 //!   exactly the nine operators the file uses.
 //! - [`crop`]: the square person crop, resampled to 256×256 in integer
 //!   arithmetic, and the map back to working pixels.
+//! - [`worker`]: the part detector on a second core, overlapping the
+//!   recorder's other per-frame stages.
 //! - [`model`]: the quantised model format (`models/pose_landmark_lite.kgq`,
 //!   compiled in as [`LITE_KGQ`]); [`engine`]: the integer interpreter.
 //!
@@ -42,6 +44,7 @@ pub mod engine;
 pub mod kernels;
 pub mod model;
 pub mod tflite;
+pub mod worker;
 
 /// The vendored lite model, `models/pose_landmark_lite.tflite` (2,819,824
 /// bytes). Compiled in so the board needs no file system to find it and a
