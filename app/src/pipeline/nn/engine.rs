@@ -3,21 +3,39 @@
 //! accumulators, in one arena allocated at construction.
 //!
 //! Construction validates the whole model once (every tensor index, weight
-//! length, output shape, shift and an accumulator bound: for every output
-//! channel `ACT_MAX · Σ|w| + |bias| < 2^31`, so no sum can overflow) and
+//! length, output shape, shift, and biases that fit the kernels' `i32`) and
 //! plans the arena: each activation tensor gets an offset, reused once its
 //! last reader has run (greedy first fit in execution order). After that
 //! [`Engine::run`] neither allocates nor fails.
 //!
-//! This is the "simple integer path" written in this branch; the
-//! `nnk` branch's kernels (int8 activations) can replace the loops below
-//! kernel by kernel, the model format and the arena plan stay.
+//! Construction also packs every 8-bit layer for [`kernels`] (the `nnk`
+//! kernels: [`kernels::conv2d`] for CONV_2D — its 16-lane `pmaddwd` /
+//! `smlal` dot products —, [`kernels::depthwise_conv2d`] and
+//! [`kernels::add`]), with the model's multipliers, shifts and clamps
+//! taken over unchanged, so the arithmetic is the same single-rounding
+//! requantisation as before and the output the same bits (an output hash is
+//! pinned by a test in [`super`]). The 16-bit-weight layers of the 4×4 and
+//! 2×2 blocks, the heads, MAX_POOL and the ×2 RESIZE keep the loops of this
+//! file (under 3 % of the time). Every operation is integer: the results do
+//! not depend on the platform or the build profile.
+//!
+//! Per-op profile (`cargo bench -p kinogram --bench landmark`, which
+//! prints it before the timed runs; one core of this 2-core machine at
+//! load average ≈ 10, so absolute times are inflated 2–3×): of 31 ms,
+//! 1×1 convs 53 % (116 M MACs), depthwise convs 24 % (26 M MACs), the
+//! first 3×3 conv 19 % (10.6 M MACs over 3 input channels), ADD 1 %, the
+//! 16-bit layers 3 %. The slowest 1×1 convs are the expansions from few
+//! channels (8 → 32 at 128×128, 16 → 96 at 64×64), where each output's
+//! 16-lane reduction and requantisation outweigh its 8–16 MACs. Tried and
+//! dropped (slower, same bits): an outer-product 1×1 kernel across output
+//! channels (2–3× slower: no `pmaddwd` on SSE2) and four output channels
+//! per pass over the patch (bounds checks defeated the vectoriser).
 
 use super::kernels::{
     self, AddParams, ConvFilter, ConvParams, DepthwiseFilter, OutputStage, Padding, Requant, Shape,
     Window,
 };
-use super::model::{QConv, QHead, QModel, QOp, QTensor, ACT_MAX, OUT_FRAC};
+use super::model::{QConv, QHead, QModel, QOp, QTensor, OUT_FRAC};
 
 /// A model that the engine refuses, with the reason.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -284,24 +302,17 @@ impl Engine {
                     let taps = if dw { kh * kw } else { kh * kw * cin };
                     for o in 0..oc {
                         if wide {
-                            // i64: |x · w| < 2^28 and fewer than 2^20 taps.
+                            // i64: |x · w| ≤ 2^30 and fewer than 2^20 taps.
                             if taps >= 1 << 20 || c.bias[o].abs() >= 1 << 60 {
                                 return err(k, "16-bit layer too large");
                             }
                             continue;
                         }
-                        let wsum: i64 = if dw {
-                            (0..kh * kw)
-                                .map(|tp| i64::from(c.weights[tp * oc + o]).abs())
-                                .sum()
-                        } else {
-                            c.weights[o * taps..(o + 1) * taps]
-                                .iter()
-                                .map(|&w| i64::from(w).abs())
-                                .sum()
-                        };
-                        if i64::from(ACT_MAX) * wsum + c.bias[o].abs() >= i64::from(i32::MAX) {
-                            return err(k, format!("channel {o} could overflow its accumulator"));
+                        // The kernels sum any i16 input exactly (i32 lanes
+                        // of at most 256 products below 2^22, reduced in
+                        // i64 when needed); the bias must fit their i32.
+                        if i32::try_from(c.bias[o]).is_err() {
+                            return err(k, format!("channel {o}: bias beyond i32"));
                         }
                     }
                     max_c = max_c.max(oc);
