@@ -25,16 +25,29 @@
 //! float (`nn_sensitivity` example), so the blocks below 8×8 and the heads
 //! keep 16-bit weights.
 //!
-//! Measured (machine under load average ≈ 13 on 2 cores, so times are
-//! inflated; ratios come from `bench/mediapipe_landmark.sh`):
-//! - arena 1,973,776 bytes; engine heap (arena + weights) 3.8 MB; model file
-//!   1,787,680 bytes (`cargo run --release -p kinogram-sim --example
-//!   landmark_time FRAME 10` prints both);
+//! Measured (machine under load average ≈ 9 on 2 cores, so times are
+//! inflated; ratios come from one run of `LM_BASE=<main's landmark_time>
+//! LM_CRITERION=1 bench/mediapipe_landmark.sh 30 5`):
+//! - one inference 47.3 ms against MediaPipe lite's 28.0 ms in the same
+//!   rounds: ratio 1.69 (gate 1.5, not met); the engine before the
+//!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
+//!   2.8× faster, same output bits. Criterion median in that run 60.1 ms;
+//!   per-op profile in [`engine`];
+//! - arena 1,971,472 bytes; engine heap (arena + the kernels' packed,
+//!   `i16`-widened weights) 4.7 MB; model file 1,787,680 bytes (`cargo run
+//!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
+//!   both);
 //! - int vs float over the 768 frames of the shared clips, letterboxed:
 //!   mean 3.37 px in 256-px crop space, visibility agreement 96.5 %
 //!   (`cargo test --release -p kinogram-sim --test landmark_engine --
 //!   --nocapture`) — short of the 1.5 px / 98 % gate; 1.07 px on held-out
-//!   jumping_jacks_a frames;
+//!   jumping_jacks_a frames. The error is not activation resolution:
+//!   requantised with 14-bit instead of 12-bit activations (`ACT_CALIB`
+//!   16383, `ACT_MAX` 32767, same calibration) it stays at 3.35 px and
+//!   96.6 % (jumping_jacks_a 1.17, taiji_hybrik 3.15, bicep_curl 2.99,
+//!   jhmdb 9.49, davis 5.69), so that model was not kept; the 8-bit
+//!   weights are what is left (float fake-quantised weights alone give
+//!   1.08 px on jumping_jacks_a, `nn_sensitivity` example);
 //! - float lite, letterboxed whole frame, PCK@0.2 vs the truth: 0.997
 //!   jumping_jacks_a, 0.725 taiji_hybrik, 0.970 bicep_curl (agreement with
 //!   MediaPipe heavy), 0.392 jhmdb_catch_goalkeeping (accuracy, human

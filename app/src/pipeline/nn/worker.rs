@@ -23,9 +23,10 @@
 //! per-frame guard already handles panics, so a crash is no different from
 //! the inline case.
 //!
-//! Measured: see the module doc of [`super`] (the network's time per
-//! inference) and the report; with the stride-1 landmark detector the
-//! flow's time overlaps the inference.
+//! Not yet measured as a benchmark: what the overlap saves per frame is
+//! at most the flow's and the streamlines' time (the inference itself is
+//! in the module doc of [`super`]); the recorder still waits for the parts
+//! of the frame before storing it, so frames are not pipelined.
 
 use std::any::Any;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
