@@ -6,6 +6,8 @@
 //!   exactly the nine operators the file uses.
 //! - [`crop`]: the square person crop, resampled to 256×256 in integer
 //!   arithmetic, and the map back to working pixels.
+//! - [`worker`]: the part detector on a second core, overlapping the
+//!   recorder's other per-frame stages.
 //! - [`model`]: the quantised model format (`models/pose_landmark_lite.kgq`,
 //!   compiled in as [`LITE_KGQ`]); [`engine`]: the integer interpreter.
 //!
@@ -23,24 +25,39 @@
 //! float (`nn_sensitivity` example), so the blocks below 8×8 and the heads
 //! keep 16-bit weights.
 //!
-//! Measured (machine under load average ≈ 13 on 2 cores, so times are
-//! inflated; ratios come from `bench/mediapipe_landmark.sh`):
-//! - arena 1,973,776 bytes; engine heap (arena + weights) 3.8 MB; model file
-//!   1,787,680 bytes (`cargo run --release -p kinogram-sim --example
-//!   landmark_time FRAME 10` prints both);
+//! Measured (machine under load average ≈ 9 on 2 cores, so times are
+//! inflated; ratios come from one run of `LM_BASE=<main's landmark_time>
+//! LM_CRITERION=1 bench/mediapipe_landmark.sh 30 5`):
+//! - one inference 47.3 ms against MediaPipe lite's 28.0 ms in the same
+//!   rounds: ratio 1.69 (gate 1.5, not met); the engine before the
+//!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
+//!   2.8× faster, same output bits. Criterion median in that run 60.1 ms;
+//!   per-op profile in [`engine`];
+//! - arena 1,971,472 bytes; engine heap (arena + the kernels' packed,
+//!   `i16`-widened weights) 4.7 MB; model file 1,787,680 bytes (`cargo run
+//!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
+//!   both);
 //! - int vs float over the 768 frames of the shared clips, letterboxed:
 //!   mean 3.37 px in 256-px crop space, visibility agreement 96.5 %
 //!   (`cargo test --release -p kinogram-sim --test landmark_engine --
 //!   --nocapture`) — short of the 1.5 px / 98 % gate; 1.07 px on held-out
-//!   jumping_jacks_a frames;
+//!   jumping_jacks_a frames. The error is not activation resolution:
+//!   requantised with 14-bit instead of 12-bit activations (`ACT_CALIB`
+//!   16383, `ACT_MAX` 32767, same calibration) it stays at 3.35 px and
+//!   96.6 % (jumping_jacks_a 1.17, taiji_hybrik 3.15, bicep_curl 2.99,
+//!   jhmdb 9.49, davis 5.69), so that model was not kept; the 8-bit
+//!   weights are what is left (float fake-quantised weights alone give
+//!   1.08 px on jumping_jacks_a, `nn_sensitivity` example);
 //! - float lite, letterboxed whole frame, PCK@0.2 vs the truth: 0.997
 //!   jumping_jacks_a, 0.725 taiji_hybrik, 0.970 bicep_curl (agreement with
 //!   MediaPipe heavy), 0.392 jhmdb_catch_goalkeeping (accuracy, human
 //!   labels), 0.500 davis_dance-twirl.
 pub mod crop;
 pub mod engine;
+pub mod kernels;
 pub mod model;
 pub mod tflite;
+pub mod worker;
 
 /// The vendored lite model, `models/pose_landmark_lite.tflite` (2,819,824
 /// bytes). Compiled in so the board needs no file system to find it and a
@@ -136,6 +153,44 @@ mod tests {
         e.run(&vec![128u8; 256 * 256 * 3]);
         assert!(engine::sigmoid_q15(e.pose_flag()) < 16384);
     }
+
+    /// FNV-1a of the landmark and pose-flag outputs on a fixed
+    /// pseudo-random crop.
+    fn output_hash(e: &engine::Engine) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325_u64;
+        for v in e.landmarks().iter().chain([e.pose_flag()].iter()) {
+            for b in v.to_le_bytes() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        h
+    }
+
+    /// The pseudo-random crop of the `landmark` bench.
+    pub(crate) fn noise_crop() -> Vec<u8> {
+        let mut rgb = vec![0u8; 256 * 256 * 3];
+        let mut s = 0x9e37_79b9_u32;
+        for v in &mut rgb {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            *v = s.to_le_bytes()[0];
+        }
+        rgb
+    }
+
+    #[test]
+    fn engine_output_is_pinned() {
+        // The engine is all integer: the same bits on every platform and
+        // build profile. This hash was taken on x86-64; CI on another
+        // architecture (or a kernel change that alters a rounding) fails
+        // here. Regenerating the model changes it.
+        let mut e = lite_engine().expect("model");
+        e.run(&noise_crop());
+        assert_eq!(output_hash(&e), GOLDEN, "{:?}", &e.landmarks()[..6]);
+    }
+
+    const GOLDEN: u64 = 7_699_936_091_788_487_095;
 
     #[test]
     fn truncated_model_names_file_and_offset() {
