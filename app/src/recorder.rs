@@ -30,6 +30,7 @@ use crate::config::{BoardConfig, Orientation};
 use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
+use crate::pipeline::framing::{advise, extent_of_box, extent_of_parts, Advice, FramingParams};
 use crate::pipeline::fx::Px;
 use crate::pipeline::image::{Downscaler, WorkingFrame};
 use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector, Pt};
@@ -66,6 +67,8 @@ pub struct Recorder {
     detect_stride: usize,
     front: bool,
     capacity: Capacity,
+    /// The detector found a person beside the followed one.
+    beside_seen: bool,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -168,6 +171,7 @@ impl Recorder {
             detect_stride: usize::try_from(board.landmark.stride.max(1)).unwrap_or(1),
             front: board.orientation == Orientation::Front,
             capacity,
+            beside_seen: false,
         })
     }
 
@@ -238,6 +242,8 @@ impl Recorder {
         self.store.clear();
         self.thumbs.clear();
         self.streamlines.reset();
+        self.foreground.reset_follow();
+        self.beside_seen = false;
         if let Some(d) = self.detector.as_mut() {
             d.reset();
         }
@@ -292,6 +298,20 @@ impl Recorder {
             } else {
                 carry_by_flow(&mut self.parts, &self.field);
             }
+            // Half a second, 1.5 s and 2.5 s in: anyone beside the patient?
+            let fps_milli = usize::try_from(self.input.fps.millis()).unwrap_or(25_000);
+            let second = (fps_milli / 1000).max(1);
+            let look = index < BESIDE_LOOKS * second && index % second == second / 2;
+            if look && !self.beside_seen {
+                if let Some(b) = self.fg_frame.bbox {
+                    let input = DetectorInput {
+                        frame: &self.current,
+                        foreground: &self.fg_frame,
+                        index,
+                    };
+                    self.beside_seen = d.person_beside(&input, b);
+                }
+            }
         }
         self.thumbs.push(index, &self.current);
         self.store.push(&FrameInput {
@@ -303,6 +323,52 @@ impl Recorder {
         Ok(())
     }
 }
+
+impl Recorder {
+    /// Whether a second person was seen beside the followed one in this
+    /// recording ([`crate::pipeline::follow`]); the cards say so.
+    pub fn second_person_seen(&self) -> bool {
+        self.beside_seen || self.foreground.second_person_seen()
+    }
+
+    /// The framing rule's settings for this board.
+    fn framing_params(&self) -> FramingParams {
+        FramingParams {
+            faces_patient: self.front,
+            ..FramingParams::default()
+        }
+    }
+
+    /// The framing advice for the last pushed frame, from its part
+    /// candidates, else its foreground box ([`crate::pipeline::framing`]);
+    /// no extra inference, no allocation.
+    pub fn framing(&self) -> Option<Advice> {
+        let extent = extent_of_parts(&self.parts).or(self.fg_frame.bbox.map(extent_of_box));
+        advise(extent, self.working_size(), &self.framing_params())
+    }
+
+    /// Framing advice for a frame seen while idle: the foreground step of
+    /// [`Self::observe_idle`] and the part detector (the landmark network:
+    /// about one inference) on it. `frame` must have the size of
+    /// [`Self::input`]. Run it at a modest rate; it does not allocate.
+    pub fn idle_framing(&mut self, frame: &FrameBuf) -> Option<Advice> {
+        self.observe_idle(frame);
+        self.parts.clear();
+        if let Some(d) = self.detector.as_mut() {
+            let input = DetectorInput {
+                frame: &self.current,
+                foreground: &self.fg_frame,
+                index: 0,
+            };
+            d.detect(&input, &mut self.parts);
+        }
+        self.framing()
+    }
+}
+
+/// Seconds at the start of a recording in which the detector looks, once
+/// a second, for a person beside the followed one.
+pub const BESIDE_LOOKS: usize = 3;
 
 /// Heap bytes of the thumbnail ring (ghost poses): about 65 thumbnails
 /// of 80×60 RGB.

@@ -204,7 +204,10 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
         let (cards, _) = crate::cards::write_cards(
             out_dir,
             &input,
-            &kinogram::pipeline::depict::DepictParams::default(),
+            &kinogram::pipeline::depict::DepictParams {
+                second_person: rec.second_person_seen(),
+                ..Default::default()
+            },
             crate::cards::CardOptions {
                 eink: opts.eink,
                 print: opts.print,

@@ -103,7 +103,11 @@ impl Presenter for CardPresenter {
             curve: v.summary.segmentation_curve.as_deref(),
         };
         let thumbs = Some(rec.thumbs());
-        depict(&input, &self.params)
+        let params = DepictParams {
+            second_person: rec.second_person_seen(),
+            ..self.params
+        };
+        depict(&input, &params)
             .iter()
             .enumerate()
             .map(|(i, card)| {

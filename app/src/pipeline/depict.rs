@@ -102,7 +102,14 @@ pub struct DepictParams {
     pub contour_step: usize,
     /// Vertices kept at most on one ghost contour.
     pub contour_max_points: usize,
+    /// A second person was seen and ignored ([`super::follow`]): every
+    /// card says so ([`SECOND_PERSON_NOTE`]).
+    pub second_person: bool,
 }
+
+/// The note of a card when a second person was seen.
+pub const SECOND_PERSON_NOTE: &str =
+    "A second person was seen and ignored: the cards follow the one who moved most.";
 
 impl Default for DepictParams {
     fn default() -> Self {
@@ -114,6 +121,7 @@ impl Default for DepictParams {
             samples_from_permille: 500,
             contour_step: 2,
             contour_max_points: 160,
+            second_person: false,
         }
     }
 }
@@ -853,6 +861,9 @@ fn card(
             "Not seen for part of the time: {}.",
             names(&unseen)
         ));
+    }
+    if params.second_person {
+        notes.push(SECOND_PERSON_NOTE.to_string());
     }
 
     let mut ghosts = Vec::new();

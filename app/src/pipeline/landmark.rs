@@ -3,7 +3,9 @@
 //! [`PartDetector`], feeding the association of §2.2.1.
 //!
 //! Per frame: choose a square crop (the previous frame's landmarks while
-//! tracking, MediaPipe's rule; else the foreground box; else — or when the
+//! tracking, MediaPipe's rule, as long as their hip centre stays near the
+//! foreground box — the followed person, [`super::follow`]; else the
+//! foreground box; else — or when the
 //! box crop holds no person — the whole frame letterboxed), resample it to 256×256 RGB in integer arithmetic
 //! ([`super::nn::crop`]), run the network, map its 33 body landmarks back
 //! to working pixels in Q4, and turn them into the parts of DESIGN.md:
@@ -26,7 +28,7 @@
 //! davis_dance-twirl 0.288 (agreement; a twirling dancer under a panning
 //! camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
 
-use super::background::ForegroundFrame;
+use super::background::{BBox, ForegroundFrame};
 use super::image::Plane;
 use super::nn::crop::{Crop, CROP};
 use super::nn::engine::{sigmoid_q15, Engine};
@@ -158,6 +160,18 @@ pub fn crop_from_landmarks(l: &Landmarks) -> Crop {
     Crop::centred(c, r.saturating_mul(5) / 2)
 }
 
+/// Whether the landmarks' hip centre (point 33) lies on the followed
+/// person: inside the foreground box grown by half its size on each side
+/// (true without a box).
+pub fn on_followed(l: &Landmarks, fg: &ForegroundFrame) -> bool {
+    let Some(b) = fg.bbox else { return true };
+    let (x0, y0) = (i32::from(b.x0) * COORD_ONE, i32::from(b.y0) * COORD_ONE);
+    let (x1, y1) = (i32::from(b.x1) * COORD_ONE, i32::from(b.y1) * COORD_ONE);
+    let (gx, gy) = ((x1 - x0) / 2, (y1 - y0) / 2);
+    let c = l.pts[33];
+    (x0 - gx..=x1 + gx).contains(&c.x) && (y0 - gy..=y1 + gy).contains(&c.y)
+}
+
 /// Clamps a Q15 score.
 pub fn score_q15(v: i32) -> u16 {
     u16::try_from(v.clamp(0, i32::from(SCORE_ONE))).unwrap_or(SCORE_ONE)
@@ -228,6 +242,11 @@ impl LandmarkDetector {
     /// Runs the network on `crop` of `rgb` into landmarks.
     fn infer(&mut self, rgb: &Plane, crop: &Crop) -> Landmarks {
         crop.sample_mut(rgb, &mut self.rgb);
+        self.run_sampled(crop)
+    }
+
+    /// Runs the network on the crop buffer, sampled from `crop`.
+    fn run_sampled(&mut self, crop: &Crop) -> Landmarks {
         self.engine.run(&self.rgb);
         self.inferences += 1;
         let raw = self.engine.landmarks();
@@ -276,9 +295,13 @@ impl PartDetector for LandmarkDetector {
             Some(Crop::letterbox(w, h)),
         ];
         let mut l = Landmarks::default();
-        for crop in crops.iter().flatten() {
+        for (k, crop) in crops.iter().enumerate() {
+            let Some(crop) = crop else { continue };
             l = self.infer(rgb, crop);
-            if l.presence >= self.params.min_presence {
+            // The tracking crop must stay on the followed person: when the
+            // foreground moved to someone else, the box crop takes over.
+            let followed = k != 0 || on_followed(&l, input.foreground);
+            if l.presence >= self.params.min_presence && followed {
                 break;
             }
         }
@@ -297,5 +320,54 @@ impl PartDetector for LandmarkDetector {
 
     fn name(&self) -> &'static str {
         "landmark"
+    }
+
+    fn reset(&mut self) {
+        self.tracked = None;
+        self.last = None;
+    }
+
+    /// One inference on the wider side of the frame beside `followed`: a
+    /// square as tall as the frame centred on that side, with `followed`
+    /// (grown by an eighth of its size) blacked out, so the network cannot
+    /// find the followed person again; a pose there with its hip centre
+    /// outside `followed` is a second person.
+    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
+        let Some(rgb) = input.frame.rgb.as_ref() else {
+            return false;
+        };
+        let (w, h) = (input.foreground.width, input.foreground.height);
+        let q = |v: usize| i32::try_from(v).unwrap_or(i32::MAX / 64) * COORD_ONE;
+        let (wq, hq) = (q(w), q(h));
+        let (gx, gy) = (
+            i32::from(followed.x1.saturating_sub(followed.x0)) * COORD_ONE / 8,
+            i32::from(followed.y1.saturating_sub(followed.y0)) * COORD_ONE / 8,
+        );
+        let bx0 = i32::from(followed.x0) * COORD_ONE - gx;
+        let bx1 = i32::from(followed.x1) * COORD_ONE + gx;
+        let (by0, by1) = (
+            i32::from(followed.y0) * COORD_ONE - gy,
+            i32::from(followed.y1) * COORD_ONE + gy,
+        );
+        let (left, right) = (bx0.max(0), (wq - bx1).max(0));
+        let (a, b) = if left >= right { (0, bx0) } else { (bx1, wq) };
+        if (b - a) * 8 < wq {
+            return false;
+        }
+        let crop = Crop::centred(Pt::new((a + b) / 2, hq / 2), hq.max(b - a));
+        crop.sample_mut(rgb, &mut self.rgb);
+        // Crop pixel u covers working x = left + u · side / 256.
+        let to_u = |x: i32, o: i32| {
+            let u = i64::from(x - o) * CROP as i64 / i64::from(crop.side.max(1));
+            usize::try_from(u.clamp(0, CROP as i64)).unwrap_or(0)
+        };
+        let (u0, u1) = (to_u(bx0, crop.left), to_u(bx1, crop.left));
+        let (v0, v1) = (to_u(by0, crop.top), to_u(by1, crop.top));
+        for v in v0..v1 {
+            self.rgb[3 * (v * CROP + u0)..3 * (v * CROP + u1)].fill(0);
+        }
+        let l = self.run_sampled(&crop);
+        let c = l.pts[33];
+        l.presence >= self.params.min_presence && !(bx0..=bx1).contains(&c.x)
     }
 }

@@ -13,6 +13,8 @@ pub mod classical;
 pub mod clip;
 pub mod depict;
 pub mod flow;
+pub mod follow;
+pub mod framing;
 pub mod fx;
 pub mod image;
 pub mod landmark;

@@ -16,7 +16,7 @@
 //! maps them to input pixels with the downscaler's factor. Scores are Q15
 //! ([`SCORE_ONE`] = 1.0).
 
-use super::background::ForegroundFrame;
+use super::background::{BBox, ForegroundFrame};
 use super::image::WorkingFrame;
 
 /// One working pixel in Q4 coordinates.
@@ -353,6 +353,14 @@ pub trait PartDetector {
     /// appearance models) before the next recording. Detectors without
     /// clip state need not override it.
     fn reset(&mut self) {}
+
+    /// Whether a person other than the followed one is in `input`'s frame,
+    /// outside the box `followed` (working pixels): asked a few times per
+    /// recording, so the cards can say a second person was seen
+    /// ([`super::follow`]). Detectors that cannot tell answer `false`.
+    fn person_beside(&mut self, _input: &DetectorInput<'_>, _followed: BBox) -> bool {
+        false
+    }
 }
 
 impl<T: PartDetector + ?Sized> PartDetector for &mut T {
@@ -370,6 +378,10 @@ impl<T: PartDetector + ?Sized> PartDetector for &mut T {
 
     fn reset(&mut self) {
         T::reset(self);
+    }
+
+    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
+        T::person_beside(self, input, followed)
     }
 }
 

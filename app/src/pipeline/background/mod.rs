@@ -51,14 +51,17 @@
 //!
 //! Then spatial regularisation: opening (radius `open_radius`) and closing
 //! (`close_radius`) with O(1)-per-pixel running counts, 4-connected
-//! components, keeping the largest *moving* component (motion evidence in
-//! the last `motion_memory` frames; any component during the first
-//! `boot_frames`) and the big parts of the same body above or below it, and
-//! filling holes up to `max_hole_permille` of the frame inside its box.
-//! Motion evidence is a learned pixel that differs, or an unlearned
-//! foreground pixel whose colour just changed. Only the largest body is
-//! kept, so a therapist standing by (who barely moves) or a poster is
-//! dropped when smaller.
+//! components, keeping the *followed* component among those with motion
+//! evidence in the last `motion_memory` frames (any component during the
+//! first `boot_frames`) and the big parts of the same body above or below
+//! it, and filling holes up to `max_hole_permille` of the frame inside its
+//! box. Motion evidence is a learned pixel that differs, or an unlearned
+//! foreground pixel whose colour just changed. The followed component is
+//! chosen by [`crate::pipeline::follow::Follower`]: the person whose pixels
+//! changed most (luma frame differences over `diff_luma`) in the first
+//! seconds, so a therapist standing by (who barely moves) is dropped even
+//! when larger; [`Foreground::second_person_seen`] tells whether one was
+//! there.
 //!
 //! Bad input: a frame whose mean luma is at most `dark_luma` or at least
 //! `bright_luma` gives an empty mask ([`FrameStatus::TooDark`] /
@@ -122,6 +125,7 @@ mod regularise;
 pub use distance::{binomial_blur, chamfer34, g_from_half, g_half, G_EMPTY};
 pub use regularise::{fill_holes, keep_components, morph, Component, Labeller};
 
+use super::follow::{FollowParams, Follower};
 use super::image::WorkingFrame;
 
 /// Bits per channel of the colour histograms (4 → 16 levels, 4096 bins).
@@ -198,6 +202,12 @@ pub struct ForegroundParams {
     /// `[1 4 6 4 1]/16` blur (σ = √passes px; default 4). It runs at half
     /// resolution, as `ceil(passes / 4)` passes there.
     pub blur_passes: u32,
+    /// A pixel whose working luma changed by more than this since the
+    /// previous frame is *moving*: the motion that chooses the person to
+    /// follow ([`crate::pipeline::follow`]; default 20).
+    pub diff_luma: u8,
+    /// How the person to follow is chosen.
+    pub follow: FollowParams,
 }
 
 impl Default for ForegroundParams {
@@ -225,6 +235,8 @@ impl Default for ForegroundParams {
             bright_luma: 243,
             restart_share_q8: 140,
             blur_passes: 4,
+            diff_luma: 20,
+            follow: FollowParams::default(),
         }
     }
 }
@@ -373,6 +385,10 @@ pub struct Foreground {
     /// Column of the nearest learned pixel to the right, per pixel.
     right_known: Vec<u16>,
     lab: Labeller,
+    /// The previous frame's working luma (frame differences).
+    prev_luma: Vec<u8>,
+    prev_valid: bool,
+    follower: Follower,
     /// Frames since the model (re)started.
     frames: u32,
     started: bool,
@@ -435,6 +451,9 @@ impl Foreground {
             hdist: vec![0; width.div_ceil(2) * height.div_ceil(2)],
             right_known: vec![u16::MAX; n],
             lab: Labeller::new(width, height),
+            prev_luma: vec![0; n],
+            prev_valid: false,
+            follower: Follower::new(params.follow),
             frames: 0,
             started: false,
             idle_learned: false,
@@ -479,6 +498,23 @@ impl Foreground {
             + w(&self.hdist)
             + w(&self.right_known)
             + self.lab.heap_bytes()
+            + b(&self.prev_luma)
+    }
+
+    /// Starts a new choice of the person to follow (a new recording).
+    pub fn reset_follow(&mut self) {
+        self.follower.reset();
+    }
+
+    /// Whether a second person was seen beside the followed one since the
+    /// last [`Self::reset_follow`].
+    pub fn second_person_seen(&self) -> bool {
+        self.follower.second_person_seen()
+    }
+
+    /// The follower's state (for inspection and tests).
+    pub fn follower(&self) -> &Follower {
+        &self.follower
     }
 
     /// Whether the background at pixel `(x, y)` has been learned.
@@ -735,8 +771,14 @@ impl Foreground {
             status = FrameStatus::Restarted;
             self.classify(256);
         }
-        // Motion memory.
+        // Motion memory (bit 0) and this frame's luma difference (bit 1).
         let mem = self.p.motion_memory;
+        let diff = if self.prev_valid {
+            self.p.diff_luma
+        } else {
+            u8::MAX
+        };
+        let luma = &frame.luma.data()[..n];
         for i in 0..n {
             let a = &mut self.motion_age[i];
             *a = if self.evidence[i] != 0 {
@@ -744,8 +786,11 @@ impl Foreground {
             } else {
                 a.saturating_add(1)
             };
-            self.recent[i] = u8::from(*a < mem);
+            let moved = luma[i].abs_diff(self.prev_luma[i]) > diff;
+            self.recent[i] = u8::from(*a < mem) | (u8::from(moved) << 1);
         }
+        self.prev_luma.copy_from_slice(luma);
+        self.prev_valid = true;
         self.regularise(&mut out.mask);
         self.learn(&out.mask);
         self.frames = self.frames.saturating_add(1);
@@ -787,18 +832,15 @@ impl Foreground {
         self.lab.label(mask, 1, &self.recent);
         let boot = !self.idle_learned && self.frames < self.p.boot_frames;
         let eligible = |c: &Component| c.flagged || boot;
+        let min_area = (nn / 1000 * self.p.min_area_permille).max(1);
         let Some(main) = self
-            .lab
-            .comps
-            .iter()
-            .filter(|c| eligible(c))
-            .max_by_key(|c| c.area)
-            .copied()
+            .follower
+            .choose(&self.lab.comps, min_area, eligible)
+            .map(|k| self.lab.comps[k])
         else {
             mask.fill(0);
             return;
         };
-        let min_area = (nn / 1000 * self.p.min_area_permille).max(1);
         let part_area = main.area * self.p.part_share_q8 / 256;
         let gap = u16::try_from(h * usize::from(self.p.part_gap_q8) / 256).unwrap_or(u16::MAX);
         let (mx0, my0, mx1, my1) = main.bbox;

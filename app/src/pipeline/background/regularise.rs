@@ -72,9 +72,12 @@ pub struct Component {
     pub area: u32,
     /// Whether it touches the frame border.
     pub touches_border: bool,
-    /// Whether any of its pixels is set in the `flag` plane passed to
-    /// [`Labeller::label`].
+    /// Whether any of its pixels has bit 0 set in the `flag` plane passed
+    /// to [`Labeller::label`].
     pub flagged: bool,
+    /// Its pixels with bit 1 set in the `flag` plane (the foreground's
+    /// frame differences: moving pixels).
+    pub moving: u32,
     /// Bounding box `(x0, y0, x1, y1)`, end exclusive.
     pub bbox: (u16, u16, u16, u16),
 }
@@ -112,8 +115,9 @@ impl Labeller {
     }
 
     /// Labels the 4-connected components of pixels equal to `value`.
-    /// `flag` (same size, 0 / non-zero) marks pixels whose components are
-    /// reported as [`Component::flagged`].
+    /// `flag` (same size): bit 0 marks pixels whose components are reported
+    /// as [`Component::flagged`], bit 1 pixels counted in
+    /// [`Component::moving`].
     pub fn label(&mut self, mask: &[u8], value: u8, flag: &[u8]) {
         self.label_in(mask, value, flag, (0, 0, self.w, self.h));
     }
@@ -154,7 +158,8 @@ impl Labeller {
                 while let Some(i) = self.stack.pop() {
                     let i = i as usize;
                     comp.area += 1;
-                    comp.flagged |= flag[i] != 0;
+                    comp.flagged |= flag[i] & 1 != 0;
+                    comp.moving += u32::from(flag[i] & 2 != 0);
                     let (x, y) = (i % w, i / w);
                     let (bx, by) = (
                         u16::try_from(x).unwrap_or(u16::MAX),
