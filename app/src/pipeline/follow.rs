@@ -18,7 +18,9 @@
 //!
 //! - During the first [`FollowParams::choose_frames`] frames (3 s at
 //!   25 fps) the target is the live slot with the largest total motion
-//!   (the largest area while nothing has moved), re-decided every frame.
+//!   (the largest area while nothing has moved), re-decided every frame,
+//!   among the slots at least [`FollowParams::min_height_permille`] of the
+//!   frame tall (a poster or a hand that moves first is no person).
 //! - After that the target is kept: the main component is the eligible one
 //!   that overlaps the target's box most, and the box follows it. A frame
 //!   without such a component has an empty mask (the patient left the
@@ -63,6 +65,12 @@ pub struct FollowParams {
     /// Moving pixels that make a frame count as "moved" for the second
     /// person (default 8).
     pub second_min_moving: u32,
+    /// Only people at least this tall, per mille of the frame height, may
+    /// become the target (default 300: a patient at a physio station
+    /// stands in most of the picture; a poster or a hand of the therapist
+    /// that moves before the patient does is not a person). While nobody
+    /// is that tall, the largest is followed.
+    pub min_height_permille: u32,
 }
 
 impl Default for FollowParams {
@@ -73,6 +81,7 @@ impl Default for FollowParams {
             recent_shift: 5,
             second_frames: 10,
             second_min_moving: 8,
+            min_height_permille: 300,
         }
     }
 }
@@ -152,11 +161,13 @@ impl Follower {
 
     /// Matches this frame's `comps` (those of at least `min_area` pixels
     /// count) to the people seen so far and returns the index in `comps` of
-    /// the component to follow, among those `eligible` accepts.
+    /// the component to follow, among those `eligible` accepts, in a frame
+    /// `height` pixels tall.
     pub fn choose(
         &mut self,
         comps: &[Component],
         min_area: u32,
+        height: usize,
         eligible: impl Fn(&Component) -> bool,
     ) -> Option<usize> {
         let frame = self.frame;
@@ -213,10 +224,15 @@ impl Follower {
         let choosing = frame < self.p.choose_frames;
         if choosing || self.target.is_none() {
             // Only people seen in this frame can become the target.
+            let tall = u64::try_from(height).unwrap_or(u64::MAX)
+                * u64::from(self.p.min_height_permille)
+                / 1000;
             let key = |s: usize| {
                 let sl = &self.slots[s];
                 let m = if choosing { sl.total } else { sl.recent };
-                (m, sl.area)
+                let h = u64::from(sl.bbox.3.saturating_sub(sl.bbox.1));
+                // A person-sized slot first, then motion, then area.
+                (h >= tall, if h >= tall { m } else { 0 }, sl.area)
             };
             self.target = (0..SLOTS)
                 .filter(|&s| {
@@ -307,10 +323,10 @@ mod tests {
         let mut f = Follower::new(FollowParams::default());
         // Nothing moves yet: the largest is followed.
         let c = [comp(10, 20, 60, 200, 0), comp(150, 40, 190, 190, 0)];
-        assert_eq!(f.choose(&c, 10, |_| true), Some(0));
+        assert_eq!(f.choose(&c, 10, 240, |_| true), Some(0));
         for t in 1..200 {
             let c = frame(t, 300);
-            let main = f.choose(&c, 10, |_| true);
+            let main = f.choose(&c, 10, 240, |_| true);
             if t >= 2 {
                 assert_eq!(main, Some(1), "frame {t}");
             }
@@ -322,7 +338,7 @@ mod tests {
     fn the_still_bystander_is_not_a_second_person_but_a_moving_one_is() {
         let mut f = Follower::new(FollowParams::default());
         for t in 0..100 {
-            f.choose(&frame(t, 300), 10, |_| true);
+            f.choose(&frame(t, 300), 10, 240, |_| true);
         }
         // The big one moved 1 px per frame: under second_min_moving.
         assert!(!f.second_person_seen());
@@ -330,7 +346,7 @@ mod tests {
         for t in 0..100 {
             let mut c = frame(t, 300);
             c[0].moving = 20;
-            g.choose(&c, 10, |_| true);
+            g.choose(&c, 10, 240, |_| true);
         }
         assert!(g.second_person_seen());
     }
@@ -339,38 +355,48 @@ mod tests {
     fn after_the_choice_the_target_is_kept_and_its_absence_gives_nothing() {
         let mut f = Follower::new(FollowParams::default());
         for t in 0..80 {
-            assert_eq!(f.choose(&frame(t, 300), 10, |_| true).is_some(), true);
+            assert_eq!(f.choose(&frame(t, 300), 10, 240, |_| true).is_some(), true);
         }
         // The bystander starts waving more than the patient: still the patient.
         for t in 80..120 {
             let mut c = frame(t, 50);
             c[0].moving = 5000;
-            assert_eq!(f.choose(&c, 10, |_| true), Some(1), "frame {t}");
+            assert_eq!(f.choose(&c, 10, 240, |_| true), Some(1), "frame {t}");
         }
         // The patient leaves: nothing is followed (not the bystander).
         let only = [comp(10, 20, 60, 200, 1)];
         for t in 120..140 {
-            assert_eq!(f.choose(&only, 10, |_| true), None, "frame {t}");
+            assert_eq!(f.choose(&only, 10, 240, |_| true), None, "frame {t}");
         }
         // The patient comes back on the same spot.
-        assert_eq!(f.choose(&frame(140, 300), 10, |_| true), Some(1));
+        assert_eq!(f.choose(&frame(140, 300), 10, 240, |_| true), Some(1));
         // Gone for longer than forget_frames: the bystander is still not
         // taken, and the patient is found again elsewhere.
         for t in 141..260 {
-            assert_eq!(f.choose(&only, 10, |_| true), None, "frame {t}");
+            assert_eq!(f.choose(&only, 10, 240, |_| true), None, "frame {t}");
         }
         let back = [comp(10, 20, 60, 200, 1), comp(90, 40, 130, 190, 200)];
-        assert_eq!(f.choose(&back, 10, |_| true), Some(1));
+        assert_eq!(f.choose(&back, 10, 240, |_| true), Some(1));
+    }
+
+    #[test]
+    fn a_short_moving_thing_is_no_person() {
+        let mut f = Follower::new(FollowParams::default());
+        for t in 0..100 {
+            // A poster corner flickering (30 px tall) beside a still person.
+            let c = [comp(100, 20, 160, 220, 0), comp(10, 50, 40, 80, 200)];
+            assert_eq!(f.choose(&c, 10, 240, |_| true), Some(0), "frame {t}");
+        }
     }
 
     #[test]
     fn small_and_ineligible_components_are_not_followed() {
         let mut f = Follower::new(FollowParams::default());
         let c = [comp(10, 20, 12, 22, 9)];
-        assert_eq!(f.choose(&c, 10, |_| true), None);
+        assert_eq!(f.choose(&c, 10, 240, |_| true), None);
         let c = [comp(10, 20, 60, 200, 9)];
-        assert_eq!(f.choose(&c, 10, |_| false), None);
-        assert_eq!(f.choose(&[], 10, |_| true), None);
+        assert_eq!(f.choose(&c, 10, 240, |_| false), None);
+        assert_eq!(f.choose(&[], 10, 240, |_| true), None);
         f.reset();
         assert!(!f.second_person_seen());
     }

@@ -835,7 +835,7 @@ impl Foreground {
         let min_area = (nn / 1000 * self.p.min_area_permille).max(1);
         let Some(main) = self
             .follower
-            .choose(&self.lab.comps, min_area, eligible)
+            .choose(&self.lab.comps, min_area, h, eligible)
             .map(|k| self.lab.comps[k])
         else {
             mask.fill(0);
