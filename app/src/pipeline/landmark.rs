@@ -172,6 +172,16 @@ pub fn on_followed(l: &Landmarks, fg: &ForegroundFrame) -> bool {
     (x0 - gx..=x1 + gx).contains(&c.x) && (y0 - gy..=y1 + gy).contains(&c.y)
 }
 
+/// Whether shoulders and hips, one knee and one ankle are each visible at
+/// ½ or more.
+fn whole_body(l: &Landmarks) -> bool {
+    use idx::*;
+    let seen = |i: usize| l.vis[i] >= SCORE_ONE / 2;
+    [L_SHOULDER, R_SHOULDER, L_HIP, R_HIP].into_iter().all(seen)
+        && (seen(L_KNEE) || seen(R_KNEE))
+        && (seen(L_ANKLE) || seen(R_ANKLE))
+}
+
 /// Clamps a Q15 score.
 pub fn score_q15(v: i32) -> u16 {
     u16::try_from(v.clamp(0, i32::from(SCORE_ONE))).unwrap_or(SCORE_ONE)
@@ -327,11 +337,14 @@ impl PartDetector for LandmarkDetector {
         self.last = None;
     }
 
-    /// One inference on the wider side of the frame beside `followed`: a
-    /// square as tall as the frame centred on that side, with `followed`
-    /// (grown by an eighth of its size) blacked out, so the network cannot
-    /// find the followed person again; a pose there with its hip centre
-    /// outside `followed` is a second person.
+    /// One inference on each side of the frame beside `followed` (when at
+    /// least an eighth of the width): a square as tall as the frame centred
+    /// on that side, with `followed` (grown by an eighth of its size)
+    /// blacked out, so the network cannot find the followed person again.
+    /// A second person is a pose there with its hip centre outside
+    /// `followed` and a whole body: shoulders and hips, and a knee and an
+    /// ankle, each visible at ½ or more (the network also "finds" a torso
+    /// in a poster, but not its legs).
     fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
         let Some(rgb) = input.frame.rgb.as_ref() else {
             return false;
@@ -349,25 +362,30 @@ impl PartDetector for LandmarkDetector {
             i32::from(followed.y0) * COORD_ONE - gy,
             i32::from(followed.y1) * COORD_ONE + gy,
         );
-        let (left, right) = (bx0.max(0), (wq - bx1).max(0));
-        let (a, b) = if left >= right { (0, bx0) } else { (bx1, wq) };
-        if (b - a) * 8 < wq {
-            return false;
+        for (a, b) in [(0, bx0), (bx1, wq)] {
+            if (b - a) * 8 < wq {
+                continue;
+            }
+            let crop = Crop::centred(Pt::new((a + b) / 2, hq / 2), hq.max(b - a));
+            crop.sample_mut(rgb, &mut self.rgb);
+            // Crop pixel u covers working x = left + u · side / 256.
+            let to_u = |x: i32, o: i32| {
+                let u = i64::from(x - o) * CROP as i64 / i64::from(crop.side.max(1));
+                usize::try_from(u.clamp(0, CROP as i64)).unwrap_or(0)
+            };
+            let (u0, u1) = (to_u(bx0, crop.left), to_u(bx1, crop.left));
+            let (v0, v1) = (to_u(by0, crop.top), to_u(by1, crop.top));
+            for v in v0..v1 {
+                self.rgb[3 * (v * CROP + u0)..3 * (v * CROP + u1)].fill(0);
+            }
+            let l = self.run_sampled(&crop);
+            if l.presence >= self.params.min_presence
+                && !(bx0..=bx1).contains(&l.pts[33].x)
+                && whole_body(&l)
+            {
+                return true;
+            }
         }
-        let crop = Crop::centred(Pt::new((a + b) / 2, hq / 2), hq.max(b - a));
-        crop.sample_mut(rgb, &mut self.rgb);
-        // Crop pixel u covers working x = left + u · side / 256.
-        let to_u = |x: i32, o: i32| {
-            let u = i64::from(x - o) * CROP as i64 / i64::from(crop.side.max(1));
-            usize::try_from(u.clamp(0, CROP as i64)).unwrap_or(0)
-        };
-        let (u0, u1) = (to_u(bx0, crop.left), to_u(bx1, crop.left));
-        let (v0, v1) = (to_u(by0, crop.top), to_u(by1, crop.top));
-        for v in v0..v1 {
-            self.rgb[3 * (v * CROP + u0)..3 * (v * CROP + u1)].fill(0);
-        }
-        let l = self.run_sampled(&crop);
-        let c = l.pts[33];
-        l.presence >= self.params.min_presence && !(bx0..=bx1).contains(&c.x)
+        false
     }
 }
