@@ -30,7 +30,9 @@ use crate::config::{BoardConfig, Orientation};
 use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
-use crate::pipeline::framing::{advise, extent_of_box, extent_of_parts, Advice, FramingParams};
+use crate::pipeline::framing::{
+    advise, combine, extent_of_box, extent_of_parts, Advice, FramingParams,
+};
 use crate::pipeline::fx::Px;
 use crate::pipeline::image::{Downscaler, WorkingFrame};
 use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector, Pt};
@@ -343,7 +345,10 @@ impl Recorder {
     /// candidates, else its foreground box ([`crate::pipeline::framing`]);
     /// no extra inference, no allocation.
     pub fn framing(&self) -> Option<Advice> {
-        let extent = extent_of_parts(&self.parts).or(self.fg_frame.bbox.map(extent_of_box));
+        let extent = combine(
+            extent_of_parts(&self.parts),
+            self.fg_frame.bbox.map(extent_of_box),
+        );
         advise(extent, self.working_size(), &self.framing_params())
     }
 

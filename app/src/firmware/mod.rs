@@ -24,6 +24,17 @@
 //! background model (the room), so the first frames of a recording are
 //! already separated from the wall.
 //!
+//! # Framing help
+//!
+//! While idle, once every [`FRAMING_PERIOD_US`] the loop runs the
+//! foreground and the landmark network on the current frame
+//! ([`Recorder::idle_framing`], [`crate::pipeline::framing`]) and the Ready
+//! screen says "step back", "move left", "move right" or "all in view";
+//! the screen is posted again only when the advice changes (e-ink is
+//! slow). While recording, the person out of view for
+//! [`OUT_OF_VIEW_FRAMES`] frames in a row gives one "Out of view" message
+//! and a log line; the recording goes on.
+//!
 //! # Time
 //!
 //! Nothing here reads a clock: time comes from the [`Platform`] (the board's
@@ -54,6 +65,7 @@ use kinogram_hal::printer::{CardPrinter, PrintRaster};
 use kinogram_hal::{FrameBuf, FrameInfo, FrameSource, RecordButton};
 
 use crate::config::BoardConfig;
+use crate::pipeline::framing::{Advice, LeaveWatch};
 use crate::recorder::{BoxedDetector, Recorder};
 use crate::report::{InputInfo, MemoryJson, Report};
 use crate::summarize::{summarize, Summary};
@@ -71,6 +83,13 @@ pub const CAMERA_RETRY_US: u64 = 1_000_000;
 pub const QUIET_EXIT_US: u64 = 3_000_000;
 /// Step of the platform clock while nothing else paces the loop, µs.
 const POLL_US: u64 = 20_000;
+/// While idle, the framing advice (landmark network on one frame) is
+/// refreshed this often, µs; the Ready screen changes only when the advice
+/// does.
+pub const FRAMING_PERIOD_US: u64 = 1_000_000;
+/// While recording, the person out of view this many frames in a row gives
+/// one warning (half a second at 25 fps).
+pub const OUT_OF_VIEW_FRAMES: u32 = 12;
 
 /// Time and memory, from the board or the simulator.
 pub trait Platform {
@@ -262,6 +281,10 @@ where
     last_activity_us: u64,
     display_failures: u64,
     outcome: Outcome,
+    /// The framing advice last shown on the Ready screen.
+    framing: Option<Advice>,
+    next_framing_us: u64,
+    leave: LeaveWatch,
 }
 
 impl<S, B, P, X, Q> Firmware<S, B, P, X, Q>
@@ -318,6 +341,9 @@ where
             last_activity_us: 0,
             display_failures: 0,
             outcome: Outcome::default(),
+            framing: None,
+            next_framing_us: 0,
+            leave: LeaveWatch::new(OUT_OF_VIEW_FRAMES),
         };
         for name in &recovery.recovered {
             fw.log(format!(
@@ -343,7 +369,7 @@ where
         Status::Ready {
             max_recording_s: self.max_recording_s(),
             patient: None,
-            framing: None,
+            framing: self.framing.map(|a| a.text().to_string()),
             note: None,
         }
     }
@@ -484,6 +510,7 @@ where
             return;
         }
         self.recorder.reset();
+        self.leave.reset();
         self.platform.set_recording(true);
         let now = self.platform.now_us();
         self.state = State::Recording {
@@ -524,7 +551,7 @@ where
                 let frame = &self.frame;
                 let rec = &mut self.recorder;
                 match catch_unwind(AssertUnwindSafe(|| rec.push(frame, info))) {
-                    Ok(Ok(())) => {}
+                    Ok(Ok(())) => self.watch_framing(),
                     Ok(Err(full)) => {
                         self.finish_recording(Some(format!("{full}")));
                         return;
@@ -584,7 +611,10 @@ where
                     }
                 }
                 self.idle_frames += 1;
-                if self.state == State::Idle && self.idle_frames.is_multiple_of(IDLE_STRIDE) {
+                if self.state == State::Idle && self.platform.now_us() >= self.next_framing_us {
+                    self.idle_framing();
+                } else if self.state == State::Idle && self.idle_frames.is_multiple_of(IDLE_STRIDE)
+                {
                     let frame = &self.frame;
                     let rec = &mut self.recorder;
                     if catch_unwind(AssertUnwindSafe(|| rec.observe_idle(frame))).is_err() {
@@ -711,6 +741,39 @@ where
         self.gestures.set_doubles(true);
         let screen = self.cards[0].screen.clone();
         self.show(screen);
+    }
+
+    /// Refreshes the framing advice from the current idle frame (one
+    /// landmark inference) and re-shows the Ready screen when it changed.
+    fn idle_framing(&mut self) {
+        self.next_framing_us = self.platform.now_us() + FRAMING_PERIOD_US;
+        let frame = &self.frame;
+        let rec = &mut self.recorder;
+        let Ok(advice) = catch_unwind(AssertUnwindSafe(|| rec.idle_framing(frame))) else {
+            self.log("pipeline: framing failed on an idle frame".into());
+            return;
+        };
+        if advice != self.framing {
+            self.framing = advice;
+            let text = advice.map_or("nobody in view", Advice::text);
+            self.log(format!("framing: {text}"));
+            if !self.camera_down {
+                self.show_status(&self.ready_status());
+            }
+        }
+    }
+
+    /// While recording: warns once when the person has left the picture
+    /// (the recording goes on).
+    fn watch_framing(&mut self) {
+        let advice = self.recorder.framing();
+        if self.leave.update(advice) {
+            let what = advice.map_or("nobody in view", Advice::text);
+            self.message(
+                "Out of view",
+                &format!("{what} — still recording, press to stop"),
+            );
+        }
     }
 
     fn print_cards(&mut self, range: std::ops::Range<usize>) {

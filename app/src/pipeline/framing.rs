@@ -11,8 +11,12 @@
 //! ([`extent_of_landmarks`]: the 33 body points, which the network places
 //! also outside the picture when a limb is cut, and the head top, nose +
 //! 0.6 × (nose − neck) as in [`super::landmark`]), or around the part
-//! candidates of any detector ([`extent_of_parts`]), or, when no detector
-//! found anyone, the foreground box ([`extent_of_box`]). The extent is
+//! candidates of any detector ([`extent_of_parts`]), joined with the
+//! foreground box when the two overlap ([`combine`]: joints sit inside the
+//! silhouette), or, when no detector found anyone, the foreground box
+//! ([`extent_of_box`]). A body shorter than
+//! [`FramingParams::min_height_permille`] of the frame (250 ‰) is nobody.
+//! The extent is
 //! *out* at an edge when it comes closer to it than the margin,
 //! [`FramingParams::margin_permille`] of the frame's side (default 20 ‰:
 //! 6 px of 320, 5 px of 240 — a wrist or a foot at the very edge is
@@ -74,6 +78,10 @@ pub struct FramingParams {
     /// the person's own, mirrored from the image. Otherwise they are the
     /// image's.
     pub faces_patient: bool,
+    /// A body shorter than this, per mille of the frame height, is nobody
+    /// (default 250: a patient at a physio station fills most of the
+    /// height; the network also "finds" small poses in posters).
+    pub min_height_permille: u32,
 }
 
 impl Default for FramingParams {
@@ -81,6 +89,7 @@ impl Default for FramingParams {
         Self {
             margin_permille: 20,
             faces_patient: true,
+            min_height_permille: 250,
         }
     }
 }
@@ -156,6 +165,26 @@ pub fn extent_of_parts(parts: &FrameParts) -> Option<Extent> {
     Extent::around(ends)
 }
 
+/// The body's extent from the detector's points and the foreground box:
+/// their union when they overlap (the network's points sit on joints, the
+/// silhouette reaches further — a shoulder at the frame edge), the points
+/// alone when they do not (the box is elsewhere: a poster, a shadow), the
+/// box alone without points.
+pub fn combine(points: Option<Extent>, fg_box: Option<Extent>) -> Option<Extent> {
+    match (points, fg_box) {
+        (Some(p), Some(b)) if p.x0 <= b.x1 && b.x0 <= p.x1 && p.y0 <= b.y1 && b.y0 <= p.y1 => {
+            Some(Extent {
+                x0: p.x0.min(b.x0),
+                y0: p.y0.min(b.y0),
+                x1: p.x1.max(b.x1),
+                y1: p.y1.max(b.y1),
+            })
+        }
+        (Some(p), _) => Some(p),
+        (None, b) => b,
+    }
+}
+
 /// The extent of a foreground box (working pixels, end exclusive).
 pub fn extent_of_box(b: BBox) -> Extent {
     Extent {
@@ -181,6 +210,10 @@ pub fn advise(
         i32::try_from(m).unwrap_or(0).max(COORD_ONE)
     };
     let (mx, my) = (margin(w), margin(h));
+    let tall = i64::from(h) * i64::from(p.min_height_permille) / 1000;
+    if i64::from(e.y1) - i64::from(e.y0) < tall {
+        return None;
+    }
     // The last pixel's centre is (side − 1) px; "inside" keeps a margin
     // from it.
     let left = e.x0 < mx;
@@ -346,6 +379,27 @@ mod tests {
     fn nobody_gives_nothing() {
         assert_eq!(advise(None, (W, H), &FramingParams::default()), None);
         assert_eq!(extent_of_parts(&FrameParts::default()), None);
+        // A small pose (a poster): nobody.
+        assert_eq!(advice(&person(160, 120, 50)), None);
+    }
+
+    #[test]
+    fn the_box_widens_overlapping_points_only() {
+        let e = |x0: i32, x1: i32| Extent {
+            x0: x0 * COORD_ONE,
+            y0: 20 * COORD_ONE,
+            x1: x1 * COORD_ONE,
+            y1: 220 * COORD_ONE,
+        };
+        let p = FramingParams::default();
+        // Joints 9 px from the edge, the silhouette touching it.
+        let joined = combine(Some(e(9, 40)), Some(e(0, 45)));
+        assert_eq!(advise(joined, (W, H), &p), Some(Advice::MoveLeft));
+        assert_eq!(advise(Some(e(9, 40)), (W, H), &p), Some(Advice::AllInView));
+        // A box elsewhere is ignored.
+        let apart = combine(Some(e(100, 200)), Some(e(0, 40)));
+        assert_eq!(apart, Some(e(100, 200)));
+        assert_eq!(combine(None, Some(e(0, 40))), Some(e(0, 40)));
     }
 
     #[test]
