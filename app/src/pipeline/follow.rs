@@ -355,7 +355,7 @@ mod tests {
     fn after_the_choice_the_target_is_kept_and_its_absence_gives_nothing() {
         let mut f = Follower::new(FollowParams::default());
         for t in 0..80 {
-            assert_eq!(f.choose(&frame(t, 300), 10, 240, |_| true).is_some(), true);
+            assert!(f.choose(&frame(t, 300), 10, 240, |_| true).is_some());
         }
         // The bystander starts waving more than the patient: still the patient.
         for t in 80..120 {

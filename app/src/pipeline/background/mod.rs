@@ -779,15 +779,12 @@ impl Foreground {
             u8::MAX
         };
         let luma = &frame.luma.data()[..n];
-        for i in 0..n {
-            let a = &mut self.motion_age[i];
-            *a = if self.evidence[i] != 0 {
-                0
-            } else {
-                a.saturating_add(1)
-            };
-            let moved = luma[i].abs_diff(self.prev_luma[i]) > diff;
-            self.recent[i] = u8::from(*a < mem) | (u8::from(moved) << 1);
+        let planes = self.motion_age.iter_mut().zip(&self.evidence);
+        let pixels = luma.iter().zip(&self.prev_luma);
+        for (((a, &ev), (&y, &py)), r) in planes.zip(pixels).zip(self.recent.iter_mut()) {
+            *a = if ev != 0 { 0 } else { a.saturating_add(1) };
+            let moved = y.abs_diff(py) > diff;
+            *r = u8::from(*a < mem) | (u8::from(moved) << 1);
         }
         self.prev_luma.copy_from_slice(luma);
         self.prev_valid = true;
