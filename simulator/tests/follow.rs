@@ -13,6 +13,29 @@
 //! `cargo test --release -p kinogram-sim --test follow -- --nocapture`
 //! runs three short clips (about a minute); `-- --ignored --nocapture`
 //! prints the full table (every exercise, two seeds).
+//!
+//! Measured (branch `follow`, `-- --ignored table`; PCK@0.2 of
+//! `kinogram-sim eval`, clip mapping and per-frame mapping; "torso on
+//! therapist" and "mask mostly therapist" count frames, 0 is the target):
+//!
+//! | exercise | seed | frames | PCK 1 person | PCK 2 people | per-frame PCK 1 | per-frame PCK 2 | second person noted | torso on therapist | mask mostly therapist (most px) | no torso |
+//! |---|---|---|---|---|---|---|---|---|---|---|
+//! | arm-raise | 21 | 116 | 0.936 | 0.976 | 0.937 | 0.976 | yes | 0 | 0 (300 px) | 0 |
+//! | arm-raise | 22 | 127 | 0.993 | 0.991 | 0.993 | 0.991 | yes | 0 | 0 (288 px) | 0 |
+//! | bicep-curl | 21 | 105 | 0.968 | 0.975 | 0.968 | 0.975 | yes | 0 | 0 (171 px) | 0 |
+//! | bicep-curl | 22 | 114 | 0.999 | 0.999 | 0.999 | 0.999 | yes | 0 | 0 (185 px) | 0 |
+//! | squat | 21 | 125 | 0.965 | 0.955 | 0.965 | 0.955 | yes | 0 | 0 (218 px) | 0 |
+//! | squat | 22 | 134 | 0.956 | 0.957 | 0.956 | 0.957 | yes | 0 | 0 (215 px) | 0 |
+//! | jumping-jack | 21 | 91 | 0.974 | 0.976 | 0.974 | 0.976 | yes | 0 | 0 (193 px) | 0 |
+//! | jumping-jack | 22 | 99 | 0.985 | 0.984 | 0.985 | 0.984 | yes | 0 | 0 (267 px) | 0 |
+//! | knee-raise | 21 | 105 | 0.953 | 0.957 | 0.953 | 0.957 | yes | 0 | 0 (171 px) | 0 |
+//! | knee-raise | 22 | 114 | 0.961 | 0.954 | 0.961 | 0.954 | yes | 0 | 0 (185 px) | 0 |
+//! | side-bend | 21 | 121 | 0.941 | 0.946 | 0.941 | 0.946 | yes | 0 | 0 (185 px) | 0 |
+//! | side-bend | 22 | 132 | 0.912 | 0.925 | 0.912 | 0.925 | yes | 0 | 0 (224 px) | 0 |
+//!
+//! Largest PCK change 0.040 (arm-raise 21, two people *better*: the
+//! association's side choice); mean |ΔPCK| 0.009. The gated clips (seeds
+//! 11–13) measure 0.015, 0.021, and bicep-curl 13 below.
 
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{PartType, COORD_ONE};
