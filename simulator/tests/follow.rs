@@ -35,7 +35,8 @@
 //!
 //! Largest PCK change 0.040 (arm-raise 21, two people *better*: the
 //! association's side choice); mean |ΔPCK| 0.009. The gated clips (seeds
-//! 11–13) measure 0.015, 0.021, and bicep-curl 13 below.
+//! 11–13) measure 0.015, 0.021 and 0.000 (mean 0.012), the test
+//! takes about 3 minutes on the shared 2-core machine.
 
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{PartType, COORD_ONE};
