@@ -33,7 +33,7 @@ use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 
-use crate::pipeline::background::ForegroundFrame;
+use crate::pipeline::background::{BBox, ForegroundFrame};
 use crate::pipeline::image::WorkingFrame;
 use crate::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
 
@@ -316,6 +316,20 @@ impl DetectorStage {
     /// Heap bytes: the detector's and the worker's input copies.
     pub fn heap_bytes(&self) -> usize {
         self.heap
+    }
+
+    /// Runs the detector on `input` now, on the calling thread (after a
+    /// running frame): for calls outside the per-frame hand-off, such as
+    /// the idle framing check.
+    pub fn detect_now(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
+        self.with(|d| d.detect(input, out));
+    }
+
+    /// [`PartDetector::person_beside`] of the detector, on the calling
+    /// thread (after a running frame).
+    pub fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
+        self.with(|d| d.person_beside(input, followed))
+            .unwrap_or(false)
     }
 
     /// [`PartDetector::reset`] of the detector.
