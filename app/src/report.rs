@@ -362,6 +362,7 @@ mod tests {
             rom,
             tempo_ms: 1000,
             peak_speed: 1800,
+            features: [0, 1250, 0, 0, 20, 0, 0, 0, 0, 0],
         };
         let p = Physio {
             movements: vec![m],

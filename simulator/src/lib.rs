@@ -15,6 +15,7 @@ pub mod flowcmd;
 pub mod heap;
 pub mod imagedir;
 pub mod panel_emulator;
+pub mod physio_eval;
 pub mod printer;
 pub mod printer_emulator;
 pub mod run;

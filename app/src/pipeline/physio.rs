@@ -266,6 +266,12 @@ pub struct PhysioParams {
     pub median: usize,
     /// Share of frames that must agree on a side's image position.
     pub side_agreement_pct: u32,
+    /// Two sub-actions are one movement when the cosine of their feature
+    /// vectors ([`Features`]) is at least this, per mille.
+    pub same_movement_permille: i64,
+    /// Neighbouring movements merge when the longer one's joint changes in
+    /// the shorter one by at least this share of its range, percent.
+    pub coupled_pct: i32,
 }
 
 impl Default for PhysioParams {
@@ -277,6 +283,8 @@ impl Default for PhysioParams {
             return_pct: 30,
             median: 3,
             side_agreement_pct: 80,
+            same_movement_permille: 700,
+            coupled_pct: 50,
         }
     }
 }
@@ -310,6 +318,47 @@ impl Sides {
             _ => "patient",
         }
     }
+}
+
+/// Votes of one limb pair over the clip: frames where index 1's proximal
+/// end lies right of index 2's by a tenth of the torso length, and frames
+/// where it lies left.
+fn pair_votes(tracks: &[FrameTrack], a: Part, b: Part) -> (u32, u32) {
+    let (mut right, mut left) = (0u32, 0u32);
+    for f in tracks {
+        let Some((neck, pelvis)) = f[Part::Torso.index()] else {
+            continue;
+        };
+        let torso = i64::from((pelvis.y - neck.y).abs().max((pelvis.x - neck.x).abs()));
+        if let (Some((pa, _)), Some((pb, _))) = (f[a.index()], f[b.index()]) {
+            let dx = i64::from(pa.x - pb.x);
+            if 10 * dx > torso {
+                right += 1;
+            } else if 10 * dx < -torso {
+                left += 1;
+            }
+        }
+    }
+    (right, left)
+}
+
+/// The tracks with the legs' indices swapped when the association gave
+/// the arms and the legs opposite orders (it pairs each limb type on its
+/// own): afterwards index 1 is one side of the body for every limb, so
+/// one [`Sides`] names them all. Unchanged when either order is unclear.
+pub fn orient_pairs(tracks: &[FrameTrack]) -> Vec<FrameTrack> {
+    let (ar, al) = pair_votes(tracks, Part::UpperArm1, Part::UpperArm2);
+    let (lr, ll) = pair_votes(tracks, Part::UpperLeg1, Part::UpperLeg2);
+    let decided = |r: u32, l: u32| r.abs_diff(l) * 2 > r + l;
+    let swap = decided(ar, al) && decided(lr, ll) && ((ar > al) != (lr > ll));
+    let mut out = tracks.to_vec();
+    if swap {
+        for f in &mut out {
+            f.swap(Part::UpperLeg1.index(), Part::UpperLeg2.index());
+            f.swap(Part::LowerLeg1.index(), Part::LowerLeg2.index());
+        }
+    }
+    out
 }
 
 /// Names the sides from the tracks; `front` is the board's camera
@@ -399,6 +448,9 @@ pub struct Movement {
     pub tempo_ms: u32,
     /// Fastest change of the dominant angle, tenths of a degree per second.
     pub peak_speed: Deci,
+    /// The movement's feature vector over its frames (matches it with an
+    /// earlier session's).
+    pub features: Features,
 }
 
 /// The physio numbers of a session.
@@ -449,6 +501,14 @@ fn root(v: i64) -> i64 {
     i64::try_from(r).unwrap_or(i64::MAX)
 }
 
+/// A limb part shorter than this share of its full length (percent) points
+/// too much toward the camera for an image-plane angle: 70 % is a 45° tilt.
+const MIN_LENGTH_PCT: i64 = 70;
+
+/// The image-plane angles (joint indices) each limb part of
+/// `[upper arm, lower arm, upper leg, lower leg]` takes part in.
+const ANGLES_OF_LIMB: [&[usize]; 4] = [&[0, 1], &[1], &[2, 3], &[3]];
+
 /// Every angle signal of the clip, median-filtered, plus the pelvis height:
 /// `[joint][slot][frame]`.
 fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
@@ -487,11 +547,19 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
             all.sort_unstable();
             let full = all[(all.len() * 95 / 100).min(all.len() - 1)].max(1);
             for (a, f) in angles.iter_mut().zip(tracks) {
-                a[6 + i][k] = len(f).and_then(|l| {
+                let l = len(f);
+                a[6 + i][k] = l.and_then(|l| {
                     let l = l.min(full);
                     let across = root(full * full - l * l);
                     angle_between((l, 0), (l, across))
                 });
+                // A part seen end-on has no image-plane direction: the
+                // angles it takes part in are not measured there.
+                if l.is_some_and(|l| l * 100 < full * MIN_LENGTH_PCT) {
+                    for &j in ANGLES_OF_LIMB[i] {
+                        a[j][k] = None;
+                    }
+                }
             }
         }
     }
@@ -525,8 +593,9 @@ fn count_sides(
     r: Segment,
     p: &PhysioParams,
 ) -> Vec<(usize, usize)> {
-    let a = count(&sig[j][0][r.start..r.end], p);
-    let b = count(&sig[j][1][r.start..r.end], p);
+    let min = p.min_range * noise_halves(j) / 2;
+    let a = count(&sig[j][0][r.start..r.end], min, p);
+    let b = count(&sig[j][1][r.start..r.end], min, p);
     if a.is_empty() || b.is_empty() {
         return if a.len() >= b.len() { a } else { b };
     }
@@ -548,11 +617,11 @@ fn count_sides(
 
 /// Counts repetitions on `x` (see the module doc); frame offsets are
 /// relative to `x`.
-fn count(x: &[Option<Deci>], p: &PhysioParams) -> Vec<(usize, usize)> {
+fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, usize)> {
     let Some(r) = range_of(x) else {
         return Vec::new();
     };
-    if r.span() < p.min_range {
+    if r.span() < min_range {
         return Vec::new();
     }
     let Some(rest) = x.iter().flatten().next().copied() else {
@@ -589,6 +658,206 @@ fn count(x: &[Option<Deci>], p: &PhysioParams) -> Vec<(usize, usize)> {
     reps
 }
 
+/// Joint `j`'s noise, in halves of an image-plane limb angle's: a tilt
+/// from foreshortening, `acos(length / full)`, turns a few percent of
+/// length noise near full length into 20–25° (measured on the landmark
+/// detector's tracks of standing patients), so its hold and repetition
+/// thresholds are doubled; the trunk is the longest segment, whose
+/// direction is twice as steady, so they are halved. Repetition and hold
+/// thresholds are scaled by it, and the joint a movement counts on is
+/// chosen on changes divided by it.
+const fn noise_halves(j: usize) -> Deci {
+    match j {
+        4 => 1,
+        6.. => 4,
+        _ => 2,
+    }
+}
+
+/// Per joint ([`Joint::ALL`] order), the largest change of its signal on
+/// either side over a span of frames, tenths of a degree (per mille of the
+/// torso for the height): the feature vector by which sub-actions of one
+/// movement are told from those of another, and by which a movement is
+/// matched with an earlier session's.
+pub type Features = [Deci; 10];
+
+fn features_over(sig: &[[Vec<Option<Deci>>; 2]], r: Segment) -> Features {
+    let mut f = [0; 10];
+    for (j, v) in f.iter_mut().enumerate() {
+        *v = (0..2)
+            .filter_map(|k| range_of(sig[j][k].get(r.start..r.end)?).map(Range::span))
+            .max()
+            .unwrap_or(0);
+    }
+    f
+}
+
+/// The cosine of the angle between two feature vectors, per mille (0 when
+/// either is zero).
+pub fn similarity_permille(a: &Features, b: &Features) -> i64 {
+    let dot: i64 = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| i64::from(x) * i64::from(y))
+        .sum();
+    let n = |v: &Features| root(v.iter().map(|&x| i64::from(x) * i64::from(x)).sum());
+    let (na, nb) = (n(a), n(b));
+    if na == 0 || nb == 0 {
+        return 0;
+    }
+    dot * 1000 / (na * nb)
+}
+
+/// The joint a group of sub-actions counts on: the largest change summed
+/// over its members (the joint that moves in every sub-action).
+fn group_joint(features: &[Features], members: &[usize]) -> usize {
+    let mut sum = [0i64; 10];
+    for &i in members {
+        for (s, &v) in sum.iter_mut().zip(&features[i]) {
+            *s += i64::from(v);
+        }
+    }
+    for (j, s) in sum.iter_mut().enumerate() {
+        *s = *s * 2 / i64::from(noise_halves(j));
+    }
+    (0..10)
+        .max_by_key(|&j| (sum[j], usize::MAX - j))
+        .unwrap_or(0)
+}
+
+fn group_frames(segments: &[Segment], members: &[usize], n: usize) -> Segment {
+    let start = members
+        .iter()
+        .map(|&i| segments[i].start)
+        .min()
+        .unwrap_or(0);
+    let end = members.iter().map(|&i| segments[i].end).max().unwrap_or(0);
+    Segment {
+        start: start.min(n),
+        end: end.min(n),
+    }
+}
+
+/// Sub-actions grouped into movements (see the module doc): consecutive
+/// moving sub-actions whose feature vectors point the same way
+/// ([`PhysioParams::same_movement_permille`]) form one movement, holds
+/// between them belong to it, and a movement in which no repetition is
+/// found (a stray boundary's fragment) joins the neighbour it resembles
+/// more. Returns `(joint, members)` in time order.
+fn group_segments(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    segments: &[Segment],
+    features: &[Features],
+    p: &PhysioParams,
+) -> Vec<(usize, Vec<usize>)> {
+    let n = sig.first().map_or(0, |s| s[0].len());
+    let moving = |i: usize| (0..10).any(|j| 2 * features[i][j] >= p.min_change * noise_halves(j));
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut sums: Vec<Features> = Vec::new();
+    let mut pending: Vec<usize> = Vec::new();
+    for i in 0..segments.len() {
+        if !moving(i) {
+            pending.push(i);
+            continue;
+        }
+        let joins = sums
+            .last()
+            .is_some_and(|g| similarity_permille(g, &features[i]) >= p.same_movement_permille);
+        if joins {
+            let (g, sum) = (groups.last_mut(), sums.last_mut());
+            if let (Some(g), Some(sum)) = (g, sum) {
+                g.append(&mut pending);
+                g.push(i);
+                for (s, &v) in sum.iter_mut().zip(&features[i]) {
+                    *s = s.saturating_add(v);
+                }
+            }
+        } else {
+            if let Some(g) = groups.last_mut() {
+                g.append(&mut pending);
+            }
+            let mut g = std::mem::take(&mut pending);
+            g.push(i);
+            groups.push(g);
+            sums.push(features[i]);
+        }
+    }
+    match groups.last_mut() {
+        Some(g) => g.append(&mut pending),
+        None => return Vec::new(),
+    }
+    // Fragments without a repetition join a neighbour, one at a time,
+    // until every movement counts at least one (or one is left).
+    let reps_of = |g: &[usize]| {
+        let j = group_joint(features, g);
+        count_sides(sig, j, group_frames(segments, g, n), p).len()
+    };
+    while groups.len() > 1 {
+        let Some(i) = (0..groups.len()).find(|&i| reps_of(&groups[i]) == 0) else {
+            break;
+        };
+        let f = features_over(sig, group_frames(segments, &groups[i], n));
+        let sim = |k: usize| {
+            let g = features_over(sig, group_frames(segments, &groups[k], n));
+            similarity_permille(&f, &g)
+        };
+        let to = match (i.checked_sub(1), (i + 1 < groups.len()).then_some(i + 1)) {
+            (Some(a), Some(b)) => {
+                if sim(a) >= sim(b) {
+                    a
+                } else {
+                    b
+                }
+            }
+            (Some(a), None) => a,
+            (None, Some(b)) => b,
+            (None, None) => break,
+        };
+        let moved = groups.remove(i);
+        let to = if to > i { to - 1 } else { to };
+        groups[to].extend(moved);
+        groups[to].sort_unstable();
+    }
+    // Neighbours are one movement when the longer one's joint moves in the
+    // shorter one too (by [`PhysioParams::coupled_pct`] of its range):
+    // the same joint with drifting features (a curl whose elbow angle
+    // flips), or a coordinated part (the arms reaching forward in a squat).
+    let mut out: Vec<(usize, Vec<usize>)> = groups
+        .into_iter()
+        .map(|g| (group_joint(features, &g), g))
+        .collect();
+    let mut i = 0;
+    while i + 1 < out.len() {
+        let (fa, fb) = (
+            group_frames(segments, &out[i].1, n),
+            group_frames(segments, &out[i + 1].1, n),
+        );
+        let (long, short) = if fa.end - fa.start >= fb.end - fb.start {
+            (i, fb)
+        } else {
+            (i + 1, fa)
+        };
+        let j = out[long].0;
+        let lf = group_frames(segments, &out[long].1, n);
+        let span = |r: Segment| {
+            (0..2)
+                .filter_map(|k| range_of(sig[j][k].get(r.start..r.end)?).map(Range::span))
+                .max()
+                .unwrap_or(0)
+        };
+        let coupled = out[i].0 == out[i + 1].0 || span(short) * 100 >= span(lf) * p.coupled_pct;
+        if coupled {
+            let b = out.remove(i + 1).1;
+            out[i].1.extend(b);
+            out[i].1.sort_unstable();
+            out[i].0 = j;
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
 /// The physio numbers of a clip: `tracks` from the association, `segments`
 /// from §2.1, `fps_milli` the frame rate ×1000, `front` the camera
 /// orientation.
@@ -599,50 +868,24 @@ pub fn analyse(
     front: bool,
     p: &PhysioParams,
 ) -> Physio {
+    let oriented = orient_pairs(tracks);
+    let tracks = &oriented[..];
     let sides = name_sides(tracks, front, p);
     let n = tracks.len();
     let sig = signals(tracks, p.median);
-    // The dominant joint of each sub-action, or None for a hold.
-    let dominant: Vec<Option<usize>> = segments
+    let features: Vec<Features> = segments
         .iter()
         .map(|s| {
-            let (s0, s1) = (s.start.min(n), s.end.min(n));
-            (0..10)
-                .filter_map(|j| {
-                    let change = (0..2)
-                        .filter_map(|k| range_of(&sig[j][k][s0..s1]).map(Range::span))
-                        .max()?;
-                    (change >= p.min_change).then_some((change, j))
-                })
-                .max()
-                .map(|(_, j)| j)
+            features_over(
+                &sig,
+                Segment {
+                    start: s.start.min(n),
+                    end: s.end.min(n),
+                },
+            )
         })
         .collect();
-    // Runs of sub-actions with one dominant joint, holds attached.
-    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
-    let mut pending_holds: Vec<usize> = Vec::new();
-    for (i, d) in dominant.iter().enumerate() {
-        match d {
-            None => pending_holds.push(i),
-            Some(j) => match groups.last_mut() {
-                Some((g, members)) if g == j => {
-                    members.append(&mut pending_holds);
-                    members.push(i);
-                }
-                _ => {
-                    if let Some((_, members)) = groups.last_mut() {
-                        members.append(&mut pending_holds);
-                    }
-                    let mut members = std::mem::take(&mut pending_holds);
-                    members.push(i);
-                    groups.push((*j, members));
-                }
-            },
-        }
-    }
-    if let Some((_, members)) = groups.last_mut() {
-        members.append(&mut pending_holds);
-    }
+    let groups = group_segments(&sig, segments, &features, p);
     let movements = groups
         .into_iter()
         .map(|(j, members)| {
@@ -660,6 +903,7 @@ pub fn analyse(
                 .min(n);
             let frames = Segment { start, end };
             let x = dominant_signal(&sig, j, frames);
+            let features = features_over(&sig, frames);
             let reps: Vec<Repetition> = count_sides(&sig, j, frames, p)
                 .into_iter()
                 .map(|(a, b)| {
@@ -687,6 +931,7 @@ pub fn analyse(
                 rom: rom_over(&sig, start, end),
                 tempo_ms,
                 peak_speed,
+                features,
             }
         })
         .collect();
