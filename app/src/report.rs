@@ -94,6 +94,12 @@ pub struct MovementJson {
     pub tempo_s: Option<f64>,
     /// Fastest change of the counted angle, degrees per second.
     pub peak_speed_deg_s: f64,
+    /// The movement's feature vector: per joint (`shoulder`, `elbow`,
+    /// `hip`, `knee`, `trunk`, `pelvis_height`, then the four tilts), the
+    /// largest change in tenths of a degree; matches it with a later
+    /// session's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub features: Vec<i32>,
 }
 
 /// The physio numbers.
@@ -119,6 +125,7 @@ impl PhysioJson {
                 rom: rom_json(&m.rom, p.sides),
                 tempo_s: (m.tempo_ms > 0).then(|| f64::from(m.tempo_ms) / 1000.0),
                 peak_speed_deg_s: f64::from(m.peak_speed) / 10.0,
+                features: m.features.to_vec(),
             })
             .collect();
         Self {

@@ -1,6 +1,7 @@
 //! Golden images of the renderers: a card of a synthetic swing (the forearm
 //! of arm 1 sweeping up, the other arm still) in colour, dithered for a
-//! 4-grey panel and for the printer, and a status screen. Regenerate with
+//! 4-grey panel and for the printer, a status screen and a session
+//! summary card. Regenerate with
 //! `KINOGRAM_REGENERATE=1 cargo test --release -p kinogram --test render`
 //! after a deliberate change, and look at the new files in
 //! `app/tests/golden/` before committing them.
@@ -176,4 +177,97 @@ fn one_card_every_output_same_layout() {
         .count();
     assert_eq!(tris, vtris);
     assert!(tris >= 2, "{tris}"); // the arrow and its legend swatch, each outlined
+}
+
+/// A session of two movements, compared with an earlier one.
+fn session_summary() -> kinogram::pipeline::session::SessionSummary {
+    use kinogram::pipeline::physio::{Joint, Movement, Physio, Range, Repetition, Sides};
+    use kinogram::pipeline::session::{summarize_session, Earlier, EarlierMovement};
+    let mut rom = [[None; 2]; 10];
+    rom[0] = [
+        Some(Range { min: 52, max: 1493 }),
+        Some(Range { min: 61, max: 1388 }),
+    ];
+    let raise = Movement {
+        joint: Joint::Shoulder,
+        segments: vec![0, 1, 2, 3, 4, 5],
+        frames: Segment { start: 0, end: 240 },
+        repetitions: vec![
+            Repetition {
+                start: 0,
+                end: 70,
+                rom
+            };
+            3
+        ],
+        rom,
+        tempo_ms: 2600,
+        peak_speed: 1500,
+        features: [1440, 80, 0, 0, 0, 0, 0, 0, 0, 0],
+    };
+    let mut rom = [[None; 2]; 10];
+    rom[2] = [
+        Some(Range { min: 20, max: 880 }),
+        Some(Range { min: 15, max: 120 }),
+    ];
+    rom[3] = [Some(Range { min: 0, max: 905 }), None];
+    let knee = Movement {
+        joint: Joint::Hip,
+        segments: vec![6, 7, 8, 9],
+        frames: Segment {
+            start: 250,
+            end: 400,
+        },
+        repetitions: vec![
+            Repetition {
+                start: 250,
+                end: 320,
+                rom
+            };
+            2
+        ],
+        rom,
+        tempo_ms: 3100,
+        peak_speed: 900,
+        features: [0, 0, 860, 905, 0, 0, 0, 0, 0, 0],
+    };
+    let p = Physio {
+        movements: vec![raise, knee],
+        sides: Sides::OneIsLeft,
+    };
+    let e = Earlier {
+        label: "session 3".into(),
+        movements: vec![EarlierMovement {
+            movement: 0,
+            repetitions: 0,
+            rom: vec![("shoulder".into(), "left".into(), 1250)],
+        }],
+    };
+    summarize_session(
+        &p,
+        420,
+        25_000,
+        Some("2026-12-13 09:30"),
+        Some("P-0042"),
+        Some(&e),
+    )
+}
+
+#[test]
+fn summary_card() {
+    let s = session_summary();
+    let scene = layout(Sheet::Summary(&s), &Profile::colour(800, 600), None);
+    check("summary.png", &rasterize(&scene, None).unwrap());
+    // The vector panel gets it too, in its own fonts.
+    let v = to_vector(&layout(Sheet::Summary(&s), &Profile::vector(), None));
+    let texts: Vec<&str> = v
+        .cmds
+        .iter()
+        .filter_map(|c| match c {
+            Cmd::Text { text, .. } => Some(text.as_str()),
+            _ => None,
+        })
+        .collect();
+    assert!(texts.contains(&"x 3"), "{texts:?}");
+    assert!(texts.contains(&"+3 reps"), "{texts:?}");
 }

@@ -1,5 +1,6 @@
-//! Movement cards as files: `card-NN.png` per sub-action and
-//! `overview.png` in colour (800×600), and on request the e-ink renderings
+//! Movement cards as files: `card-NN.png` per sub-action (per movement
+//! when the physio numbers are given), `summary.png` (the session summary)
+//! and `overview.png` in colour (800×600), and on request the e-ink renderings
 //! (`card-NN-eink.png`, 4 greys dithered, 800×600; `card-NN-eink-vector.png`,
 //! the primitives the UART panel would receive, drawn by the simulator's
 //! panel rasteriser) and the 58 mm print (`card-NN-print.png`, 384 dots).
@@ -14,9 +15,13 @@
 use std::path::Path;
 
 use kinogram::pipeline::clip::ClipMotion;
-use kinogram::pipeline::depict::{depict, overview, Card, DepictInput, DepictParams};
+use kinogram::pipeline::depict::{
+    depict, depict_movements, overview, Card, DepictInput, DepictParams,
+};
 use kinogram::pipeline::image::Downscaler;
 use kinogram::pipeline::parts::{FrameTrack, Part, Pt, COORD_ONE};
+use kinogram::pipeline::physio::Physio;
+use kinogram::pipeline::session::summarize_session;
 use kinogram::pipeline::thumbs::{ThumbParams, ThumbRing};
 use kinogram::render::dither::{eink_frame, print_raster};
 use kinogram::render::layout::layout;
@@ -60,8 +65,25 @@ pub fn write_cards(
     params: &DepictParams,
     opts: CardOptions,
 ) -> Result<(Vec<Card>, usize), SimError> {
+    write_cards_with(dir, input, params, opts, None)
+}
+
+/// [`write_cards`] with the physio numbers: one card per movement
+/// ([`depict_movements`]) and the session's summary card, `summary.png`.
+pub fn write_cards_with(
+    dir: &Path,
+    input: &DepictInput<'_>,
+    params: &DepictParams,
+    opts: CardOptions,
+    physio: Option<&Physio>,
+) -> Result<(Vec<Card>, usize), SimError> {
     std::fs::create_dir_all(dir).map_err(|e| SimError::io(dir.display(), &e))?;
-    let cards = depict(input, params);
+    let cards = match physio {
+        Some(p) => depict_movements(input, params, p),
+        None => depict(input, params),
+    };
+    let summary =
+        physio.map(|p| summarize_session(p, input.frames, input.fps_milli, input.time, None, None));
     let ov = overview(input);
     let thumbs = input.thumbs;
     let mut files = 0;
@@ -72,6 +94,9 @@ pub fn write_cards(
         .map(|(i, c)| (format!("card-{:02}", i + 1), Sheet::Card(c)))
         .collect();
     sheets.push(("overview".to_string(), Sheet::Overview(&ov)));
+    if let Some(s) = &summary {
+        sheets.push(("summary".to_string(), Sheet::Summary(s)));
+    }
     for (name, sheet) in sheets {
         let path = dir.join(format!("{name}.png"));
         let png = to_png(&layout(sheet, &Profile::png(), thumbs), thumbs)

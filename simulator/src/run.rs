@@ -201,7 +201,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
             time: opts.time.as_deref(),
             curve: summary.segmentation_curve.as_deref(),
         };
-        let (cards, _) = crate::cards::write_cards(
+        let (cards, _) = crate::cards::write_cards_with(
             out_dir,
             &input,
             &kinogram::pipeline::depict::DepictParams::default(),
@@ -209,6 +209,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
                 eink: opts.eink,
                 print: opts.print,
             },
+            summary.physio.as_ref(),
         )?;
         let factor = summary.scale.max(1);
         report.cards = Some(

@@ -42,6 +42,7 @@
 //! keeps).
 
 pub mod archive;
+pub mod compare;
 pub mod gesture;
 pub mod present;
 
@@ -140,6 +141,9 @@ pub struct CardOutput {
     pub png: Vec<u8>,
     /// The printer rendering, when the board has a printer.
     pub print: Option<PrintRaster>,
+    /// The sub-actions the card stands for (`None`: the card's own index;
+    /// empty for the session summary).
+    pub segments: Option<Vec<usize>>,
 }
 
 /// What the presenter is given to make the cards of one recording.
@@ -159,6 +163,9 @@ pub struct SessionView<'a> {
     pub display: Size,
     /// The printer's width in dots, if there is a printer.
     pub printer_width: Option<u32>,
+    /// The patient's newest earlier session with a matching movement
+    /// ([`compare::find_earlier`]), for the summary card's changes.
+    pub earlier: Option<&'a compare::EarlierSession>,
 }
 
 /// Turns states and recordings into screens: the depiction (§2.3) seen
@@ -262,6 +269,7 @@ where
     last_activity_us: u64,
     display_failures: u64,
     outcome: Outcome,
+    patient: Option<String>,
 }
 
 impl<S, B, P, X, Q> Firmware<S, B, P, X, Q>
@@ -318,6 +326,7 @@ where
             last_activity_us: 0,
             display_failures: 0,
             outcome: Outcome::default(),
+            patient: None,
         };
         for name in &recovery.recovered {
             fw.log(format!(
@@ -646,6 +655,17 @@ where
             },
         );
         let time = self.platform.wall_time();
+        let mut report = report;
+        if report.patient.is_none() {
+            report.patient = self.patient.clone();
+        }
+        let earlier = summary
+            .physio
+            .as_ref()
+            .and_then(|p| compare::find_earlier(&self.archive, report.patient.as_deref(), p));
+        if let Some(e) = &earlier {
+            self.log(format!("compare: with session {}", e.number));
+        }
         let view = SessionView {
             recorder: &self.recorder,
             summary: &summary,
@@ -654,15 +674,15 @@ where
             patient: report.patient.as_deref(),
             display: self.display_size,
             printer_width: self.printer.as_ref().map(|p| p.width_dots()),
+            earlier: earlier.as_ref(),
         };
         let cards = self.presenter.cards(&view);
-        let mut report = report;
         report.cards = Some(
             cards
                 .iter()
                 .enumerate()
                 .map(|(i, c)| crate::report::CardJson {
-                    segments: vec![i],
+                    segments: c.segments.clone().unwrap_or_else(|| vec![i]),
                     file: c.file.clone(),
                     arrows: Vec::new(),
                     notes: Vec::new(),
@@ -749,6 +769,13 @@ where
             self.outcome.printed += 1;
         }
         self.log(format!("printer: printed {} card(s)", rasters.len()));
+    }
+
+    /// Sets the patient code of the next sessions (a code read from a card
+    /// fills [`Report::patient`] first; this is the fallback, for the
+    /// simulator and tests).
+    pub fn set_patient(&mut self, code: Option<String>) {
+        self.patient = code;
     }
 }
 

@@ -6,11 +6,20 @@
 //! A panel that draws primitives itself (the Waveshare UART module: the
 //! board config names a serial port for it) gets the vector rendering; any
 //! other panel a dithered 4-grey raster of its own size.
+//!
+//! With physio numbers, there is one card per movement
+//! ([`depict_movements`]) and the session's summary card
+//! ([`summarize_session`], with the changes since the earlier session the
+//! firmware found) after them, archived as `summary.png`.
 
 use kinogram_hal::display::{Screen, Size};
 
+use super::compare::earlier_view;
 use super::{CardOutput, Presenter, SessionView, Status};
-use crate::pipeline::depict::{depict, DepictInput, DepictParams, StatusKind, StatusScreen};
+use crate::pipeline::depict::{
+    depict, depict_movements, DepictInput, DepictParams, StatusKind, StatusScreen,
+};
+use crate::pipeline::session::summarize_session;
 use crate::render::layout::layout;
 use crate::render::{dither, raster, vector, Profile, Sheet};
 
@@ -103,22 +112,49 @@ impl Presenter for CardPresenter {
             curve: v.summary.segmentation_curve.as_deref(),
         };
         let thumbs = Some(rec.thumbs());
-        depict(&input, &self.params)
+        let cards = match &v.summary.physio {
+            Some(p) => depict_movements(&input, &self.params, p),
+            None => depict(&input, &self.params),
+        };
+        let summary = v.summary.physio.as_ref().map(|p| {
+            let earlier = v.earlier.map(|e| earlier_view(p, e));
+            summarize_session(
+                p,
+                rec.frames(),
+                rec.input().fps.millis(),
+                v.time,
+                v.report.patient.as_deref().or(v.patient),
+                earlier.as_ref(),
+            )
+        });
+        let mut sheets: Vec<(Sheet<'_>, Option<Vec<usize>>)> = cards
             .iter()
+            .map(|c| (Sheet::Card(c), Some(c.segments.clone())))
+            .collect();
+        if let Some(s) = &summary {
+            sheets.push((Sheet::Summary(s), Some(Vec::new())));
+        }
+        sheets
+            .into_iter()
             .enumerate()
-            .map(|(i, card)| {
-                let png =
-                    raster::to_png(&layout(Sheet::Card(card), &Profile::png(), thumbs), thumbs)
-                        .unwrap_or_default();
+            .map(|(i, (sheet, segments))| {
+                let png = raster::to_png(&layout(sheet, &Profile::png(), thumbs), thumbs)
+                    .unwrap_or_default();
                 let print = v.printer_width.and_then(|w| {
-                    let scene = layout(Sheet::Card(card), &Profile::print(w), thumbs);
+                    let scene = layout(sheet, &Profile::print(w), thumbs);
                     dither::print_raster(&scene, thumbs).ok()
                 });
+                let file = if matches!(sheet, Sheet::Summary(_)) {
+                    "summary.png".to_string()
+                } else {
+                    format!("card-{:02}.png", i + 1)
+                };
                 CardOutput {
-                    file: format!("card-{:02}.png", i + 1),
-                    screen: self.screen(Sheet::Card(card), v.display, Some(v)),
+                    file,
+                    screen: self.screen(sheet, v.display, Some(v)),
                     png,
                     print,
+                    segments,
                 }
             })
             .collect()

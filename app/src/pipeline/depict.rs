@@ -487,6 +487,73 @@ pub fn depict(input: &DepictInput<'_>, params: &DepictParams) -> Vec<Card> {
         .collect()
 }
 
+/// One card per movement of `physio` (a movement stands for all its
+/// sub-actions, listed in [`Card::segments`]; the title says what moved and
+/// "× N" repetitions). The arrows show one sub-action: the one under the
+/// first quarter of the first repetition (its outward half), or the
+/// longest member without repetitions. Without movements (nothing tracked
+/// moved), one card per sub-action as [`depict`].
+pub fn depict_movements(
+    input: &DepictInput<'_>,
+    params: &DepictParams,
+    physio: &super::physio::Physio,
+) -> Vec<Card> {
+    if physio.movements.is_empty() {
+        return depict(input, params);
+    }
+    let n = physio.movements.len();
+    physio
+        .movements
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let seg_of = |k: usize| input.segments.get(k).copied();
+            let shown = m
+                .repetitions
+                .first()
+                .and_then(|r| {
+                    let at = r.start + (r.end - r.start) / 4;
+                    m.segments
+                        .iter()
+                        .copied()
+                        .find(|&k| seg_of(k).is_some_and(|s| s.start <= at && at < s.end))
+                })
+                .or_else(|| {
+                    m.segments
+                        .iter()
+                        .copied()
+                        .max_by_key(|&k| seg_of(k).map_or(0, |s| s.end - s.start))
+                })
+                .unwrap_or(0);
+            let seg = seg_of(shown).unwrap_or(Segment {
+                start: m.frames.start,
+                end: m.frames.end,
+            });
+            let mut c = card(input, params, shown, n, seg);
+            c.segments = m.segments.clone();
+            let mut name = m.joint.movement().to_string();
+            if let Some(first) = name.get_mut(0..1) {
+                first.make_ascii_uppercase();
+            }
+            c.header = input.header(
+                format!("{name} \u{d7} {}", m.repetitions.len()),
+                (m.frames.start, m.frames.end),
+            );
+            c.notes.insert(
+                0,
+                format!(
+                    "Movement {} of {n}. The arrows show {}\u{2013}{} s, one of its {} sub-actions.",
+                    i + 1,
+                    seconds_text(input.ds(seg.start)),
+                    seconds_text(input.ds(seg.end)),
+                    m.segments.len()
+                ),
+            );
+            c
+        })
+        .collect()
+}
+
 /// Median torso length (Q4) over frames `[s, e)`, else over the clip, else 0.
 fn torso_length(input: &DepictInput<'_>, s: usize, e: usize) -> u32 {
     let collect = |s: usize, e: usize| -> Vec<u32> {

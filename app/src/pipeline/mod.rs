@@ -20,6 +20,7 @@ pub mod nn;
 pub mod parts;
 pub mod physio;
 pub mod segment;
+pub mod session;
 pub mod store;
 pub mod thumbs;
 pub mod trajectory;

@@ -22,6 +22,7 @@ use crate::pipeline::depict::{
     part_style, Arrow, Card, Ghost, GhostRole, Overview, StatusKind, StatusScreen, BRIGHT_MAX,
 };
 use crate::pipeline::parts::{Part, Pt, COORD_ONE};
+use crate::pipeline::session::{tenths, SessionSummary};
 use crate::pipeline::thumbs::ThumbRing;
 
 use super::text::{width, wrap};
@@ -121,7 +122,10 @@ impl Style {
     /// Separators and dashes the module fonts cannot draw.
     fn s(&self, text: &str) -> String {
         if self.target == Target::Vector {
-            text.replace('\u{2013}', "-").replace('\u{b7}', "|")
+            text.replace('\u{2013}', "-")
+                .replace('\u{b7}', "|")
+                .replace('\u{d7}', "x")
+                .replace('\u{b0}', "")
         } else {
             text.to_string()
         }
@@ -147,6 +151,7 @@ pub fn layout(sheet: Sheet<'_>, profile: &Profile, thumbs: Option<&ThumbRing>) -
         Sheet::Card(c) => card(&st, c, thumbs, &mut out.prims),
         Sheet::Overview(o) => overview(&st, o, thumbs, &mut out.prims),
         Sheet::Status(s) => status(&st, s, &mut out.prims),
+        Sheet::Summary(s) => summary(&st, s, &mut out.prims),
     }
     out
 }
@@ -899,4 +904,157 @@ fn status(st: &Style, s: &StatusScreen, p: &mut Vec<Prim>) {
         });
         frame_rect(st, [bx, by, bw, bh], p);
     }
+}
+
+/// The session summary: header (title, exercise time; time, patient and
+/// comparison below), the movements table, the ROM table, and at the
+/// bottom how the sides are named, the angle convention and the notes.
+/// Rows that do not fit above the footer are left out with a "+N more".
+fn summary(st: &Style, s: &SessionSummary, p: &mut Vec<Prim>) {
+    let m = st.margin;
+    let mut sub = s.time.clone();
+    if let Some(pt) = &s.patient {
+        sub.push_str("  \u{b7}  ");
+        sub.push_str(pt);
+    }
+    if let Some(c) = &s.compared {
+        sub.push_str("  \u{b7}  ");
+        sub.push_str(c);
+    }
+    let mut y = header(st, &s.title, &s.exercise, &sub, p);
+    // Table text: the small size where the output is narrow.
+    let px = if st.w < 500.0 { st.small } else { st.normal };
+    let row = px * 1.35;
+    // Footer, laid out from the bottom.
+    let mut foot: Vec<(String, Rgba)> = Vec::new();
+    for n in &s.notes {
+        for l in wrap(st.target, &st.s(n), st.small, false, st.w - 2.0 * m) {
+            foot.push((l, if st.grey() { INK } else { NOTE }));
+        }
+    }
+    for t in [&s.sides, &s.convention] {
+        for l in wrap(st.target, &st.s(t), st.small, false, st.w - 2.0 * m) {
+            foot.push((l, st.muted()));
+        }
+    }
+    let foot_top = st.h - m - foot.len() as f32 * st.small * 1.15;
+    let mut fy = foot_top;
+    for (l, c) in foot {
+        text(p, m, fy, l, st.small, false, c, Align::Left);
+        fy += st.small * 1.15;
+    }
+    let limit = foot_top - m * 0.5;
+    let cols = |xs: &[f32]| -> Vec<f32> { xs.iter().map(|f| m + f * (st.w - 2.0 * m)).collect() };
+    let table = |y: &mut f32,
+                 heads: &[&str],
+                 xs: &[f32],
+                 rows: Vec<Vec<String>>,
+                 more: usize,
+                 p: &mut Vec<Prim>| {
+        if *y + row * 2.0 > limit {
+            return;
+        }
+        let x = cols(xs);
+        for (h, &hx) in heads.iter().zip(&x) {
+            text(p, hx, *y, st.s(h), st.small, true, st.muted(), Align::Left);
+        }
+        *y += st.small * 1.3;
+        p.push(Prim::Rect {
+            rect: [m, *y - st.small * 0.15, st.w - 2.0 * m, st.thin],
+            color: st.muted(),
+        });
+        let total = rows.len() + more;
+        for (i, r) in rows.into_iter().enumerate() {
+            if *y + row > limit || (*y + row * 2.0 > limit && i + 1 < total) {
+                let left = total - i;
+                text(
+                    p,
+                    m,
+                    *y,
+                    format!("+{left} more"),
+                    st.small,
+                    false,
+                    st.muted(),
+                    Align::Left,
+                );
+                *y += row;
+                return;
+            }
+            for (cell, &cx) in r.iter().zip(&x) {
+                text(p, cx, *y, st.s(cell), px, false, INK, Align::Left);
+            }
+            *y += row;
+        }
+        if more > 0 {
+            text(
+                p,
+                m,
+                *y,
+                format!("+{more} more"),
+                st.small,
+                false,
+                st.muted(),
+                Align::Left,
+            );
+            *y += row;
+        }
+        *y += row * 0.4;
+    };
+    let compare = s.compared.is_some();
+    let mut heads = vec!["#", "Movement", "Reps", "s / rep"];
+    if compare {
+        heads.push("Change");
+    }
+    let rows: Vec<Vec<String>> = s
+        .movements
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let mut v = vec![
+                format!("{}", i + 1),
+                r.name.clone(),
+                format!("\u{d7} {}", r.repetitions),
+                r.tempo.clone(),
+            ];
+            if compare {
+                v.push(r.change.clone().unwrap_or_else(|| "new".to_string()));
+            }
+            v
+        })
+        .collect();
+    table(&mut y, &heads, &[0.0, 0.06, 0.58, 0.72, 0.86], rows, 0, p);
+    let mut heads = vec!["#", "Joint (ROM)", "Side", "Min", "Max", "Range"];
+    if compare {
+        heads.push("Change");
+    }
+    let deg = |v: i32| format!("{}\u{b0}", tenths(i64::from(v)));
+    let rows: Vec<Vec<String>> = s
+        .rom
+        .iter()
+        .map(|r| {
+            let mut v = vec![
+                format!("{}", r.movement),
+                r.joint.clone(),
+                r.side.clone(),
+                deg(r.min),
+                deg(r.max),
+                deg(r.max - r.min),
+            ];
+            if compare {
+                v.push(r.change.map_or_else(
+                    || "\u{2013}".to_string(),
+                    |c| format!("{}{}", if c > 0 { "+" } else { "" }, deg(c)),
+                ));
+            }
+            v
+        })
+        .collect();
+    table(
+        &mut y,
+        &heads,
+        &[0.0, 0.06, 0.28, 0.44, 0.58, 0.72, 0.86],
+        rows,
+        s.rom_more,
+        p,
+    );
 }

@@ -35,6 +35,7 @@ pub mod text;
 pub mod vector;
 
 use crate::pipeline::depict::{Card, Overview, StatusScreen};
+use crate::pipeline::session::SessionSummary;
 
 /// An sRGB colour with straight (not premultiplied) alpha.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -186,6 +187,8 @@ pub enum Sheet<'a> {
     Overview(&'a Overview),
     /// A status screen.
     Status(&'a StatusScreen),
+    /// The session's summary card (after the movement cards).
+    Summary(&'a SessionSummary),
 }
 
 /// The kind of output a scene is laid out for.

@@ -80,6 +80,7 @@ impl Presenter for Names {
                     png: name.clone().into_bytes(),
                     screen: self.named(name),
                     print: s.printer_width.map(|w| PrintRaster::new(w, 8)),
+                    segments: None,
                 }
             })
             .collect()
