@@ -125,5 +125,10 @@ fn same_code_compares_other_codes_and_no_code_do_not() {
         serde_json::from_slice(&std::fs::read(sessions[0].path.join("report.json")).unwrap())
             .unwrap();
     assert_eq!(r.patient.as_deref(), Some("P-0042"));
-    assert!(r.physio.unwrap().movements.iter().all(|m| m.features.len() == 10));
+    assert!(r
+        .physio
+        .unwrap()
+        .movements
+        .iter()
+        .all(|m| m.features.len() == 10));
 }

@@ -125,6 +125,13 @@ fn two_exercises_are_two_movements() {
         .map(|m| (m.joint.name(), m.repetitions.len()))
         .collect();
     // A front-view squat changes no image-plane angle: the thighs tilt
-    // toward the camera (and the pelvis drops), and that is what counts it.
-    assert_eq!(found, [("shoulder", 3), ("upper_leg_tilt", 3)], "{phys:?}");
+    // toward the camera and the pelvis drops, and that is what counts it
+    // (the joint is chosen on changes scaled by each signal's noise; the
+    // pelvis height and the thigh tilt both see the squat).
+    assert_eq!(found.len(), 2, "{phys:?}");
+    assert_eq!(found[0], ("shoulder", 3), "{phys:?}");
+    assert!(
+        ["pelvis_height", "upper_leg_tilt"].contains(&found[1].0) && found[1].1 == 3,
+        "{phys:?}"
+    );
 }
