@@ -189,6 +189,7 @@ pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) ->
                     if !joint.is_angle() {
                         continue;
                     }
+                    #[allow(clippy::needless_range_loop)]
                     for k in 0..2 {
                         let Some(r) = rep.rom[j][k] else { continue };
                         let tk = if joint.is_paired() { map[k] } else { k };
@@ -208,7 +209,6 @@ pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) ->
         if best.is_none_or(|(_, b)| key < b) {
             best = Some((dom.unwrap_or(f64::NAN), key));
         }
-        let _ = dom;
     }
     let any = phys.movements.iter().any(|m| !m.repetitions.is_empty());
     Score {

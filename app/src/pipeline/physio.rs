@@ -755,6 +755,7 @@ fn group_segments(
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut sums: Vec<Features> = Vec::new();
     let mut pending: Vec<usize> = Vec::new();
+    #[allow(clippy::needless_range_loop)] // `i` names the sub-action in the groups too.
     for i in 0..segments.len() {
         if !moving(i) {
             pending.push(i);
