@@ -55,6 +55,31 @@
 //! left. Otherwise, and in side views, the sides are reported as "A" and
 //! "B": a guess would be worse than no name.
 
+//!
+//! # Grouping (what changed for the pipeline's tracks)
+//!
+//! Sub-actions are grouped by the cosine of their [`Features`] (≥
+//! [`PhysioParams::same_movement_permille`]), fragments without a
+//! repetition join a neighbour, and neighbours whose longer one's joint
+//! moves in the shorter are merged. Thresholds are scaled by each signal's
+//! noise (`noise_halves`); limb pairs are oriented alike before naming
+//! ([`orient_pairs`]: the association orders arms and legs independently,
+//! which made most front views "A/B"); image angles of a part shorter than
+//! 70 % of its length are not measured.
+//!
+//! # Measured through the pipeline (landmark detector)
+//!
+//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 1 --reps 2,3,5`
+//! (the calibration seed): exact counts 17/18 front-view clips (side bend
+//! ×5 missed), no wrong side name. Seed 2 (held out): arm raise 2–8 reps
+//! all exact, bicep curl ×2 exact. Per-repetition min/max error of the
+//! counted angle against the truth joints: 24–32° on arm raises and
+//! jumping jacks — the detector places elbows and wrists short of the
+//! truth with the arms overhead (150° true, about 125° tracked); the ≤ 5°
+//! target is not met. Real clips (`--real`): jumping_jacks_a 4 = 4 on its
+//! truth joints; taiji 7 vs 5; bicep_curl, dance, jhmdb differ (1 vs 1 on
+//! another joint, 0 vs 1, 0 vs 2).
+
 use super::parts::{FrameTrack, Part, PartSeg, Pt};
 use crate::summarize::Segment;
 
