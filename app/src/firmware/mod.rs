@@ -77,6 +77,7 @@
 
 pub mod archive;
 pub mod clock;
+pub mod compare;
 pub mod export;
 pub mod gesture;
 pub mod present;
@@ -193,6 +194,9 @@ pub struct CardOutput {
     pub png: Vec<u8>,
     /// The printer rendering, when the board has a printer.
     pub print: Option<PrintRaster>,
+    /// The sub-actions the card stands for (`None`: the card's own index;
+    /// empty for the session summary).
+    pub segments: Option<Vec<usize>>,
 }
 
 /// What the presenter is given to make the cards of one recording.
@@ -212,6 +216,9 @@ pub struct SessionView<'a> {
     pub display: Size,
     /// The printer's width in dots, if there is a printer.
     pub printer_width: Option<u32>,
+    /// The patient's newest earlier session with a matching movement
+    /// ([`compare::find_earlier`]), for the summary card's changes.
+    pub earlier: Option<&'a compare::EarlierSession>,
 }
 
 /// Turns states and recordings into screens: the depiction (§2.3) seen
@@ -322,6 +329,7 @@ where
     framing: Option<Advice>,
     next_framing_us: u64,
     leave: LeaveWatch,
+    patient: Option<String>,
 }
 
 impl<S, B, P, X, Q> Firmware<S, B, P, X, Q>
@@ -388,6 +396,7 @@ where
             framing: None,
             next_framing_us: 0,
             leave: LeaveWatch::new(OUT_OF_VIEW_FRAMES),
+            patient: None,
         };
         for name in &recovery.recovered {
             fw.log(format!(
@@ -727,9 +736,21 @@ where
                 budget_bytes: self.board.memory_budget_bytes,
             },
         );
-        let patient = self.card_watch.patient().map(|c| c.to_string());
-        let report = Report { patient, ..report };
+        // The card shown before this session, else the code set by hand.
+        let patient = self
+            .card_watch
+            .patient()
+            .map(|c| c.to_string())
+            .or_else(|| self.patient.clone());
+        let mut report = Report { patient, ..report };
         let time = self.platform.wall_time();
+        let earlier = summary
+            .physio
+            .as_ref()
+            .and_then(|p| compare::find_earlier(&self.archive, report.patient.as_deref(), p));
+        if let Some(e) = &earlier {
+            self.log(format!("compare: with session {}", e.number));
+        }
         let view = SessionView {
             recorder: &self.recorder,
             summary: &summary,
@@ -738,15 +759,15 @@ where
             patient: report.patient.as_deref(),
             display: self.display_size,
             printer_width: self.printer.as_ref().map(|p| p.width_dots()),
+            earlier: earlier.as_ref(),
         };
         let cards = self.presenter.cards(&view);
-        let mut report = report;
         report.cards = Some(
             cards
                 .iter()
                 .enumerate()
                 .map(|(i, c)| crate::report::CardJson {
-                    segments: vec![i],
+                    segments: c.segments.clone().unwrap_or_else(|| vec![i]),
                     file: c.file.clone(),
                     arrows: Vec::new(),
                     notes: Vec::new(),
@@ -965,6 +986,13 @@ where
         if !self.camera_down {
             self.show_status(&self.ready_status());
         }
+    }
+
+    /// Sets the patient code of the next sessions when no card is shown
+    /// (a card read by the camera comes first): for the simulator and
+    /// tests.
+    pub fn set_patient(&mut self, code: Option<String>) {
+        self.patient = code;
     }
 }
 
