@@ -20,10 +20,14 @@ pub enum BudgetError {
 }
 
 /// Fraction of the budget, in percent, held back for the whole-clip stages
-/// (association, trajectories, physio: a few hundred bytes a frame) and
-/// rendering (an 800×600 RGBA card and its PNG, a few MiB). Checked by
-/// measuring the heap peak of a full 60 s recording (README).
-pub const RESERVE_PERCENT: u64 = 20;
+/// (association, point trajectories, physio: a few hundred bytes a frame)
+/// and rendering (an 800×600 RGBA card and its PNG, a few MiB). Measured:
+/// a recording that filled the 32 MiB sim.toml budget (landmark network
+/// on its own thread, 1,769 frames at 30 fps, 320×240) peaked at
+/// 29,711,799 B, 2.9 MB above the recording's own state — 8.6 % of the
+/// budget; 15 % keeps 2.1 MB of margin above that (`kinogram-sim run` on a
+/// 60 s clip, `memory.peak_heap_bytes`; README).
+pub const RESERVE_PERCENT: u64 = 15;
 
 /// What a recording may hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
