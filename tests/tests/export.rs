@@ -530,8 +530,14 @@ fn the_firmware_prunes_at_start_up_and_exports_when_the_folder_appears() {
     )
     .unwrap();
     let log = &outcome.log;
+    // Retention runs first among the archive's events (the framing advice
+    // of the Ready screen may be logged before it).
+    let first = log
+        .iter()
+        .find(|l| l.starts_with("retention:") || l.starts_with("export:"))
+        .unwrap();
     assert!(
-        log[0].starts_with(
+        first.starts_with(
             "retention: deleted session-0001 (recorded 2026-11-03 09:30 UTC, 40 days old"
         ),
         "{log:?}"
