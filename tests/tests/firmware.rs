@@ -55,10 +55,13 @@ fn report_of(outcome: &Outcome, i: usize) -> Report {
 #[test]
 fn press_records_and_press_stops_then_cards_then_ready() {
     // Short presses count at their release (0.1 s after the press).
-    let (outcome, screens, out) = device(
+    let (outcome, mut screens, out) = device(
         scene(3),
         "press@0.5,press@4.5,press@6,press@7,press@8,press@9,press@10",
     );
+    // The Ready screen is posted again when its framing advice changes
+    // (the person comes into view); this test follows the states only.
+    screens.dedup_by(|a, b| a == "ready" && b == "ready");
     assert!(!outcome.sessions.is_empty(), "{:?}", outcome.log);
     let report = report_of(&outcome, 0);
     // 0.6 s to 4.6 s at 25 fps: 100 frames.
