@@ -26,6 +26,15 @@ pub trait ClipMotion {
     /// frame `t` has no foreground. `out` is the caller's buffer.
     fn g_plane(&self, t: usize, out: &mut [u16]);
 
+    /// [`Self::g_plane`] where only the pixels inside `roi` are read
+    /// afterwards: those must equal `g_plane`'s, the rest of `out` is
+    /// unspecified. Stores that rebuild `g` from a mask override it to do
+    /// only the work `roi` needs; the default writes the whole plane.
+    fn g_plane_within(&self, t: usize, roi: super::background::Roi, out: &mut [u16]) {
+        let _ = roi;
+        self.g_plane(t, out);
+    }
+
     /// Whether working pixel `(x, y)` of frame `t` is on the person.
     fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool;
 }
@@ -69,6 +78,14 @@ impl<M: ClipMotion + ?Sized> ClipMotion for ClipWindow<'_, M> {
     fn g_plane(&self, t: usize, out: &mut [u16]) {
         if t < self.len {
             self.clip.g_plane(self.start + t, out);
+        } else {
+            out.fill(super::background::G_EMPTY);
+        }
+    }
+
+    fn g_plane_within(&self, t: usize, roi: super::background::Roi, out: &mut [u16]) {
+        if t < self.len {
+            self.clip.g_plane_within(self.start + t, roi, out);
         } else {
             out.fill(super::background::G_EMPTY);
         }

@@ -23,7 +23,9 @@
 
 use std::cell::RefCell;
 
-use super::background::{g_from_half, BBox, ForegroundFrame, FrameStatus, G_EMPTY};
+use super::background::{
+    g_from_half, g_from_half_within, BBox, ForegroundFrame, FrameStatus, Roi, G_EMPTY,
+};
 use super::clip::ClipMotion;
 use super::flow::FlowField;
 use super::fx::Flow;
@@ -332,6 +334,26 @@ impl ClipMotion for FrameStore {
             *m = (packed[i / 8] >> (i % 8)) & 1;
         }
         g_from_half(hmask, w, h, self.layout.g_half_passes, hdist, htmp, out);
+    }
+
+    fn g_plane_within(&self, t: usize, roi: Roi, out: &mut [u16]) {
+        let (w, h) = (self.layout.width, self.layout.height);
+        let n = (w * h).min(out.len());
+        let Some(packed) = self.packed_mask(t) else {
+            out[..n].fill(G_EMPTY);
+            return;
+        };
+        if out.len() < w * h {
+            out[..n].fill(G_EMPTY);
+            return;
+        }
+        let mut s = self.scratch.borrow_mut();
+        let GScratch { hmask, hdist, htmp } = &mut *s;
+        for (i, m) in hmask.iter_mut().enumerate() {
+            *m = (packed[i / 8] >> (i % 8)) & 1;
+        }
+        let passes = self.layout.g_half_passes;
+        g_from_half_within(hmask, w, h, passes, roi, hdist, htmp, out);
     }
 
     fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool {

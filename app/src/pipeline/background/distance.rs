@@ -26,6 +26,12 @@ pub fn chamfer34(mask: &[u8], w: usize, h: usize, dist: &mut [u16]) {
     if !any || n == 0 {
         return;
     }
+    chamfer_passes(dist, w, h);
+}
+
+/// The two raster passes of [`chamfer34`] over `dist` (`w × h`, not
+/// empty), which holds 0 on the mask and [`G_EMPTY`] elsewhere.
+fn chamfer_passes(dist: &mut [u16], w: usize, h: usize) {
     // Forward: neighbours above and to the left.
     for x in 1..w {
         dist[x] = dist[x].min(dist[x - 1].saturating_add(3));
@@ -245,6 +251,103 @@ pub fn g_from_half(
     }
 }
 
+/// A rectangle of working pixels, `x0..x1` × `y0..y1` (half-open).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Roi {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+/// [`g_from_half`] where only the pixels of `g` inside `roi` are needed:
+/// they come out bit-identical to [`g_from_half`]'s, the rest of `g` is
+/// left unspecified. The work is done on the half-resolution box that
+/// holds the mask and `roi`, widened by the blur's reach: the chamfer
+/// transform is exact there (a shortest 3-4 path between two pixels stays
+/// in their bounding rectangle, and the box holds every mask pixel), and a
+/// pixel more than `2 · half_passes + 2` half pixels inside a box edge that
+/// is not a frame edge never sees that edge through the blur or the ×2
+/// enlargement. `hdist` and `htmp` are half-size scratch, as there.
+#[allow(clippy::too_many_arguments)]
+pub fn g_from_half_within(
+    hmask: &[u8],
+    w: usize,
+    h: usize,
+    half_passes: u32,
+    roi: Roi,
+    hdist: &mut [u16],
+    htmp: &mut [u16],
+    g: &mut [u16],
+) {
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    let (x1, y1) = (roi.x1.min(w), roi.y1.min(h));
+    if hw == 0 || hh == 0 || roi.x0 >= x1 || roi.y0 >= y1 {
+        return;
+    }
+    // The box: the mask's bounding box and the roi's half pixels, widened.
+    let (mut bx0, mut by0, mut bx1, mut by1) =
+        (roi.x0 / 2, roi.y0 / 2, x1.div_ceil(2), y1.div_ceil(2));
+    let mut any = false;
+    for (y, row) in hmask[..hw * hh].chunks_exact(hw).enumerate() {
+        let Some(first) = row.iter().position(|&m| m != 0) else {
+            continue;
+        };
+        let last = row.iter().rposition(|&m| m != 0).unwrap_or(first);
+        any = true;
+        bx0 = bx0.min(first);
+        bx1 = bx1.max(last + 1);
+        by0 = by0.min(y);
+        by1 = by1.max(y + 1);
+    }
+    if !any {
+        g[..w * h].fill(G_EMPTY);
+        return;
+    }
+    let reach = 2 * usize::try_from(half_passes).unwrap_or(usize::MAX / 4) + 2;
+    let (bx0, by0) = (bx0.saturating_sub(reach), by0.saturating_sub(reach));
+    let (bx1, by1) = ((bx1 + reach).min(hw), (by1 + reach).min(hh));
+    let (bw, bh) = (bx1 - bx0, by1 - by0);
+    // The box, compact in `hdist`: 0 on the mask, far elsewhere.
+    for (yy, y) in (by0..by1).enumerate() {
+        let (src, dst) = (
+            &hmask[y * hw + bx0..y * hw + bx1],
+            &mut hdist[yy * bw..(yy + 1) * bw],
+        );
+        for (d, &m) in dst.iter_mut().zip(src) {
+            *d = if m != 0 { 0 } else { G_EMPTY };
+        }
+    }
+    chamfer_passes(&mut hdist[..bw * bh], bw, bh);
+    for d in &mut hdist[..bw * bh] {
+        *d = d.saturating_mul(2);
+    }
+    binomial_blur(&mut hdist[..bw * bh], htmp, bw, bh, half_passes);
+    // The ×2 enlargement of [`g_from_half`], in frame half coordinates.
+    let side = |x: usize, n: usize| -> (usize, usize) {
+        let k = x / 2;
+        let other = if x.is_multiple_of(2) {
+            k.saturating_sub(1)
+        } else {
+            (k + 1).min(n - 1)
+        };
+        (k, other)
+    };
+    let at = |hx: usize, hy: usize| u32::from(hdist[(hy - by0) * bw + (hx - bx0)]);
+    for y in roi.y0..y1 {
+        let (ya, yb) = side(y, hh);
+        for x in roi.x0..x1 {
+            let (xa, xb) = side(x, hw);
+            let v = 9 * at(xa, ya) + 3 * at(xb, ya) + 3 * at(xa, yb) + at(xb, yb);
+            g[y * w + x] = u16::try_from((v + 8) >> 4).unwrap_or(u16::MAX);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -407,6 +510,41 @@ mod tests {
                 let want = line_f64(&src);
                 for i in 0..n {
                     prop_assert!((f64::from(out[3 * i]) - want[i]).abs() <= 1.0);
+                }
+            }
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn within_matches_the_whole_plane_inside_the_roi(
+                w in 4usize..48,
+                h in 4usize..40,
+                passes in 0u32..4,
+                blobs in proptest::collection::vec((0usize..48, 0usize..40, 1usize..6), 0..4),
+                r in (0usize..48, 0usize..40, 1usize..20, 1usize..20),
+            ) {
+                let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+                let mut hmask = vec![0u8; hw * hh];
+                for &(bx, by, s) in &blobs {
+                    for y in by.min(hh - 1)..(by + s).min(hh) {
+                        for x in bx.min(hw - 1)..(bx + s).min(hw) {
+                            hmask[y * hw + x] = 1;
+                        }
+                    }
+                }
+                let mut hdist = vec![0u16; hw * hh];
+                let mut htmp = vec![0u16; hw * hh];
+                let mut whole = vec![0u16; w * h];
+                super::super::g_from_half(&hmask, w, h, passes, &mut hdist, &mut htmp, &mut whole);
+                let roi = super::super::Roi { x0: r.0.min(w - 1), y0: r.1.min(h - 1), x1: r.0 + r.2, y1: r.1 + r.3 };
+                let mut part = vec![7u16; w * h];
+                super::super::g_from_half_within(&hmask, w, h, passes, roi, &mut hdist, &mut htmp, &mut part);
+                for y in roi.y0..roi.y1.min(h) {
+                    for x in roi.x0..roi.x1.min(w) {
+                        prop_assert_eq!(part[y * w + x], whole[y * w + x], "({}, {})", x, y);
+                    }
                 }
             }
         }

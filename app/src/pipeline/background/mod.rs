@@ -122,7 +122,9 @@
 mod distance;
 mod regularise;
 
-pub use distance::{binomial_blur, chamfer34, g_from_half, g_half, G_EMPTY};
+pub use distance::{
+    binomial_blur, chamfer34, g_from_half, g_from_half_within, g_half, Roi, G_EMPTY,
+};
 pub use regularise::{fill_holes, keep_components, morph, Component, Labeller};
 
 use super::follow::{FollowParams, Follower};

@@ -63,7 +63,10 @@ pub struct TrajParams {
     /// detection is carried by the flow.
     pub steps: usize,
     /// Block Gauss–Seidel sweeps of the energy refinement in
-    /// [`refine_parts`] (0: the DP trajectories as they are).
+    /// [`track_points`] (0: the DP trajectories as they are). Three by
+    /// default: on the refinement bench three sweeps already end below the
+    /// energy of 1000 gradient steps (see [`refine`]), and each further
+    /// sweep costs as much as the first.
     pub sweeps: usize,
     /// Weights of the refinement energy.
     pub energy: refine::RefineParams,
@@ -73,7 +76,7 @@ impl Default for TrajParams {
     fn default() -> Self {
         Self {
             steps: 3,
-            sweeps: 10,
+            sweeps: 3,
             energy: refine::RefineParams::default(),
         }
     }

@@ -57,6 +57,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::Trajectory;
+use crate::pipeline::background::Roi;
 use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::parts::Pt;
 
@@ -129,7 +130,28 @@ impl Refinement {
         let (w, h) = motion.size();
         let mut g = vec![0u16; w * h];
         for n in 0..frames {
-            motion.g_plane(n, &mut g);
+            // `g_gradient` reads the 4-neighbourhood of each point's pixel.
+            let mut roi = Roi {
+                x0: usize::MAX,
+                y0: usize::MAX,
+                x1: 0,
+                y1: 0,
+            };
+            for p in trajs
+                .iter()
+                .filter_map(|t| t.points.get(n).copied().flatten())
+            {
+                let px = |v: i32| usize::try_from((v + 8) >> 4).unwrap_or(0);
+                let (x, y) = (px(p.x), px(p.y));
+                roi.x0 = roi.x0.min(x.saturating_sub(1));
+                roi.y0 = roi.y0.min(y.saturating_sub(1));
+                roi.x1 = roi.x1.max(x + 2);
+                roi.y1 = roi.y1.max(y + 2);
+            }
+            if roi.x0 >= roi.x1 {
+                continue;
+            }
+            motion.g_plane_within(n, roi, &mut g);
             for (k, t) in trajs.iter().enumerate() {
                 let Some(p) = t.points.get(n).copied().flatten() else {
                     continue;
