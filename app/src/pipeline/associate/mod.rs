@@ -32,7 +32,7 @@
 //!   + Σ_m Σ_limbs  P_m(c_m, c_{m+1})                          first order + flow
 //!   + Σ_m Σ_limbs  A_m(c_{m−1}, c_m, c_{m+1})                 second order
 //!
-//! U_m(l, c)   = miss                                   if c is missing
+//! U_m(l, c)   = miss + w_present · score(hint_m(l))     if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //!               + w_hint · [side(c) is the other limb's side]
 //!               + w_side · min(lateral_m(l, c), cap)        (root limbs, no hint)
@@ -62,6 +62,21 @@
 //! position term of 10 px — so a network that flips sides for a few frames
 //! (a side view, a turn) is overruled by the smoothness terms, while over a
 //! clip it decides the index that the symmetric objective left to chance.
+//!
+//! A hint is also evidence that the limb is there. `hint_m(l)` is the
+//! best-scored candidate of frame `m` that the detector names for limb
+//! `l`'s side (none: the term is 0), and leaving `l` missing beside it
+//! costs `w_present · score` more. Without it the DP dropped a trained
+//! network's fast limbs: in a jumping jack the wrist moves 15–35 px per
+//! frame at 320×240 while the coarse flow sees 3–5 px of it, so the
+//! position, flow and speed terms of keeping a visibility-0.98 wrist
+//! summed to ≈ 36,000–60,000 per frame, above `miss`, and the lower arms
+//! went missing in 51 of 159 frames of jumping_jacks_a. `w_present` =
+//! `4 · N(cap)` (147,456), half the worst per-frame motion cost of a limb
+//! whose two ends both jump the full cap: ordinary fast motion is kept,
+//! a detection whose ends both land far off is still bridged. It was set
+//! from that bound, not by a sweep; the synthetic calibration clips carry
+//! no hints and are unchanged.
 //!
 //! Where the detector gives no hint, the geometry does, for the limbs that
 //! hang from the torso: `lateral_m(l, c)` is how far (Q4 px) the
@@ -200,6 +215,10 @@ pub struct AssocParams {
     /// lies on the other limb's side of the torso axis, for candidates
     /// without a side hint, up to [`AssocParams::norm_cap`].
     pub w_side: i32,
+    /// Extra cost of leaving a limb missing while the detector names a
+    /// candidate for its side (a hint), times that candidate's score
+    /// (cost units at score 1; 0 without hints).
+    pub w_present: i32,
 }
 
 impl Default for AssocParams {
@@ -218,6 +237,7 @@ impl Default for AssocParams {
             gap: 24000,
             w_hint: 1600,
             w_side: 12,
+            w_present: 4 * 16 * 48 * 48,
         }
     }
 }
@@ -239,6 +259,7 @@ impl AssocParams {
             gap: self.gap.clamp(0, 1 << 18),
             w_hint: self.w_hint.clamp(0, 1 << 18),
             w_side: self.w_side.clamp(0, 1 << 7),
+            w_present: self.w_present.clamp(0, 1 << 18),
         }
     }
 }
@@ -393,6 +414,15 @@ impl Associator {
             };
             d.u[0][0] = p.miss;
             d.u[1][0] = if t.is_paired() { p.miss } else { 0 };
+            if t.is_paired() {
+                for (limb, side) in [SideHint::Left, SideHint::Right].into_iter().enumerate() {
+                    let named = cands.iter().take(k).filter(|c| c.side == side);
+                    let s = named.map(|c| c.score).max().unwrap_or(0);
+                    let extra = (i64::from(p.w_present) * i64::from(s)) >> 15;
+                    let extra = i32::try_from(extra).unwrap_or(INF);
+                    d.u[limb][0] = p.miss.saturating_add(extra).min(INF);
+                }
+            }
             for (i, c) in cands.iter().take(k).enumerate() {
                 d.ends[i] = ends_of(c, m, motion);
                 let miss_score = i64::from(super::parts::SCORE_ONE.saturating_sub(c.score));
