@@ -548,8 +548,14 @@ pub fn depict_movements(
             if let Some(first) = name.get_mut(0..1) {
                 first.make_ascii_uppercase();
             }
+            // One repetition is a full cycle; a movement seen only going
+            // out (or back) has none, and "× 0" would read as nothing seen.
+            let title = match m.repetitions.len() {
+                0 => format!("{name} (no full repetition)"),
+                r => format!("{name} \u{d7} {r}"),
+            };
             c.header = input.header(
-                format!("{name} \u{d7} {}", m.repetitions.len()),
+                title,
                 (m.frames.start, m.frames.end),
             );
             c.notes.insert(
@@ -1286,6 +1292,32 @@ mod tests {
                 f
             })
             .collect()
+    }
+
+    #[test]
+    fn a_movement_without_a_full_cycle_says_so_instead_of_times_zero() {
+        use crate::pipeline::physio::{Joint, Movement, Physio, Sides};
+        let tracks = swing(50);
+        let segs = [Segment { start: 0, end: 50 }];
+        let movement = |reps| Movement {
+            joint: Joint::Elbow,
+            segments: vec![0],
+            frames: segs[0],
+            repetitions: reps,
+            rom: [[None; 2]; 10],
+            tempo_ms: 0,
+            peak_speed: 0,
+            features: [0; 10],
+        };
+        let physio = Physio {
+            movements: vec![movement(Vec::new())],
+            sides: Sides::Unknown,
+        };
+        let cards = depict_movements(&input(&segs, &tracks), &DepictParams::default(), &physio);
+        assert_eq!(cards.len(), 1);
+        let title = &cards[0].header.title;
+        assert!(title.ends_with("(no full repetition)"), "{title}");
+        assert!(!title.contains('\u{d7}'), "{title}");
     }
 
     #[test]

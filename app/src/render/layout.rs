@@ -1013,7 +1013,10 @@ fn summary(st: &Style, s: &SessionSummary, p: &mut Vec<Prim>) {
             let mut v = vec![
                 format!("{}", i + 1),
                 r.name.clone(),
-                format!("\u{d7} {}", r.repetitions),
+                match r.repetitions {
+                    0 => "no full rep".to_string(),
+                    n => format!("\u{d7} {n}"),
+                },
                 r.tempo.clone(),
             ];
             if compare {

@@ -49,7 +49,7 @@ pub mod refine;
 
 use super::clip::{ClipMotion, ClipWindow};
 use super::depict::PartPoints;
-use super::parts::{FrameTrack, Part, PartSeg, Pt};
+use super::parts::{FrameTrack, Part, PartSeg, Pt, COORD_ONE};
 
 /// Q12: `u = 1` (the distal end).
 pub const U_ONE: i32 = 1 << 12;
@@ -163,7 +163,11 @@ pub fn end_point_seeds() -> Vec<PointSeed> {
 
 /// Up to `count` points on the foreground of the first frame that has an
 /// associated torso, each hung on the nearest part of that frame; drawn by
-/// a SplitMix64 seeded with `seed` (at most `64 · count` draws).
+/// a SplitMix64 seeded with `seed` (at most `64 · count` draws). "On the
+/// person" is the foreground within a quarter of the torso's length of a
+/// part (about half a body's width): a mask that also holds a shadow, a
+/// moved chair or, under a panning camera, the wall would otherwise hang
+/// points on the nearest limb from far away.
 pub fn seed_points<M: ClipMotion + ?Sized>(
     tracks: &[FrameTrack],
     motion: &M,
@@ -187,6 +191,11 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
         return out;
     }
     let (wu, hu) = (u64::try_from(w).unwrap_or(1), u64::try_from(h).unwrap_or(1));
+    let reach2 = tracks[first][Part::Torso.index()].map_or(0, |(a, b)| {
+        let (dx, dy) = (i64::from(b.x - a.x), i64::from(b.y - a.y));
+        (dx * dx + dy * dy) / 16
+    });
+    let reach2 = reach2.max(i64::from(2 * COORD_ONE) * i64::from(2 * COORD_ONE));
     for _ in 0..count.saturating_mul(64) {
         if out.len() == count {
             break;
@@ -206,7 +215,8 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
                 let (a, b) = tracks[first][part.index()]?;
                 Some((seg_dist2(p, a, b), part, a, b))
             })
-            .min_by_key(|c| c.0);
+            .min_by_key(|c| c.0)
+            .filter(|c| c.0 <= reach2);
         if let Some((_, part, a, b)) = best {
             let (u, wv) = local(p, a, b);
             out.push(PointSeed { part, u, w: wv });
