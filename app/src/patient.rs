@@ -357,6 +357,12 @@ pub struct Attempt {
     pub grids: usize,
     /// Located symbols that failed to decode.
     pub failed: usize,
+    /// Finder triples shaped like a version-1 symbol.
+    pub triples: usize,
+    /// Triples whose grid was fitted and tried.
+    pub fits: usize,
+    /// Whether the grid fit (not the `rqrr` region) read the symbol.
+    pub by_grid: bool,
 }
 
 /// Rows skipped between scanned rows of the pre-check. A finder's 3-module
@@ -393,6 +399,8 @@ struct Hit {
 pub struct QrReader {
     prefix: Vec<u32>,
     hits: Vec<Hit>,
+    finders: [Finder; MAX_FINDERS],
+    cells: Vec<Cell>,
     unreadable_run: u32,
     last: Attempt,
 }
@@ -404,6 +412,8 @@ impl QrReader {
         Self {
             prefix: vec![0; width + 1],
             hits: Vec::with_capacity(MAX_HITS),
+            finders: [Finder::default(); MAX_FINDERS],
+            cells: v1_cells(),
             unreadable_run: 0,
             last: Attempt::default(),
         }
@@ -426,9 +436,25 @@ impl QrReader {
         }
         self.scan(plane);
         self.last.finder_hits = self.hits.len();
-        if self.hits.len() < MIN_HITS || !self.two_finders() {
+        let n = self.finders();
+        if self.hits.len() < MIN_HITS || !two_finders(&self.finders[..n]) {
             self.unreadable_run = 0;
             return Seen::None;
+        }
+        let mut triples = [[0usize; 3]; MAX_TRIPLES];
+        let nt = finder_triples(&self.finders[..n], &mut triples);
+        self.last.triples = nt;
+        for t in &triples[..nt] {
+            let [a, b, c] = t.map(|i| self.finders[i]);
+            self.last.fits += 1;
+            match catch_unwind(AssertUnwindSafe(|| read_grid(plane, &self.cells, a, b, c))) {
+                Ok(Some(seen)) => {
+                    self.unreadable_run = 0;
+                    self.last.by_grid = true;
+                    return seen;
+                }
+                Ok(None) | Err(_) => {}
+            }
         }
         let (roi, f) = self.region(plane);
         self.last.roi = Some(roi);
@@ -520,38 +546,44 @@ impl QrReader {
         }
     }
 
-    /// Whether the hits show at least two finder patterns: clusters of two
-    /// or more hits each (hits within half a pattern across and one pattern
-    /// down of the cluster's first), of sizes within a factor of two, 7 to
-    /// 40 modules apart. Stray 1:1:3:1:1 crossings in a room rarely repeat
-    /// in two such places; a card's three finders always do.
-    fn two_finders(&self) -> bool {
-        const MAX_CLUSTERS: usize = 16;
-        // (x, y, total, hits) of each cluster's first hit.
-        let mut clusters = [(0usize, 0usize, 0usize, 0u32); MAX_CLUSTERS];
+    /// Groups the hits into finder-pattern candidates (hits within half a
+    /// pattern across and one pattern down of a group's first hit, of like
+    /// size), keeps the groups of two or more hits in `self.finders` and
+    /// returns how many. A group's centre is the mean of its hits.
+    fn finders(&mut self) -> usize {
+        // (x, y, total) of each group's first hit, hits, sums of x, y, total.
+        let mut groups = [(0usize, 0usize, 0usize, 0usize, 0usize, 0usize, 0usize); MAX_FINDERS];
         let mut n = 0;
         for h in &self.hits {
-            let found = clusters[..n].iter_mut().find(|c| {
+            let found = groups[..n].iter_mut().find(|c| {
                 c.0.abs_diff(h.x) * 2 <= c.2 && c.1.abs_diff(h.y) <= c.2 && similar(c.2, h.total)
             });
             match found {
-                Some(c) => c.3 += 1,
-                None if n < MAX_CLUSTERS => {
-                    clusters[n] = (h.x, h.y, h.total, 1);
+                Some(c) => {
+                    c.3 += 1;
+                    c.4 += h.x;
+                    c.5 += h.y;
+                    c.6 += h.total;
+                }
+                None if n < MAX_FINDERS => {
+                    groups[n] = (h.x, h.y, h.total, 1, h.x, h.y, h.total);
                     n += 1;
                 }
                 None => {}
             }
         }
-        let real = &clusters[..n];
-        real.iter().enumerate().any(|(i, a)| {
-            real[i + 1..].iter().any(|b| {
-                let d2 = a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2);
-                let m = a.2.max(b.2);
-                // 7 modules = one pattern width `m`; 40 modules = 40/7 m.
-                a.3 >= 2 && b.3 >= 2 && similar(a.2, b.2) && d2 >= m * m && 49 * d2 <= 1600 * m * m
-            })
-        })
+        let mut k = 0;
+        for g in groups[..n].iter().filter(|g| g.3 >= 2) {
+            let count = g.3 as f32;
+            // Pixel `i` covers [i, i + 1): its centre is i + 0.5.
+            self.finders[k] = Finder {
+                x: g.4 as f32 / count + 0.5,
+                y: g.5 as f32 / count + 0.5,
+                size: g.6 as f32 / count,
+            };
+            k += 1;
+        }
+        k
     }
 
     /// The decoder's region and decimation factor from the hits.
@@ -584,6 +616,395 @@ impl QrReader {
 /// Whether two pattern widths are within a factor of two.
 fn similar(a: usize, b: usize) -> bool {
     a <= 2 * b && b <= 2 * a
+}
+
+/// Finder-pattern candidates kept per attempt.
+pub const MAX_FINDERS: usize = 16;
+/// Finder triples fitted per attempt (best-shaped first).
+pub const MAX_TRIPLES: usize = 4;
+
+/// A finder-pattern candidate: its centre, pixels (pixel `i` covers
+/// `[i, i + 1)`), and its width (7 modules), pixels.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Finder {
+    x: f32,
+    y: f32,
+    size: f32,
+}
+
+/// Whether the candidates show at least two finder patterns of sizes within
+/// a factor of two, 7 to 40 modules apart. Stray 1:1:3:1:1 crossings in a
+/// room rarely repeat in two such places; a card's three finders always do.
+fn two_finders(f: &[Finder]) -> bool {
+    f.iter().enumerate().any(|(i, a)| {
+        f[i + 1..].iter().any(|b| {
+            let d2 = (a.x - b.x).powi(2) + (a.y - b.y).powi(2);
+            let m = a.size.max(b.size);
+            // 7 modules = one pattern width `m`; 40 modules = 40/7 m.
+            a.size <= 2.0 * b.size
+                && b.size <= 2.0 * a.size
+                && d2 >= m * m
+                && 49.0 * d2 <= 1600.0 * m * m
+        })
+    })
+}
+
+/// The triples of candidates shaped like a version-1 symbol's finders: a
+/// corner `A` and two neighbours `B` (along the symbol's rows) and `C`
+/// (down its columns), 14 modules from `A` each, about square (perspective
+/// and pixel noise allowed), ordered so that `A → B → C` turns clockwise on
+/// screen (the symbol is not mirrored). Best-shaped first; returns how many.
+fn finder_triples(f: &[Finder], out: &mut [[usize; 3]; MAX_TRIPLES]) -> usize {
+    let mut best = [(f32::MAX, [0usize; 3]); MAX_TRIPLES];
+    let d = |a: &Finder, b: &Finder| ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+    for i in 0..f.len() {
+        for j in i + 1..f.len() {
+            for k in j + 1..f.len() {
+                let (dij, dik, djk) = (d(&f[i], &f[j]), d(&f[i], &f[k]), d(&f[j], &f[k]));
+                // The corner is opposite the longest side.
+                let (a, mut b, mut c, hyp) = if djk >= dij && djk >= dik {
+                    (i, j, k, djk)
+                } else if dik >= dij {
+                    (j, i, k, dik)
+                } else {
+                    (k, i, j, dij)
+                };
+                let (ab, ac) = (d(&f[a], &f[b]), d(&f[a], &f[c]));
+                let sizes = [f[i].size, f[j].size, f[k].size];
+                let (lo, hi) = sizes
+                    .iter()
+                    .fold((f32::MAX, 0f32), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+                let module = sizes.iter().sum::<f32>() / 21.0;
+                let legs = (ab + ac) / 28.0;
+                let square = (hyp * hyp - ab * ab - ac * ac).abs() / (ab * ab + ac * ac);
+                if hi > 2.0 * lo
+                    || ab.max(ac) > 1.6 * ab.min(ac)
+                    || square > 0.45
+                    || legs > 1.7 * module
+                    || legs * 1.7 < module
+                {
+                    continue;
+                }
+                let cross =
+                    (f[b].x - f[a].x) * (f[c].y - f[a].y) - (f[b].y - f[a].y) * (f[c].x - f[a].x);
+                if cross < 0.0 {
+                    std::mem::swap(&mut b, &mut c);
+                }
+                let cost = square + (ab / ac).ln().abs() + (legs / module).ln().abs();
+                if let Some(slot) = best.iter().position(|x| cost < x.0) {
+                    best[slot..].rotate_right(1);
+                    best[slot] = (cost, [a, b, c]);
+                }
+            }
+        }
+    }
+    let mut n = 0;
+    for (cost, t) in best {
+        if cost < f32::MAX {
+            out[n] = t;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// What a module of a version-1 symbol is known to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Known {
+    Dark,
+    Light,
+    /// Data, error correction or format information.
+    Unknown,
+}
+
+/// A module (or a quiet-zone cell just outside the symbol) at column `x`,
+/// row `y`.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    x: i8,
+    y: i8,
+    known: Known,
+}
+
+/// Modules across a version-1 symbol, as an index.
+const N: usize = 21;
+
+/// The cells the grid fit scores: every module of a version-1 symbol
+/// (finders, separators, timing patterns and the dark module known, the
+/// rest unknown) and the quiet zone's first ring, light.
+fn v1_cells() -> Vec<Cell> {
+    let n = N as i8;
+    let mut cells = Vec::with_capacity((N + 2) * (N + 2));
+    for y in -1..=n {
+        for x in -1..=n {
+            let known = if x < 0 || y < 0 || x >= n || y >= n {
+                Known::Light
+            } else {
+                v1_module(x, y)
+            };
+            cells.push(Cell { x, y, known });
+        }
+    }
+    cells
+}
+
+/// The function pattern at module `(x, y)` of a version-1 symbol.
+fn v1_module(x: i8, y: i8) -> Known {
+    let finder = |fx: i8, fy: i8| -> Option<Known> {
+        let (dx, dy) = (x - fx, y - fy);
+        if (-1..=7).contains(&dx) && (-1..=7).contains(&dy) {
+            if dx < 0 || dy < 0 || dx > 6 || dy > 6 {
+                return Some(Known::Light);
+            }
+            let ring = dx.min(dy).min(6 - dx).min(6 - dy);
+            return Some(if ring == 1 { Known::Light } else { Known::Dark });
+        }
+        None
+    };
+    if let Some(k) = finder(0, 0).or(finder(14, 0)).or(finder(0, 14)) {
+        return k;
+    }
+    if y == 6 && (8..=12).contains(&x) || x == 6 && (8..=12).contains(&y) {
+        return if (x + y) % 2 == 0 {
+            Known::Dark
+        } else {
+            Known::Light
+        };
+    }
+    if (x, y) == (8, 13) {
+        return Known::Dark;
+    }
+    Known::Unknown
+}
+
+/// A plane projective map from module coordinates (`0..21` across the
+/// symbol) to pixels, from the pixels of the symbol's corners: module
+/// points (0, 0), (21, 0), (21, 21) and (0, 21).
+#[derive(Debug, Clone, Copy)]
+struct Homography([f32; 8]);
+
+impl Homography {
+    /// Heckbert's square-to-quad map, scaled to the 21-module square; `None`
+    /// for a degenerate quad.
+    fn from_corners(c: &[[f32; 2]; 4]) -> Option<Self> {
+        let [p0, p1, p2, p3] = *c;
+        let (dx1, dx2, dx3) = (p1[0] - p2[0], p3[0] - p2[0], p0[0] - p1[0] + p2[0] - p3[0]);
+        let (dy1, dy2, dy3) = (p1[1] - p2[1], p3[1] - p2[1], p0[1] - p1[1] + p2[1] - p3[1]);
+        let den = dx1 * dy2 - dx2 * dy1;
+        if den.abs() < 1e-6 {
+            return None;
+        }
+        let g = (dx3 * dy2 - dx2 * dy3) / den;
+        let h = (dx1 * dy3 - dx3 * dy1) / den;
+        let s = 1.0 / N as f32;
+        Some(Self([
+            (p1[0] - p0[0] + g * p1[0]) * s,
+            (p3[0] - p0[0] + h * p3[0]) * s,
+            p0[0],
+            (p1[1] - p0[1] + g * p1[1]) * s,
+            (p3[1] - p0[1] + h * p3[1]) * s,
+            p0[1],
+            g * s,
+            h * s,
+        ]))
+    }
+
+    /// Module point `(u, v)` to pixels.
+    fn map(&self, u: f32, v: f32) -> [f32; 2] {
+        let [a, b, c, d, e, f, g, h] = self.0;
+        let w = g * u + h * v + 1.0;
+        [(a * u + b * v + c) / w, (d * u + e * v + f) / w]
+    }
+}
+
+/// Bilinear luma at pixel point `q` (pixel `i` covers `[i, i + 1)`), clamped
+/// to the plane.
+fn bilinear(p: &LumaPlane<'_>, q: [f32; 2]) -> f32 {
+    let fx = (q[0] - 0.5).clamp(0.0, (p.width - 1) as f32);
+    let fy = (q[1] - 0.5).clamp(0.0, (p.height - 1) as f32);
+    let (x0, y0) = (fx as usize, fy as usize);
+    let (x1, y1) = ((x0 + 1).min(p.width - 1), (y0 + 1).min(p.height - 1));
+    let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+    let top = f32::from(p.at(x0, y0)) * (1.0 - ax) + f32::from(p.at(x1, y0)) * ax;
+    let bottom = f32::from(p.at(x0, y1)) * (1.0 - ax) + f32::from(p.at(x1, y1)) * ax;
+    top * (1.0 - ay) + bottom * ay
+}
+
+/// The luma of cell `(x, y)` under `h`: its centre, or for modules of 3
+/// pixels or more the mean of five points ±0.2 module around it.
+fn cell_luma(p: &LumaPlane<'_>, h: &Homography, x: i8, y: i8, wide: bool) -> f32 {
+    point_luma(p, h, f32::from(x) + 0.5, f32::from(y) + 0.5, wide)
+}
+
+/// The luma at module point `(u, v)` under `h`, as [`cell_luma`].
+fn point_luma(p: &LumaPlane<'_>, h: &Homography, u: f32, v: f32, wide: bool) -> f32 {
+    let c = bilinear(p, h.map(u, v));
+    if !wide {
+        return c;
+    }
+    let mut s = c;
+    for (du, dv) in [(-0.2, -0.2), (0.2, -0.2), (-0.2, 0.2), (0.2, 0.2)] {
+        s += bilinear(p, h.map(u + du, v + dv));
+    }
+    s / 5.0
+}
+
+/// How well `h` lays the version-1 grid on the plane: known cells on the
+/// right side of `mid`, unknown ones far from it (modules sampled at their
+/// centres are the most contrasted).
+fn grid_score(p: &LumaPlane<'_>, cells: &[Cell], h: &Homography, mid: f32, wide: bool) -> f32 {
+    cells
+        .iter()
+        .map(|c| {
+            let v = cell_luma(p, h, c.x, c.y, wide) - mid;
+            match c.known {
+                Known::Dark => -v,
+                Known::Light => v,
+                Known::Unknown => v.abs(),
+            }
+        })
+        .sum()
+}
+
+/// The mean luma of the known dark and the known light cells under `h`.
+fn dark_light(p: &LumaPlane<'_>, cells: &[Cell], h: &Homography, wide: bool) -> (f32, f32) {
+    let (mut d, mut nd, mut l, mut nl) = (0f32, 0f32, 0f32, 0f32);
+    for c in cells {
+        match c.known {
+            Known::Dark => {
+                d += cell_luma(p, h, c.x, c.y, wide);
+                nd += 1.0;
+            }
+            Known::Light => {
+                l += cell_luma(p, h, c.x, c.y, wide);
+                nl += 1.0;
+            }
+            Known::Unknown => {}
+        }
+    }
+    (d / nd.max(1.0), l / nl.max(1.0))
+}
+
+/// Fits the version-1 grid to the finder triple `a`, `b`, `c` (see
+/// [`finder_triples`]) and decodes it: `None` when it does not decode as a
+/// version-1 symbol, else a patient code or `Foreign` (another text).
+///
+/// The fit starts from the affine map that puts the finders' centres at
+/// modules (3.5, 3.5), (17.5, 3.5) and (3.5, 17.5), then moves the four
+/// corners of the symbol (and the whole grid) by halving steps from half a
+/// module while [`grid_score`] improves: a full perspective map, pulled
+/// into place by the finders, separators, timing patterns, the quiet zone
+/// and the contrast of the data modules. Each module's luma is then cut at
+/// a threshold; several thresholds and grid shifts of a fifth of a module
+/// are tried until one decodes (the QR's error correction and the code's
+/// check symbol make a wrong read all but impossible, see the module doc).
+fn read_grid(p: &LumaPlane<'_>, cells: &[Cell], a: Finder, b: Finder, c: Finder) -> Option<Seen> {
+    let aff = |u: f32, v: f32| -> [f32; 2] {
+        let (s, t) = ((u - 3.5) / 14.0, (v - 3.5) / 14.0);
+        [
+            a.x + s * (b.x - a.x) + t * (c.x - a.x),
+            a.y + s * (b.y - a.y) + t * (c.y - a.y),
+        ]
+    };
+    let n = N as f32;
+    let mut corners = [aff(0.0, 0.0), aff(n, 0.0), aff(n, n), aff(0.0, n)];
+    let module = (a.size + b.size + c.size) / 21.0;
+    let wide = module >= 3.0;
+    let h0 = Homography::from_corners(&corners)?;
+    let (dark, light) = dark_light(p, cells, &h0, wide);
+    if light - dark < 16.0 {
+        return None;
+    }
+    let mut mid = 0.5 * (dark + light);
+    let score = |corners: &[[f32; 2]; 4], mid: f32| -> f32 {
+        Homography::from_corners(corners).map_or(f32::MIN, |h| grid_score(p, cells, &h, mid, wide))
+    };
+    // A coarse search over shifts of the whole grid, then corner moves.
+    let mut best = score(&corners, mid);
+    let start = corners;
+    for dy in -2..=2i8 {
+        for dx in -2..=2i8 {
+            let (sx, sy) = (f32::from(dx) * 0.25 * module, f32::from(dy) * 0.25 * module);
+            let moved = start.map(|q| [q[0] + sx, q[1] + sy]);
+            let s = score(&moved, mid);
+            if s > best {
+                best = s;
+                corners = moved;
+            }
+        }
+    }
+    let mut step = 0.5 * module;
+    let mut passes = 0;
+    while step >= 0.04 * module && passes < 40 {
+        passes += 1;
+        let mut improved = false;
+        // Ten moves: each corner's x and y, and the whole grid's.
+        for k in 0..10 {
+            for sign in [-1.0f32, 1.0] {
+                let mut moved = corners;
+                if k < 8 {
+                    moved[k / 2][k % 2] += sign * step;
+                } else {
+                    for q in &mut moved {
+                        q[k % 2] += sign * step;
+                    }
+                }
+                let s = score(&moved, mid);
+                if s > best {
+                    best = s;
+                    corners = moved;
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
+    let h = Homography::from_corners(&corners)?;
+    let (dark, light) = dark_light(p, cells, &h, wide);
+    mid = 0.5 * (dark + light);
+    // Tries: the fitted grid, then shifted by a fifth of a module.
+    let shifts = [(0.0, 0.0), (0.2, 0.0), (-0.2, 0.0), (0.0, 0.2), (0.0, -0.2)];
+    let mut luma = [0f32; N * N];
+    for (su, sv) in shifts {
+        for y in 0..N {
+            for x in 0..N {
+                let (u, v) = (x as f32 + 0.5 + su, y as f32 + 0.5 + sv);
+                luma[y * N + x] = point_luma(p, &h, u, v, wide);
+            }
+        }
+        // Thresholds: the fitted mid level, and the local mean of 5 × 5
+        // modules pulled halfway to it (uneven light, blur of lone modules).
+        for local in [false, true] {
+            let grid = rqrr::SimpleGrid::from_func(N, |x, y| {
+                let t = if local {
+                    let (x0, x1) = (x.saturating_sub(2), (x + 3).min(N));
+                    let (y0, y1) = (y.saturating_sub(2), (y + 3).min(N));
+                    let mut s = 0.0;
+                    for yy in y0..y1 {
+                        for xx in x0..x1 {
+                            s += luma[yy * N + xx];
+                        }
+                    }
+                    0.5 * (mid + s / ((x1 - x0) * (y1 - y0)) as f32)
+                } else {
+                    mid
+                };
+                luma[y * N + x] < t
+            });
+            if let Ok((meta, text)) = rqrr::Grid::new(grid).decode() {
+                if meta.version.0 != 1 {
+                    continue;
+                }
+                return Some(match PatientCode::parse(&text) {
+                    Ok(code) => Seen::Code(code),
+                    Err(_) => Seen::Foreign,
+                });
+            }
+        }
+    }
+    None
 }
 
 /// Dark against the local mean: below 7/8 of it.
