@@ -363,16 +363,19 @@ pub struct Attempt {
     pub fits: usize,
     /// Whether the grid fit (not the `rqrr` region) read the symbol.
     pub by_grid: bool,
+    /// The last fitted grid: the pixels of the symbol's corners (modules
+    /// (0, 0), (21, 0), (21, 21), (0, 21)), in 1/16 pixel.
+    pub grid: Option<[[i32; 2]; 4]>,
 }
 
 /// Rows skipped between scanned rows of the pre-check. A finder's 3-module
 /// core is ≥ 6 pixels tall at the 2 pixels a module a read needs, so it is
 /// crossed at least 3 times.
-pub const SCAN_STEP: usize = 2;
+pub const SCAN_STEP: usize = 1;
 /// Confirmed pre-check hits below which no decode is tried.
 pub const MIN_HITS: usize = 3;
 /// Hits kept per attempt (more are ignored; the region is already large).
-pub const MAX_HITS: usize = 256;
+pub const MAX_HITS: usize = 1024;
 /// Modules added around the hits' bounding box: from one finder's centre
 /// the far corner of the symbol is 17.5 modules away, plus the quiet zone
 /// and some rotation.
@@ -380,6 +383,9 @@ pub const ROI_MARGIN_MODULES: usize = 22;
 /// Decimation keeps at least this many pixels a module; smaller modules
 /// are upsampled twice instead (see the module doc).
 pub const DECIMATED_MODULE_PX: usize = 6;
+/// Modules of fewer pixels are left to the grid fit alone (see
+/// [`QrReader::read`]).
+pub const REGION_MIN_MODULE_PX: usize = 4;
 /// Largest decimation factor.
 pub const MAX_DECIMATION: usize = 4;
 /// Attempts in a row that find a symbol they cannot decode before it is
@@ -444,10 +450,16 @@ impl QrReader {
         let mut triples = [[0usize; 3]; MAX_TRIPLES];
         let nt = finder_triples(&self.finders[..n], &mut triples);
         self.last.triples = nt;
+
         for t in &triples[..nt] {
-            let [a, b, c] = t.map(|i| self.finders[i]);
+            let abc = t.map(|i| self.finders[i]);
             self.last.fits += 1;
-            match catch_unwind(AssertUnwindSafe(|| read_grid(plane, &self.cells, a, b, c))) {
+            let mut fitted = [[0f32; 2]; 4];
+            let got = catch_unwind(AssertUnwindSafe(|| {
+                read_grid(plane, &self.cells, abc, &mut fitted)
+            }));
+            self.last.grid = Some(fitted.map(|q| q.map(|v| (v * 16.0) as i32)));
+            match got {
                 Ok(Some(seen)) => {
                     self.unreadable_run = 0;
                     self.last.by_grid = true;
@@ -455,6 +467,14 @@ impl QrReader {
                 }
                 Ok(None) | Err(_) => {}
             }
+        }
+        // The region decoder reads only modules of 4 pixels or more (its
+        // finder and grid search lose smaller ones): smaller candidates
+        // (a far card, or stray patterns in the room) end here.
+        self.hits.sort_unstable_by_key(|h| h.total);
+        if self.hits[self.hits.len() / 2].total < 7 * REGION_MIN_MODULE_PX {
+            self.unreadable_run = 0;
+            return Seen::None;
         }
         let (roi, f) = self.region(plane);
         self.last.roi = Some(roi);
@@ -519,7 +539,13 @@ impl QrReader {
                 let n = u32::try_from(hi - lo).unwrap_or(u32::MAX);
                 (prefix[hi] - prefix[lo]) / n.max(1)
             };
-            let dark = |x: usize| is_dark(row[x], mean_at(x));
+            // `is_dark(row[x], mean)` without the division: v < 7/8 · sum / n.
+            let dark = |x: usize| {
+                let lo = x.saturating_sub(r);
+                let hi = (x + r + 1).min(w);
+                let n = u32::try_from(hi - lo).unwrap_or(u32::MAX);
+                u32::from(row[x]) * 8 * n < (prefix[hi] - prefix[lo]) * 7
+            };
             let mut runs = [0usize; 5];
             let mut n_runs = 0usize;
             let mut cur = dark(0);
@@ -546,17 +572,21 @@ impl QrReader {
         }
     }
 
-    /// Groups the hits into finder-pattern candidates (hits within half a
-    /// pattern across and one pattern down of a group's first hit, of like
-    /// size), keeps the groups of two or more hits in `self.finders` and
+    /// Groups the hits into finder-pattern candidates (hits within a quarter
+    /// of a pattern across and half a pattern down of a group's first hit,
+    /// of like size), keeps the groups of two or more hits in `self.finders` and
     /// returns how many. A group's centre is the mean of its hits.
     fn finders(&mut self) -> usize {
         // (x, y, total) of each group's first hit, hits, sums of x, y, total.
         let mut groups = [(0usize, 0usize, 0usize, 0usize, 0usize, 0usize, 0usize); MAX_FINDERS];
         let mut n = 0;
         for h in &self.hits {
+            // A finder's hits cross its 3-module core: within 3/7 of the
+            // pattern's width of the first, down and across.
             let found = groups[..n].iter_mut().find(|c| {
-                c.0.abs_diff(h.x) * 2 <= c.2 && c.1.abs_diff(h.y) <= c.2 && similar(c.2, h.total)
+                c.0.abs_diff(h.x) * 4 <= c.2
+                    && c.1.abs_diff(h.y) * 2 <= c.2
+                    && similar(c.2, h.total)
             });
             match found {
                 Some(c) => {
@@ -619,7 +649,7 @@ fn similar(a: usize, b: usize) -> bool {
 }
 
 /// Finder-pattern candidates kept per attempt.
-pub const MAX_FINDERS: usize = 16;
+pub const MAX_FINDERS: usize = 48;
 /// Finder triples fitted per attempt (best-shaped first).
 pub const MAX_TRIPLES: usize = 4;
 
@@ -898,7 +928,12 @@ fn dark_light(p: &LumaPlane<'_>, cells: &[Cell], h: &Homography, wide: bool) -> 
 /// a threshold; several thresholds and grid shifts of a fifth of a module
 /// are tried until one decodes (the QR's error correction and the code's
 /// check symbol make a wrong read all but impossible, see the module doc).
-fn read_grid(p: &LumaPlane<'_>, cells: &[Cell], a: Finder, b: Finder, c: Finder) -> Option<Seen> {
+fn read_grid(
+    p: &LumaPlane<'_>,
+    cells: &[Cell],
+    [a, b, c]: [Finder; 3],
+    fitted: &mut [[f32; 2]; 4],
+) -> Option<Seen> {
     let aff = |u: f32, v: f32| -> [f32; 2] {
         let (s, t) = ((u - 3.5) / 14.0, (v - 3.5) / 14.0);
         [
@@ -917,7 +952,7 @@ fn read_grid(p: &LumaPlane<'_>, cells: &[Cell], a: Finder, b: Finder, c: Finder)
     }
     let mut mid = 0.5 * (dark + light);
     let score = |corners: &[[f32; 2]; 4], mid: f32| -> f32 {
-        Homography::from_corners(corners).map_or(f32::MIN, |h| grid_score(p, cells, &h, mid, wide))
+        Homography::from_corners(corners).map_or(f32::MIN, |h| grid_score(p, cells, &h, mid, false))
     };
     // A coarse search over shifts of the whole grid, then corner moves.
     let mut best = score(&corners, mid);
@@ -961,6 +996,7 @@ fn read_grid(p: &LumaPlane<'_>, cells: &[Cell], a: Finder, b: Finder, c: Finder)
             step *= 0.5;
         }
     }
+    *fitted = corners;
     let h = Homography::from_corners(&corners)?;
     let (dark, light) = dark_light(p, cells, &h, wide);
     mid = 0.5 * (dark + light);

@@ -213,8 +213,9 @@ impl PatientCard {
     }
 
     /// Draws the card at `pose` into `buf` (RGB and luma, or luma alone for
-    /// a grey frame), then adds noise of `sigma` grey levels to the pixels
-    /// it covers, from `seed`.
+    /// a grey frame): composites it, blurs the card's region with the
+    /// camera's [`LENS_PSF_SIGMA_PX`] point spread, then adds noise of
+    /// `sigma` grey levels to the pixels the card covers, from `seed`.
     pub fn draw(&self, pose: &CardPose, buf: &mut FrameBuf, sigma: f64, seed: u64) {
         let (w, h) = (buf.width() as usize, buf.height() as usize);
         let (hw, hh) = (CARD_W_MM / 2.0, CARD_H_MM / 2.0);
@@ -226,12 +227,21 @@ impl PatientCard {
             x1 = x1.max(c[0]);
             y1 = y1.max(c[1]);
         }
+        // The card's bounding box, grown by the blur kernel's reach.
+        let r = PSF_RADIUS as f64;
         let clamp = |v: f64, hi: usize| (v.max(0.0) as usize).min(hi);
-        let (x0, y0) = (clamp(x0.floor(), w), clamp(y0.floor(), h));
-        let (x1, y1) = (clamp(x1.ceil() + 1.0, w), clamp(y1.ceil() + 1.0, h));
+        let (x0, y0) = (clamp(x0.floor() - r, w), clamp(y0.floor() - r, h));
+        let (x1, y1) = (clamp(x1.ceil() + 1.0 + r, w), clamp(y1.ceil() + 1.0 + r, h));
+        if x0 >= x1 || y0 >= y1 {
+            return;
+        }
+        let (bw, bh) = (x1 - x0, y1 - y0);
         let (a, p) = pose.matrix();
         let rgb = buf.has_rgb();
-        let mut rng = Rng(seed ^ 0x5152_4341_5244);
+        let channels = if rgb { 3 } else { 1 };
+        // The sharp composite (card over the frame), then the blurred one.
+        let mut sharp = vec![0f64; bw * bh * channels];
+        let mut covered = vec![false; bw * bh];
         for y in y0..y1 {
             for x in x0..x1 {
                 let mut cover = 0usize;
@@ -252,32 +262,87 @@ impl PatientCard {
                         }
                     }
                 }
-                if cover == 0 {
-                    continue;
-                }
-                let n = (SUB * SUB) as f64;
-                let k = cover as f64 / n;
-                let r = refl / cover as f64;
                 let i = y * w + x;
+                let j = (y - y0) * bw + (x - x0);
+                covered[j] = cover > 0;
+                let k = cover as f64 / (SUB * SUB) as f64;
+                let r = if cover > 0 { refl / cover as f64 } else { 0.0 };
+                for c in 0..channels {
+                    let (ink, paper, old) = if rgb {
+                        (INK[c], PAPER[c], f64::from(buf.rgb[3 * i + c]))
+                    } else {
+                        (INK[1], PAPER[1], f64::from(buf.luma[i]))
+                    };
+                    let card = ink + r * (paper - ink);
+                    sharp[j * channels + c] = k * card + (1.0 - k) * old;
+                }
+            }
+        }
+        let blurred = blur(&sharp, bw, bh, channels);
+        let mut rng = Rng(seed ^ 0x5152_4341_5244);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * w + x;
+                let j = (y - y0) * bw + (x - x0);
+                // Noise where the card is; the frame's own pixels keep theirs.
+                let noise = if covered[j] { sigma } else { 0.0 };
                 if rgb {
                     let mut px = [0u8; 3];
                     for (c, v) in px.iter_mut().enumerate() {
-                        let card = INK[c] + r * (PAPER[c] - INK[c]);
-                        let old = f64::from(buf.rgb[3 * i + c]);
-                        let mixed = k * card + (1.0 - k) * old + sigma * rng.normal();
-                        *v = (mixed + 0.5).clamp(0.0, 255.0) as u8;
+                        let value = blurred[j * 3 + c] + noise * rng.normal();
+                        *v = (value + 0.5).clamp(0.0, 255.0) as u8;
                     }
                     buf.rgb[3 * i..3 * i + 3].copy_from_slice(&px);
                     buf.luma[i] = luma_of(px[0], px[1], px[2]);
                 } else {
-                    let card = INK[1] + r * (PAPER[1] - INK[1]);
-                    let old = f64::from(buf.luma[i]);
-                    let mixed = k * card + (1.0 - k) * old + sigma * rng.normal();
-                    buf.luma[i] = (mixed + 0.5).clamp(0.0, 255.0) as u8;
+                    let value = blurred[j] + noise * rng.normal();
+                    buf.luma[i] = (value + 0.5).clamp(0.0, 255.0) as u8;
                 }
             }
         }
     }
+}
+
+/// The camera's point spread on top of the pixel's own area, pixels (σ of
+/// a Gaussian): lens, sensor cross-talk and demosaicing. With the pixel box
+/// the contrast left at the Nyquist frequency is 0.64 · e^(−2π²σ²/4) ≈ 0.19,
+/// about what a webcam-class camera keeps (see the module doc).
+pub const LENS_PSF_SIGMA_PX: f64 = 0.5;
+/// Reach of the blur kernel, pixels (4σ).
+const PSF_RADIUS: usize = 2;
+
+/// `img` (`w × h`, `channels` interleaved) blurred by a separable Gaussian
+/// of σ = [`LENS_PSF_SIGMA_PX`], edges clamped.
+fn blur(img: &[f64], w: usize, h: usize, channels: usize) -> Vec<f64> {
+    let mut k = [0f64; 2 * PSF_RADIUS + 1];
+    for (i, v) in k.iter_mut().enumerate() {
+        let d = i as f64 - PSF_RADIUS as f64;
+        *v = (-d * d / (2.0 * LENS_PSF_SIGMA_PX * LENS_PSF_SIGMA_PX)).exp();
+    }
+    let sum: f64 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= sum);
+    let pass = |src: &[f64], horizontal: bool| -> Vec<f64> {
+        let mut out = vec![0f64; src.len()];
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..channels {
+                    let mut acc = 0.0;
+                    for (t, kv) in k.iter().enumerate() {
+                        let off = t as isize - PSF_RADIUS as isize;
+                        let (sx, sy) = if horizontal {
+                            ((x as isize + off).clamp(0, w as isize - 1) as usize, y)
+                        } else {
+                            (x, (y as isize + off).clamp(0, h as isize - 1) as usize)
+                        };
+                        acc += kv * src[(sy * w + sx) * channels + c];
+                    }
+                    out[(y * w + x) * channels + c] = acc;
+                }
+            }
+        }
+        out
+    };
+    pass(&pass(img, true), false)
 }
 
 /// SplitMix64 with the synthesiser's approximate normal (Irwin–Hall of

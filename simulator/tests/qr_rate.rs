@@ -63,7 +63,7 @@ fn decode_rate_per_distance_and_resolution() {
     let trials = env("QR_TRIALS", 200);
     let seed = env("QR_SEED", 1);
     println!("QR decode rate, {trials} trials a cell, seeds from {seed}");
-    println!("camera     distance  px/module  read   misread  ms/attempt");
+    println!("camera     distance  px/module  read   misread  ms/attempt  (diagnostics)");
     for (w, h) in [(320u32, 240u32), (640, 480), (1280, 720)] {
         let rooms = rooms(w, h, seed);
         let mut reader = QrReader::new(w as usize);
@@ -80,7 +80,7 @@ fn decode_rate_per_distance_and_resolution() {
             rooms.len()
         );
         for d in [0.5, 0.75, 1.0, 1.25, 1.5, 2.0] {
-            let (mut read, mut misread) = (0u64, 0u64);
+            let (mut read, mut misread, mut by_grid, mut no_triple) = (0u64, 0u64, 0u64, 0u64);
             let mut ms = 0.0;
             for t in 0..trials {
                 let k = seed * 1_000_003 + t * 7919 + (d * 100.0) as u64;
@@ -96,6 +96,9 @@ fn decode_rate_per_distance_and_resolution() {
                 let t1 = Instant::now();
                 let seen = reader.read(&plane(&f));
                 ms += t1.elapsed().as_secs_f64() * 1e3;
+                let a = reader.last_attempt();
+                by_grid += u64::from(a.by_grid);
+                no_triple += u64::from(a.triples == 0);
                 match seen {
                     Seen::Code(c) if c == code => read += 1,
                     Seen::Code(_) => misread += 1,
@@ -103,7 +106,7 @@ fn decode_rate_per_distance_and_resolution() {
                 }
             }
             println!(
-                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:.2}",
+                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:.2}    (grid fit {by_grid}, no finder triple {no_triple})",
                 module_px(w, d),
                 100.0 * read as f64 / trials as f64,
                 ms / trials as f64
@@ -154,6 +157,25 @@ fn where_attempts_fail() {
         }
         if seen != Seen::Code(code) && env("QR_VERBOSE", 0) == 1 {
             println!("{t}: {a:?} pose {pose:?}");
+            // The true corners of the symbol, for the fitted ones.
+            let m = kinogram::patient::CARD_QR_MM / 21.0;
+            let (x0, y0) = (-74.0 + 11.0, -105.0 + 11.0);
+            let truth = [[0.0, 0.0], [21.0, 0.0], [21.0, 21.0], [0.0, 21.0]]
+                .map(|c: [f64; 2]| pose.forward([x0 + c[0] * m, y0 + c[1] * m]));
+            if let Some(g) = a.grid {
+                let err: Vec<String> = g
+                    .iter()
+                    .zip(truth)
+                    .map(|(g, t)| {
+                        format!(
+                            "({:+.2},{:+.2})",
+                            g[0] as f64 / 16.0 - t[0],
+                            g[1] as f64 / 16.0 - t[1]
+                        )
+                    })
+                    .collect();
+                println!("   fitted − true corners, px: {}", err.join(" "));
+            }
         }
         if reader.read_whole(&plane(&f)) == Seen::Code(code) {
             whole_ok += 1;
