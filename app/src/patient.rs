@@ -738,6 +738,9 @@ fn finder_triples(f: &[Finder], out: &mut [[usize; 3]; MAX_TRIPLES]) -> usize {
     n
 }
 
+/// Passes of the grid fit's corner search at most (each tries 20 moves).
+pub const FIT_PASSES: usize = 16;
+
 /// What a module of a version-1 symbol is known to be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Known {
@@ -970,7 +973,7 @@ fn read_grid(
     }
     let mut step = 0.5 * module;
     let mut passes = 0;
-    while step >= 0.04 * module && passes < 40 {
+    while step >= 0.04 * module && passes < FIT_PASSES {
         passes += 1;
         let mut improved = false;
         // Ten moves: each corner's x and y, and the whole grid's.
@@ -1372,6 +1375,81 @@ mod tests {
                 let s = String::from_utf8(b).unwrap();
                 assert_eq!(PatientCode::parse(&s), Err(CodeError::Check), "{s}");
             }
+        }
+    }
+
+    #[test]
+    fn homography_maps_the_corners() {
+        let quad = [[10.0, 12.0], [80.0, 20.0], [75.0, 95.0], [5.0, 70.0]];
+        let h = Homography::from_corners(&quad).unwrap();
+        let n = N as f32;
+        for (q, (u, v)) in quad.iter().zip([(0.0, 0.0), (n, 0.0), (n, n), (0.0, n)]) {
+            let m = h.map(u, v);
+            assert!(
+                (m[0] - q[0]).abs() < 1e-3 && (m[1] - q[1]).abs() < 1e-3,
+                "{m:?} {q:?}"
+            );
+        }
+        // A square's map is the affine scale; a degenerate quad has none.
+        let sq = Homography::from_corners(&[[0.0, 0.0], [42.0, 0.0], [42.0, 42.0], [0.0, 42.0]]);
+        let m = sq.unwrap().map(10.5, 3.0);
+        assert!((m[0] - 21.0).abs() < 1e-4 && (m[1] - 6.0).abs() < 1e-4);
+        assert!(Homography::from_corners(&[[1.0, 1.0]; 4]).is_none());
+    }
+
+    #[test]
+    fn version_1_function_patterns() {
+        let cells = v1_cells();
+        assert_eq!(cells.len(), 23 * 23);
+        let count = |k: Known| cells.iter().filter(|c| c.known == k).count();
+        // Finders: 3 × 33 dark; timing 2 × 3 dark and the dark module.
+        assert_eq!(count(Known::Dark), 3 * 33 + 6 + 1);
+        // Finder light rings 3 × 16, separators 3 × 15, timing 2 × 2, and
+        // the quiet zone's ring of 88.
+        assert_eq!(count(Known::Light), 3 * 16 + 3 * 15 + 4 + 88);
+        assert_eq!(v1_module(3, 3), Known::Dark);
+        assert_eq!(v1_module(1, 3), Known::Light);
+        assert_eq!(v1_module(7, 3), Known::Light);
+        assert_eq!(v1_module(10, 6), Known::Dark);
+        assert_eq!(v1_module(6, 9), Known::Light);
+        assert_eq!(v1_module(10, 10), Known::Unknown);
+    }
+
+    #[test]
+    fn finder_triples_are_ordered_and_shaped() {
+        let f = |x: f32, y: f32| Finder { x, y, size: 21.0 };
+        // A symbol of 3 px modules rolled 90°: its corner finder at the
+        // top right, B below it, C to its left.
+        let found = [
+            f(200.0, 50.0),
+            f(158.0, 50.0),
+            f(200.0, 92.0),
+            f(20.0, 200.0),
+        ];
+        let mut out = [[0usize; 3]; MAX_TRIPLES];
+        let n = finder_triples(&found, &mut out);
+        assert!(n >= 1);
+        assert_eq!(out[0], [0, 2, 1]);
+        // The far stray candidate makes no symbol with them.
+        assert!(out[..n].iter().all(|t| !t.contains(&3)));
+        // Too far apart for their size (a bigger version): none.
+        let big = [f(0.0, 0.0), f(120.0, 0.0), f(0.0, 120.0)];
+        assert_eq!(finder_triples(&big, &mut out), 0);
+        assert!(two_finders(&found[..2]));
+        assert!(!two_finders(&[f(0.0, 0.0), f(5.0, 0.0)]));
+    }
+
+    proptest! {
+        #[test]
+        fn bilinear_stays_in_range_and_never_panics(
+            px in proptest::collection::vec(any::<u8>(), 64),
+            x in -20.0f32..40.0,
+            y in -20.0f32..40.0,
+        ) {
+            let plane = LumaPlane { width: 8, height: 8, stride: 8, bytes: &px };
+            let v = bilinear(&plane, [x, y]);
+            let (lo, hi) = px.iter().fold((255u8, 0u8), |(l, h), &p| (l.min(p), h.max(p)));
+            prop_assert!(v >= f32::from(lo) - 1e-3 && v <= f32::from(hi) + 1e-3);
         }
     }
 

@@ -573,6 +573,43 @@ mod tests {
     }
 
     #[test]
+    fn small_modules_read_by_the_grid_fit() {
+        // 1280 × 720 at 2 m and 640 × 480 at 1.5 m: 2.96 and 1.97 px a
+        // module, turned and tilted, σ = 4.
+        for (w, h, d, n) in [(1280u32, 720u32, 2.0, 4242u32), (640, 480, 1.5, 99)] {
+            let code = PatientCode::from_number(n).unwrap();
+            let card = PatientCard::new(code.as_str()).unwrap();
+            let mut buf = blank(w, h);
+            let mut pose = CardPose::at_distance(w, d, [w as f64 * 0.4, h as f64 * 0.55]);
+            pose.roll = 0.15;
+            pose.yaw = -0.25;
+            pose.pitch = 0.15;
+            card.draw(&pose, &mut buf, 4.0, 7);
+            let mut r = QrReader::new(w as usize);
+            assert_eq!(r.read(&plane(&buf)), Seen::Code(code), "{w}x{h} {d} m");
+            assert!(r.last_attempt().by_grid);
+        }
+    }
+
+    #[test]
+    fn the_lens_blurs_an_edge_over_two_pixels() {
+        // A card edge on a dark frame: the pixel just outside the card is
+        // lifted by the point spread, the one two pixels further is not.
+        let card = PatientCard::new("KG-0000012").unwrap();
+        let mut buf = blank(200, 200);
+        buf.luma.fill(0);
+        buf.rgb.fill(0);
+        let mut pose = CardPose::at_distance(200, 1.0, [100.0, 100.0]);
+        pose.scale = 0.5;
+        card.draw(&pose, &mut buf, 0.0, 1);
+        // The card spans x = 100 ± 37: its left edge at 63.
+        let row = 100 * 200;
+        assert!(buf.luma[row + 62] > 10, "{}", buf.luma[row + 62]);
+        assert!(buf.luma[row + 62] < buf.luma[row + 64]);
+        assert_eq!(buf.luma[row + 59], 0);
+    }
+
+    #[test]
     fn a_foreign_card_is_foreign() {
         let card = PatientCard::new("https://example.org/ticket/42").unwrap();
         let mut buf = blank(640, 480);

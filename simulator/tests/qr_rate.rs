@@ -63,7 +63,9 @@ fn decode_rate_per_distance_and_resolution() {
     let trials = env("QR_TRIALS", 200);
     let seed = env("QR_SEED", 1);
     println!("QR decode rate, {trials} trials a cell, seeds from {seed}");
-    println!("camera     distance  px/module  read   misread  ms/attempt  (diagnostics)");
+    println!(
+        "camera     distance  px/module  read   misread  ms/attempt  any of 4 (1 s)  (diagnostics)"
+    );
     for (w, h) in [(320u32, 240u32), (640, 480), (1280, 720)] {
         let rooms = rooms(w, h, seed);
         let mut reader = QrReader::new(w as usize);
@@ -81,6 +83,7 @@ fn decode_rate_per_distance_and_resolution() {
         );
         for d in [0.5, 0.75, 1.0, 1.25, 1.5, 2.0] {
             let (mut read, mut misread, mut by_grid, mut no_triple) = (0u64, 0u64, 0u64, 0u64);
+            let mut held = 0u64;
             let mut ms = 0.0;
             for t in 0..trials {
                 let k = seed * 1_000_003 + t * 7919 + (d * 100.0) as u64;
@@ -104,12 +107,37 @@ fn decode_rate_per_distance_and_resolution() {
                     Seen::Code(_) => misread += 1,
                     _ => {}
                 }
+                // The card held for a second: the idle loop's next three
+                // attempts see it swayed a little (±2 px, ±1° roll), with
+                // fresh noise; read if any of the four attempts reads it.
+                let mut any = seen == Seen::Code(code);
+                for a in 1..4u64 {
+                    if any {
+                        break;
+                    }
+                    let mut pose = random_pose(w, h, d, k);
+                    let j = k.wrapping_mul(31).wrapping_add(a);
+                    let u = |s: u64| ((j.wrapping_mul(s) >> 7) % 1001) as f64 / 500.0 - 1.0;
+                    pose.center[0] += 2.0 * u(0x9E37_79B9);
+                    pose.center[1] += 2.0 * u(0x85EB_CA6B);
+                    pose.roll += u(0xC2B2_AE35).to_radians();
+                    let mut f = rooms[(t as usize) % rooms.len()].clone();
+                    card.draw(&pose, &mut f, 4.0, j);
+                    reader = QrReader::new(w as usize);
+                    match reader.read(&plane(&f)) {
+                        Seen::Code(c) if c == code => any = true,
+                        Seen::Code(_) => misread += 1,
+                        _ => {}
+                    }
+                }
+                held += u64::from(any);
             }
             println!(
-                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:.2}    (grid fit {by_grid}, no finder triple {no_triple})",
+                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:>6.2}      {:>5.1} %    (grid fit {by_grid}, no finder triple {no_triple})",
                 module_px(w, d),
                 100.0 * read as f64 / trials as f64,
-                ms / trials as f64
+                ms / trials as f64,
+                100.0 * held as f64 / trials as f64,
             );
             assert_eq!(misread, 0, "a wrong code was read");
         }
