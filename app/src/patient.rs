@@ -383,9 +383,9 @@ pub const ROI_MARGIN_MODULES: usize = 22;
 /// Decimation keeps at least this many pixels a module; smaller modules
 /// are upsampled twice instead (see the module doc).
 pub const DECIMATED_MODULE_PX: usize = 6;
-/// Modules of fewer pixels are left to the grid fit alone (see
-/// [`QrReader::read`]).
-pub const REGION_MIN_MODULE_PX: usize = 4;
+/// Modules of fewer pixels (median pre-check hit) are left to the grid fit
+/// alone (see [`QrReader::read`]).
+pub const REGION_MIN_MODULE_PX: usize = 2;
 /// Largest decimation factor.
 pub const MAX_DECIMATION: usize = 4;
 /// Attempts in a row that find a symbol they cannot decode before it is
@@ -468,9 +468,10 @@ impl QrReader {
                 Ok(None) | Err(_) => {}
             }
         }
-        // The region decoder reads only modules of 4 pixels or more (its
-        // finder and grid search lose smaller ones): smaller candidates
-        // (a far card, or stray patterns in the room) end here.
+        // The region decoder is for symbols that are not version 1 (foreign
+        // codes) and for version-1 symbols the fit missed; it needs about 2
+        // pixels a module even upsampled: smaller candidates (a far card,
+        // stray patterns in the room) end here.
         self.hits.sort_unstable_by_key(|h| h.total);
         if self.hits[self.hits.len() / 2].total < 7 * REGION_MIN_MODULE_PX {
             self.unreadable_run = 0;

@@ -146,7 +146,11 @@ fn a_foreign_qr_is_ignored_with_a_note() {
     assert_eq!(outcome.sessions.len(), 1, "{:?}", outcome.log);
     assert_eq!(report_of(&outcome, 0).patient, None);
     assert_eq!(folder(&outcome, 0), "session-0001");
-    let noted: Vec<_> = ready.iter().filter(|r| r.1.is_some()).collect();
+    // Ready is posted again when the framing advice changes; the note stays
+    // (a note set, cleared and set again would still count twice).
+    let mut shown = ready.clone();
+    shown.dedup();
+    let noted: Vec<_> = shown.iter().filter(|r| r.1.is_some()).collect();
     assert_eq!(
         noted,
         [&(None, Some(NOTE_NOT_RECOGNISED.to_string()))],
