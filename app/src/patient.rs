@@ -49,90 +49,104 @@
 //! | 640×480 (Pi 4 + UVC) | 5.9 | 2.96 | 1.97 | 1.48 |
 //! | 1280×720 (Pi 5 + CM3) | 11.8 | 5.9 | 3.9 | 2.96 |
 //!
-//! A QR reader needs about 2 pixels a module, so the decode runs on the
-//! camera frame at the camera's resolution, never on the working
-//! resolution (which halves it or worse), and even so a 320×240 camera
-//! reads the card only near 0.5 m: see the measured rates below.
+//! The decode runs on the camera frame at the camera's resolution (the
+//! firmware's idle loop hands [`CardWatch`] the full camera frame), never on
+//! the working resolution, which halves the module or worse. Version 1 is
+//! the largest module a ten-character code can have (the level does not
+//! change the module count; H is the most robust level that holds ten
+//! alphanumeric characters). A Micro QR M3 (15 × 15) would give 40 %
+//! larger modules, but no kept pure-Rust crate reads Micro QR. At 2 m a
+//! module is 0.74 px on a 320×240 camera (below one pixel: the symbol is
+//! not resolved, nothing can read it), 1.48 px at 640×480 and 2.96 px at
+//! 1280×720.
 //!
 //! # One attempt
 //!
 //! [`QrReader::read`] is meant to be called a few times a second while the
 //! station is idle. It first runs a cheap pre-check that needs no
-//! allocation: every [`SCAN_STEP`]-th row is binarised against its local
+//! allocation: every row ([`SCAN_STEP`]) is binarised against its local
 //! mean (a box of ±`width/16` pixels, from a prefix sum in a buffer sized
 //! once) and scanned for the finder pattern's 1 : 1 : 3 : 1 : 1 dark/light
 //! runs; each horizontal hit is confirmed by the same ratio down its
-//! column. With fewer than [`MIN_HITS`] confirmed hits, or without two
-//! clusters of hits of like size 7–40 modules apart (two finders), the
-//! attempt ends there (`Seen::None`), which is the common case when no
-//! card is shown.
-//! Otherwise the hits give a region of interest (their bounding box plus
-//! [`ROI_MARGIN_MODULES`] modules of the median hit's size on every side,
-//! enough for the whole symbol when only one finder was hit) and a
-//! decimation factor (box-averaged so a module stays ≥ 3 pixels), and only
-//! that region goes to the decoder, the pure-Rust `rqrr` crate (Quirc's
-//! algorithm). That step allocates what `rqrr` needs: a copy of the region,
-//! its flood-fill bookkeeping and one clone of the region per finder
-//! triple it tests; nothing else allocates per attempt.
+//! column. The hits are grouped into finder candidates (hits within a
+//! quarter pattern across and half a pattern down of a group's first). With
+//! fewer than [`MIN_HITS`] hits, or without two candidates of like size
+//! 7–40 modules apart, the attempt ends there (`Seen::None`), which is the
+//! common case when no card is shown.
+//!
+//! **The grid fit** (for our version-1 cards, down to ~1.5 px a module):
+//! candidate triples shaped like a version-1 symbol's three finders (a
+//! right-angled corner, legs of 14 modules for the candidates' size, not
+//! mirrored) give an affine start; the fit then moves the symbol's four
+//! corners (a full perspective map) and the whole grid by halving steps
+//! while a score improves: the known cells (finders, separators, timing
+//! patterns, the dark module and the quiet zone's first ring) on the right
+//! side of the mid level, and every data module far from it (a module
+//! sampled at its centre is the most contrasted). The modules are then
+//! sampled bilinearly at their centres (five points ±0.2 module from 3 px
+//! a module) and cut at the fitted mid level, or at a local 5 × 5-module
+//! mean pulled halfway to it; the fitted grid and four shifts of a fifth
+//! of a module are tried, and the grid goes to `rqrr`'s decoder
+//! (`rqrr::Grid` over a `SimpleGrid`, Reed–Solomon and format checks).
+//! Only a version-1 result counts. Up to [`MAX_TRIPLES`] triples are
+//! tried, at most [`FIT_PASSES`] passes each.
+//!
+//! **A wrong code is all but impossible** even with ten tries a triple: a
+//! version-1-H block has 17 parity bytes and corrects at most 8, so a
+//! misread grid is accepted only if it lies within 8 bytes of another
+//! codeword (≈ 3 · 10⁻¹⁵ for a random grid), then the format's BCH code,
+//! the `KG-` prefix and the check symbol (1 in 32) must also hold.
+//!
+//! **The region decoder** (fallback: foreign codes of other versions, and a
+//! card the fit missed): the hits give a region of interest (their bounding
+//! box plus [`ROI_MARGIN_MODULES`] modules of the median hit's size) and a
+//! decimation factor (box-averaged so a module stays ≥ 3 pixels, or
+//! upsampled twice under [`DECIMATED_MODULE_PX`]: `rqrr` is sensitive to
+//! the sub-pixel phase of small modules), and only that region goes to the
+//! `rqrr` detector (Quirc's algorithm). It is skipped when the median hit
+//! is under [`REGION_MIN_MODULE_PX`] pixels a module. Grid fit and region
+//! allocate what `rqrr` needs (the grid's bitmap, a copy of the region and
+//! its flood-fill bookkeeping); nothing else allocates per attempt.
 //!
 //! A decoded symbol whose text is not a patient code is [`Seen::Foreign`]
-//! at once. A symbol that is found but fails to decode (error correction
-//! exhausted) is usually our own card, too far or moving: it counts as
-//! `Foreign` only after [`UNREADABLE_ATTEMPTS`] such attempts in a row,
-//! so the note "card not recognised" does not flash while a card is being
-//! brought closer. The decoder runs under `catch_unwind`: a panic in it on
-//! some frame is an unreadable attempt, never a crash.
+//! at once. A symbol the region decoder finds but fails to decode (error
+//! correction exhausted) is usually our own card, too far or moving: it
+//! counts as `Foreign` only after [`UNREADABLE_ATTEMPTS`] such attempts in
+//! a row, so the note "card not recognised" does not flash while a card is
+//! being brought closer. Both decoders run under `catch_unwind`: a panic in
+//! one on some frame is an unreadable attempt, never a crash.
 //!
 //! # Measured
 //!
 //! Decode rate, one attempt per frame, 200 random hand-held poses a cell
 //! (anywhere in the frame, roll ±15°, yaw ±20°, pitch ±15°) over rooms of
-//! `synth --noise 4` with σ = 4 on the card, seeds ≥ 1 (seed 0 was used
-//! to find the sub-pixel failure below):
+//! `synth --noise 4` with σ = 4 on the card and the camera's point spread
+//! (σ = 0.5 px, see `simulator/src/qrscene.rs`), seeds ≥ 1 (seed 0 was
+//! used to find the failures and set the parameters):
 //! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
 //!
 //! | camera | 0.5 m | 0.75 m | 1 m | 1.25 m | 1.5 m | 2 m |
 //! |---|---|---|---|---|---|---|
-//! | 320×240 | 69 % | 34 % | 8.5 % | 0 | 0 | 0 |
-//! | 640×480 | 99.0 % | 91 % | 69.5 % | 50.5 % | 33.5 % | 4 % |
-//! | 1280×720 | 99.5 % | 100 % | 99.5 % | 97.5 % | 88 % | 68.5 % |
+//! | px a module at 320 / 640 / 1280 | 2.96 / 5.9 / 11.8 | 1.97 / 3.9 / 7.9 | 1.48 / 2.96 / 5.9 | 1.18 / 2.37 / 4.7 | 0.99 / 1.97 / 3.9 | 0.74 / 1.48 / 2.96 |
+//! | 320×240 | 100 % | 100 % | 98.5 % | 5.5 % | 0 | 0 |
+//! | 640×480 | 100 % | 100 % | 100 % | 100 % | 100 % | 96.5 % |
+//! | 1280×720 | 100 % | 100 % | 100 % | 100 % | 100 % | 100 % |
 //!
-//! No wrong code was ever read (the check symbol and the QR's own error
-//! correction), and no QR was reported on the 12 rooms without a card.
-//! **The gate (≥ 99 % over 0.5–2 m) is met only at 1280×720 up to
-//! 1 m and at 640×480 at 0.5 m.** Beyond that the module is under ~4
-//! pixels and `rqrr`'s grid fit and sampling lose it, worst under
-//! perspective; at 320×240 the card must be held nearer than 0.5 m (or be
-//! larger). Retrying on the next attempts (4 a second) makes a card held
-//! for a second at 640×480 / 0.75 m all but certain to be read, if the
-//! failures of successive frames are independent, which for a still
-//! card they are not fully.
+//! (Before the grid fit, with `rqrr` alone on a sharper scene without the
+//! point spread: 320×240 69 / 34 / 8.5 / 0 / 0 / 0 %, 640×480 99 / 91 /
+//! 69.5 / 50.5 / 33.5 / 4 %, 1280×720 99.5 / 100 / 99.5 / 97.5 / 88 /
+//! 68.5 %.) No wrong code was ever read, and no QR was reported on the 12
+//! rooms without a card. **The gate (≥ 99 % a frame over 0.5–2 m)
+//! is met at 1280×720 (Pi 5 + Camera Module 3) at every distance, at
+//! 640×480 (Pi 4 + UVC) up to 1.5 m (2 m: 96.5 %, 1.48 px a module), and
+//! at 320×240 (Zero 2 W, sim) only up to 0.75 m; beyond 1.25 m a 320×240
+//! camera does not resolve the card's modules (≤ 1.2 px) and no decoder
+//! can read it: that board needs the card nearer than 1 m (or a bigger
+//! card).** Held for a second (the idle loop's four attempts, the card
+//! swaying ±2 px and ±1°, fresh noise), the card is read within the second
+//! in 99.5 % of the 640×480 / 2 m cases and 100 % at 320×240 / 1 m; 14 %
+//! at 320×240 / 1.25 m.
 //!
-//! `rqrr` is sensitive to the sub-pixel phase of small modules: on one
-//! axis-aligned card at 3.94 pixels a module, 40 of 40 codes failed at one
-//! position and none half a pixel away (`drawn_axis_aligned` in that
-//! test). Upsampling the region twice before decoding removed that
-//! failure and raised the 640×480 / 0.75 m rate from 65 % to 92 % on seed
-//! 0, so modules under [`DECIMATED_MODULE_PX`] are upsampled.
-//!
-//! Time per attempt on one core of this (shared, noisy) machine, criterion
-//! medians, `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`:
-//!
-//! | camera | no card | card at 0.5 m | card at the far limit |
-//! |---|---|---|---|
-//! | 320×240 | 0.75 ms | 22.7 ms | — |
-//! | 640×480 | 2.9 ms | 39.9 ms | 23.4 ms (1 m) |
-//! | 1280×720 | 6.8 ms | 59.7 ms | 106.8 ms (2 m) |
-//!
-//! (The rate test's 12 rooms without a card: 0.15 / 1.3 / 3.6 ms on
-//! average, after the two-finder check; before it some rooms sent a large
-//! region to the decoder, up to 45 ms at 1280×720. The bench's no-card
-//! numbers above were measured before that check.)
-//! With no card in view an idle station spends < 3 % of a core at
-//! [`ATTEMPT_INTERVAL_US`] here; with a card in view an attempt costs tens
-//! of ms (the upsampled region), which the idle loop can afford but a
-//! Zero 2 W's Cortex-A53 will stretch several times.
-
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::str::FromStr;
@@ -459,13 +473,10 @@ impl QrReader {
                 read_grid(plane, &self.cells, abc, &mut fitted)
             }));
             self.last.grid = Some(fitted.map(|q| q.map(|v| (v * 16.0) as i32)));
-            match got {
-                Ok(Some(seen)) => {
-                    self.unreadable_run = 0;
-                    self.last.by_grid = true;
-                    return seen;
-                }
-                Ok(None) | Err(_) => {}
+            if let Ok(Some(seen)) = got {
+                self.unreadable_run = 0;
+                self.last.by_grid = true;
+                return seen;
             }
         }
         // The region decoder is for symbols that are not version 1 (foreign

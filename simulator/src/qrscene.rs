@@ -23,7 +23,14 @@
 //! diag(cos yaw, cos pitch) and `p` = (sin yaw, sin pitch) / distance. Each
 //! pixel averages 4 × 4 samples mapped back through the inverse, so edges
 //! are anti-aliased as a sensor integrates them; the paper is lit
-//! unevenly (a 10 % gradient across the card). [`PatientCard::draw`] then
+//! unevenly (a 10 % gradient across the card). A sensor's pixel area is not
+//! a camera's whole blur: lens, cross-talk and demosaicing spread a point
+//! further, so the composite is blurred by a Gaussian of
+//! [`LENS_PSF_SIGMA_PX`] = 0.5 px before the noise (contrast left at the
+//! Nyquist frequency ≈ 0.19, webcam-class; without it the scene was
+//! sharper than any camera and 1.5 px modules read too easily). Motion
+//! blur is left out: a card held still sways a few cm/s, a fifth of a
+//! pixel in a 20 ms exposure at 2 m. [`PatientCard::draw`] then
 //! adds Gaussian noise of the given σ to every RGB channel of the pixels the
 //! card covers — the noise model of `kinogram-sim synth --noise`, so a card
 //! over a synthetic clip made with the same σ is as noisy as the room

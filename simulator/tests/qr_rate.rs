@@ -3,8 +3,12 @@
 //! `--noise 4` on the room and σ = 4 on the card, the card at 0.5–2 m
 //! equivalent size (the geometry of `kinogram::patient`'s module doc) in
 //! random hand-held poses (anywhere in the frame, roll ±15°, yaw ±20°,
-//! pitch ±15°), one decode attempt each. Prints one line per resolution
-//! and distance; ignored by default (about a minute in release):
+//! pitch ±15°), one decode attempt each, and whether any of four attempts
+//! reads a card held for a second (the idle loop's rate; the card sways a
+//! little between them). Prints one line per resolution and distance, with
+//! how many were read by the grid fit and how many had no finder triple;
+//! asserts that no wrong code is read. Ignored by default (about five
+//! minutes in release):
 //!
 //! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
 //!
