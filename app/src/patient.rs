@@ -147,6 +147,23 @@
 //! in 99.5 % of the 640×480 / 2 m cases and 100 % at 320×240 / 1 m; 14 %
 //! at 320×240 / 1.25 m.
 //!
+//! Time per attempt on one core of this shared machine (load average 8–9
+//! on 2 cores during the run, so every figure is inflated), criterion
+//! medians, `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`:
+//!
+//! | camera | no card | card at 0.5 m | card far |
+//! |---|---|---|---|
+//! | 320×240 | 1.44 ms | 10.0 ms | 13.6 ms (1 m) |
+//! | 640×480 | 6.0 ms | 18.7 ms | 14.5 ms (1 m) |
+//! | 1280×720 | 17.2 ms | 31.6 ms | 24.8 ms (2 m) |
+//!
+//! Before the grid fit (every second row scanned, a less loaded machine):
+//! no card 0.75 / 2.9 / 6.8 ms, a card 22.7–106.8 ms. The idle cost grew
+//! about 2–2.5× (every row is scanned now, so that 1.5 px modules give
+//! their finders two or more hits); at [`ATTEMPT_INTERVAL_US`] an idle
+//! 1280×720 station spends ~7 % of a core here on this machine. A read
+//! costs less than before (no large upsampled region for `rqrr`).
+
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::str::FromStr;
@@ -1170,8 +1187,8 @@ fn decode_region(p: &LumaPlane<'_>, roi: [usize; 4], f: usize) -> (Seen, usize, 
 }
 
 /// Pause between two attempts while idle, µs (4 a second: a card held up
-/// is read within half a second, and an idle station spends well under
-/// 1 % of a core on it; see the measured time per attempt).
+/// is read within half a second, and an idle station spends 0.6–7 % of a
+/// core on it, 320×240 to 1280×720; see the measured time per attempt).
 pub const ATTEMPT_INTERVAL_US: u64 = 250_000;
 /// A code read while idle is forgotten when no recording starts within
 /// this long of the card last being seen, µs (the patient walked away).

@@ -3,8 +3,8 @@
 //! sim, 640×480 Pi 4 + UVC, 1280×720 Pi 5 + CM3), on a synthetic room with
 //! a person and `--noise 4`: with no card in view (the common idle case:
 //! the pre-check alone, unless it is fooled), and with a card at 0.5 m and
-//! at the farthest distance the resolution reads (about 3 pixels a module:
-//! 0.5 / 1 / 2 m). Set-up (rendering) is not timed. Run by hand:
+//! at 2 m (1280×720: 2.96 px a module, the grid fit's case) or 1 m (the
+//! others). Set-up (rendering) is not timed. Run by hand:
 //! `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`.
 
 use std::hint::black_box;
@@ -36,7 +36,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20).measurement_time(Duration::from_secs(4));
     let card =
         PatientCard::new(PatientCode::from_number(99_999).expect("code").as_str()).expect("card");
-    for (w, h, far) in [(320u32, 240u32, 0.5), (640, 480, 1.0), (1280, 720, 2.0)] {
+    for (w, h, far) in [(320u32, 240u32, 1.0), (640, 480, 1.0), (1280, 720, 2.0)] {
         let empty = room(w, h);
         let mut reader = QrReader::new(w as usize);
         let mut cases = vec![("no_card".to_string(), empty.clone())];
