@@ -49,89 +49,120 @@
 //! | 640×480 (Pi 4 + UVC) | 5.9 | 2.96 | 1.97 | 1.48 |
 //! | 1280×720 (Pi 5 + CM3) | 11.8 | 5.9 | 3.9 | 2.96 |
 //!
-//! A QR reader needs about 2 pixels a module, so the decode runs on the
-//! camera frame at the camera's resolution, never on the working
-//! resolution (which halves it or worse), and even so a 320×240 camera
-//! reads the card only near 0.5 m: see the measured rates below.
+//! The decode runs on the camera frame at the camera's resolution (the
+//! firmware's idle loop hands [`CardWatch`] the full camera frame), never on
+//! the working resolution, which halves the module or worse. Version 1 is
+//! the largest module a ten-character code can have (the level does not
+//! change the module count; H is the most robust level that holds ten
+//! alphanumeric characters). A Micro QR M3 (15 × 15) would give 40 %
+//! larger modules, but no kept pure-Rust crate reads Micro QR. At 2 m a
+//! module is 0.74 px on a 320×240 camera (below one pixel: the symbol is
+//! not resolved, nothing can read it), 1.48 px at 640×480 and 2.96 px at
+//! 1280×720.
 //!
 //! # One attempt
 //!
 //! [`QrReader::read`] is meant to be called a few times a second while the
 //! station is idle. It first runs a cheap pre-check that needs no
-//! allocation: every [`SCAN_STEP`]-th row is binarised against its local
+//! allocation: every row ([`SCAN_STEP`]) is binarised against its local
 //! mean (a box of ±`width/16` pixels, from a prefix sum in a buffer sized
 //! once) and scanned for the finder pattern's 1 : 1 : 3 : 1 : 1 dark/light
 //! runs; each horizontal hit is confirmed by the same ratio down its
-//! column. With fewer than [`MIN_HITS`] confirmed hits, or without two
-//! clusters of hits of like size 7–40 modules apart (two finders), the
-//! attempt ends there (`Seen::None`), which is the common case when no
-//! card is shown.
-//! Otherwise the hits give a region of interest (their bounding box plus
-//! [`ROI_MARGIN_MODULES`] modules of the median hit's size on every side,
-//! enough for the whole symbol when only one finder was hit) and a
-//! decimation factor (box-averaged so a module stays ≥ 3 pixels), and only
-//! that region goes to the decoder, the pure-Rust `rqrr` crate (Quirc's
-//! algorithm). That step allocates what `rqrr` needs: a copy of the region,
-//! its flood-fill bookkeeping and one clone of the region per finder
-//! triple it tests; nothing else allocates per attempt.
+//! column. The hits are grouped into finder candidates (hits within a
+//! quarter pattern across and half a pattern down of a group's first). With
+//! fewer than [`MIN_HITS`] hits, or without two candidates of like size
+//! 7–40 modules apart, the attempt ends there (`Seen::None`), which is the
+//! common case when no card is shown.
+//!
+//! **The grid fit** (for our version-1 cards, down to ~1.5 px a module):
+//! candidate triples shaped like a version-1 symbol's three finders (a
+//! right-angled corner, legs of 14 modules for the candidates' size, not
+//! mirrored) give an affine start; the fit then moves the symbol's four
+//! corners (a full perspective map) and the whole grid by halving steps
+//! while a score improves: the known cells (finders, separators, timing
+//! patterns, the dark module and the quiet zone's first ring) on the right
+//! side of the mid level, and every data module far from it (a module
+//! sampled at its centre is the most contrasted). The modules are then
+//! sampled bilinearly at their centres (five points ±0.2 module from 3 px
+//! a module) and cut at the fitted mid level, or at a local 5 × 5-module
+//! mean pulled halfway to it; the fitted grid and four shifts of a fifth
+//! of a module are tried, and the grid goes to `rqrr`'s decoder
+//! (`rqrr::Grid` over a `SimpleGrid`, Reed–Solomon and format checks).
+//! Only a version-1 result counts. Up to [`MAX_TRIPLES`] triples are
+//! tried, at most [`FIT_PASSES`] passes each.
+//!
+//! **A wrong code is all but impossible** even with ten tries a triple: a
+//! version-1-H block has 17 parity bytes and corrects at most 8, so a
+//! misread grid is accepted only if it lies within 8 bytes of another
+//! codeword (≈ 3 · 10⁻¹⁵ for a random grid), then the format's BCH code,
+//! the `KG-` prefix and the check symbol (1 in 32) must also hold.
+//!
+//! **The region decoder** (fallback: foreign codes of other versions, and a
+//! card the fit missed): the hits give a region of interest (their bounding
+//! box plus [`ROI_MARGIN_MODULES`] modules of the median hit's size) and a
+//! decimation factor (box-averaged so a module stays ≥ 3 pixels, or
+//! upsampled twice under [`DECIMATED_MODULE_PX`]: `rqrr` is sensitive to
+//! the sub-pixel phase of small modules), and only that region goes to the
+//! `rqrr` detector (Quirc's algorithm). It is skipped when the median hit
+//! is under [`REGION_MIN_MODULE_PX`] pixels a module. Grid fit and region
+//! allocate what `rqrr` needs (the grid's bitmap, a copy of the region and
+//! its flood-fill bookkeeping); nothing else allocates per attempt.
 //!
 //! A decoded symbol whose text is not a patient code is [`Seen::Foreign`]
-//! at once. A symbol that is found but fails to decode (error correction
-//! exhausted) is usually our own card, too far or moving: it counts as
-//! `Foreign` only after [`UNREADABLE_ATTEMPTS`] such attempts in a row,
-//! so the note "card not recognised" does not flash while a card is being
-//! brought closer. The decoder runs under `catch_unwind`: a panic in it on
-//! some frame is an unreadable attempt, never a crash.
+//! at once. A symbol the region decoder finds but fails to decode (error
+//! correction exhausted) is usually our own card, too far or moving: it
+//! counts as `Foreign` only after [`UNREADABLE_ATTEMPTS`] such attempts in
+//! a row, so the note "card not recognised" does not flash while a card is
+//! being brought closer. Both decoders run under `catch_unwind`: a panic in
+//! one on some frame is an unreadable attempt, never a crash.
 //!
 //! # Measured
 //!
 //! Decode rate, one attempt per frame, 200 random hand-held poses a cell
 //! (anywhere in the frame, roll ±15°, yaw ±20°, pitch ±15°) over rooms of
-//! `synth --noise 4` with σ = 4 on the card, seeds ≥ 1 (seed 0 was used
-//! to find the sub-pixel failure below):
+//! `synth --noise 4` with σ = 4 on the card and the camera's point spread
+//! (σ = 0.5 px, see `simulator/src/qrscene.rs`), seeds ≥ 1 (seed 0 was
+//! used to find the failures and set the parameters):
 //! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
 //!
 //! | camera | 0.5 m | 0.75 m | 1 m | 1.25 m | 1.5 m | 2 m |
 //! |---|---|---|---|---|---|---|
-//! | 320×240 | 69 % | 34 % | 8.5 % | 0 | 0 | 0 |
-//! | 640×480 | 99.0 % | 91 % | 69.5 % | 50.5 % | 33.5 % | 4 % |
-//! | 1280×720 | 99.5 % | 100 % | 99.5 % | 97.5 % | 88 % | 68.5 % |
+//! | px a module at 320 / 640 / 1280 | 2.96 / 5.9 / 11.8 | 1.97 / 3.9 / 7.9 | 1.48 / 2.96 / 5.9 | 1.18 / 2.37 / 4.7 | 0.99 / 1.97 / 3.9 | 0.74 / 1.48 / 2.96 |
+//! | 320×240 | 100 % | 100 % | 98.5 % | 5.5 % | 0 | 0 |
+//! | 640×480 | 100 % | 100 % | 100 % | 100 % | 100 % | 96.5 % |
+//! | 1280×720 | 100 % | 100 % | 100 % | 100 % | 100 % | 100 % |
 //!
-//! No wrong code was ever read (the check symbol and the QR's own error
-//! correction), and no QR was reported on the 12 rooms without a card.
-//! **The gate (≥ 99 % over 0.5–2 m) is met only at 1280×720 up to
-//! 1 m and at 640×480 at 0.5 m.** Beyond that the module is under ~4
-//! pixels and `rqrr`'s grid fit and sampling lose it, worst under
-//! perspective; at 320×240 the card must be held nearer than 0.5 m (or be
-//! larger). Retrying on the next attempts (4 a second) makes a card held
-//! for a second at 640×480 / 0.75 m all but certain to be read, if the
-//! failures of successive frames are independent, which for a still
-//! card they are not fully.
+//! (Before the grid fit, with `rqrr` alone on a sharper scene without the
+//! point spread: 320×240 69 / 34 / 8.5 / 0 / 0 / 0 %, 640×480 99 / 91 /
+//! 69.5 / 50.5 / 33.5 / 4 %, 1280×720 99.5 / 100 / 99.5 / 97.5 / 88 /
+//! 68.5 %.) No wrong code was ever read, and no QR was reported on the 12
+//! rooms without a card. **The gate (≥ 99 % a frame over 0.5–2 m)
+//! is met at 1280×720 (Pi 5 + Camera Module 3) at every distance, at
+//! 640×480 (Pi 4 + UVC) up to 1.5 m (2 m: 96.5 %, 1.48 px a module), and
+//! at 320×240 (Zero 2 W, sim) only up to 0.75 m; beyond 1.25 m a 320×240
+//! camera does not resolve the card's modules (≤ 1.2 px) and no decoder
+//! can read it: that board needs the card nearer than 1 m (or a bigger
+//! card).** Held for a second (the idle loop's four attempts, the card
+//! swaying ±2 px and ±1°, fresh noise), the card is read within the second
+//! in 99.5 % of the 640×480 / 2 m cases and 100 % at 320×240 / 1 m; 14 %
+//! at 320×240 / 1.25 m.
 //!
-//! `rqrr` is sensitive to the sub-pixel phase of small modules: on one
-//! axis-aligned card at 3.94 pixels a module, 40 of 40 codes failed at one
-//! position and none half a pixel away (`drawn_axis_aligned` in that
-//! test). Upsampling the region twice before decoding removed that
-//! failure and raised the 640×480 / 0.75 m rate from 65 % to 92 % on seed
-//! 0, so modules under [`DECIMATED_MODULE_PX`] are upsampled.
-//!
-//! Time per attempt on one core of this (shared, noisy) machine, criterion
+//! Time per attempt on one core of this shared machine (load average 8–9
+//! on 2 cores during the run, so every figure is inflated), criterion
 //! medians, `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`:
 //!
-//! | camera | no card | card at 0.5 m | card at the far limit |
+//! | camera | no card | card at 0.5 m | card far |
 //! |---|---|---|---|
-//! | 320×240 | 0.75 ms | 22.7 ms | — |
-//! | 640×480 | 2.9 ms | 39.9 ms | 23.4 ms (1 m) |
-//! | 1280×720 | 6.8 ms | 59.7 ms | 106.8 ms (2 m) |
+//! | 320×240 | 1.44 ms | 10.0 ms | 13.6 ms (1 m) |
+//! | 640×480 | 6.0 ms | 18.7 ms | 14.5 ms (1 m) |
+//! | 1280×720 | 17.2 ms | 31.6 ms | 24.8 ms (2 m) |
 //!
-//! (The rate test's 12 rooms without a card: 0.15 / 1.3 / 3.6 ms on
-//! average, after the two-finder check; before it some rooms sent a large
-//! region to the decoder, up to 45 ms at 1280×720. The bench's no-card
-//! numbers above were measured before that check.)
-//! With no card in view an idle station spends < 3 % of a core at
-//! [`ATTEMPT_INTERVAL_US`] here; with a card in view an attempt costs tens
-//! of ms (the upsampled region), which the idle loop can afford but a
-//! Zero 2 W's Cortex-A53 will stretch several times.
+//! Before the grid fit (every second row scanned, a less loaded machine):
+//! no card 0.75 / 2.9 / 6.8 ms, a card 22.7–106.8 ms. The idle cost grew
+//! about 2–2.5× (every row is scanned now, so that 1.5 px modules give
+//! their finders two or more hits); at [`ATTEMPT_INTERVAL_US`] an idle
+//! 1280×720 station spends ~7 % of a core here on this machine. A read
+//! costs less than before (no large upsampled region for `rqrr`).
 
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -357,16 +388,25 @@ pub struct Attempt {
     pub grids: usize,
     /// Located symbols that failed to decode.
     pub failed: usize,
+    /// Finder triples shaped like a version-1 symbol.
+    pub triples: usize,
+    /// Triples whose grid was fitted and tried.
+    pub fits: usize,
+    /// Whether the grid fit (not the `rqrr` region) read the symbol.
+    pub by_grid: bool,
+    /// The last fitted grid: the pixels of the symbol's corners (modules
+    /// (0, 0), (21, 0), (21, 21), (0, 21)), in 1/16 pixel.
+    pub grid: Option<[[i32; 2]; 4]>,
 }
 
 /// Rows skipped between scanned rows of the pre-check. A finder's 3-module
 /// core is ≥ 6 pixels tall at the 2 pixels a module a read needs, so it is
 /// crossed at least 3 times.
-pub const SCAN_STEP: usize = 2;
+pub const SCAN_STEP: usize = 1;
 /// Confirmed pre-check hits below which no decode is tried.
 pub const MIN_HITS: usize = 3;
 /// Hits kept per attempt (more are ignored; the region is already large).
-pub const MAX_HITS: usize = 256;
+pub const MAX_HITS: usize = 1024;
 /// Modules added around the hits' bounding box: from one finder's centre
 /// the far corner of the symbol is 17.5 modules away, plus the quiet zone
 /// and some rotation.
@@ -374,6 +414,9 @@ pub const ROI_MARGIN_MODULES: usize = 22;
 /// Decimation keeps at least this many pixels a module; smaller modules
 /// are upsampled twice instead (see the module doc).
 pub const DECIMATED_MODULE_PX: usize = 6;
+/// Modules of fewer pixels (median pre-check hit) are left to the grid fit
+/// alone (see [`QrReader::read`]).
+pub const REGION_MIN_MODULE_PX: usize = 2;
 /// Largest decimation factor.
 pub const MAX_DECIMATION: usize = 4;
 /// Attempts in a row that find a symbol they cannot decode before it is
@@ -393,6 +436,8 @@ struct Hit {
 pub struct QrReader {
     prefix: Vec<u32>,
     hits: Vec<Hit>,
+    finders: [Finder; MAX_FINDERS],
+    cells: Vec<Cell>,
     unreadable_run: u32,
     last: Attempt,
 }
@@ -404,6 +449,8 @@ impl QrReader {
         Self {
             prefix: vec![0; width + 1],
             hits: Vec::with_capacity(MAX_HITS),
+            finders: [Finder::default(); MAX_FINDERS],
+            cells: v1_cells(),
             unreadable_run: 0,
             last: Attempt::default(),
         }
@@ -426,7 +473,35 @@ impl QrReader {
         }
         self.scan(plane);
         self.last.finder_hits = self.hits.len();
-        if self.hits.len() < MIN_HITS || !self.two_finders() {
+        let n = self.finders();
+        if self.hits.len() < MIN_HITS || !two_finders(&self.finders[..n]) {
+            self.unreadable_run = 0;
+            return Seen::None;
+        }
+        let mut triples = [[0usize; 3]; MAX_TRIPLES];
+        let nt = finder_triples(&self.finders[..n], &mut triples);
+        self.last.triples = nt;
+
+        for t in &triples[..nt] {
+            let abc = t.map(|i| self.finders[i]);
+            self.last.fits += 1;
+            let mut fitted = [[0f32; 2]; 4];
+            let got = catch_unwind(AssertUnwindSafe(|| {
+                read_grid(plane, &self.cells, abc, &mut fitted)
+            }));
+            self.last.grid = Some(fitted.map(|q| q.map(|v| (v * 16.0) as i32)));
+            if let Ok(Some(seen)) = got {
+                self.unreadable_run = 0;
+                self.last.by_grid = true;
+                return seen;
+            }
+        }
+        // The region decoder is for symbols that are not version 1 (foreign
+        // codes) and for version-1 symbols the fit missed; it needs about 2
+        // pixels a module even upsampled: smaller candidates (a far card,
+        // stray patterns in the room) end here.
+        self.hits.sort_unstable_by_key(|h| h.total);
+        if self.hits[self.hits.len() / 2].total < 7 * REGION_MIN_MODULE_PX {
             self.unreadable_run = 0;
             return Seen::None;
         }
@@ -493,7 +568,13 @@ impl QrReader {
                 let n = u32::try_from(hi - lo).unwrap_or(u32::MAX);
                 (prefix[hi] - prefix[lo]) / n.max(1)
             };
-            let dark = |x: usize| is_dark(row[x], mean_at(x));
+            // `is_dark(row[x], mean)` without the division: v < 7/8 · sum / n.
+            let dark = |x: usize| {
+                let lo = x.saturating_sub(r);
+                let hi = (x + r + 1).min(w);
+                let n = u32::try_from(hi - lo).unwrap_or(u32::MAX);
+                u32::from(row[x]) * 8 * n < (prefix[hi] - prefix[lo]) * 7
+            };
             let mut runs = [0usize; 5];
             let mut n_runs = 0usize;
             let mut cur = dark(0);
@@ -520,38 +601,48 @@ impl QrReader {
         }
     }
 
-    /// Whether the hits show at least two finder patterns: clusters of two
-    /// or more hits each (hits within half a pattern across and one pattern
-    /// down of the cluster's first), of sizes within a factor of two, 7 to
-    /// 40 modules apart. Stray 1:1:3:1:1 crossings in a room rarely repeat
-    /// in two such places; a card's three finders always do.
-    fn two_finders(&self) -> bool {
-        const MAX_CLUSTERS: usize = 16;
-        // (x, y, total, hits) of each cluster's first hit.
-        let mut clusters = [(0usize, 0usize, 0usize, 0u32); MAX_CLUSTERS];
+    /// Groups the hits into finder-pattern candidates (hits within a quarter
+    /// of a pattern across and half a pattern down of a group's first hit,
+    /// of like size), keeps the groups of two or more hits in `self.finders` and
+    /// returns how many. A group's centre is the mean of its hits.
+    fn finders(&mut self) -> usize {
+        // (x, y, total) of each group's first hit, hits, sums of x, y, total.
+        let mut groups = [(0usize, 0usize, 0usize, 0usize, 0usize, 0usize, 0usize); MAX_FINDERS];
         let mut n = 0;
         for h in &self.hits {
-            let found = clusters[..n].iter_mut().find(|c| {
-                c.0.abs_diff(h.x) * 2 <= c.2 && c.1.abs_diff(h.y) <= c.2 && similar(c.2, h.total)
+            // A finder's hits cross its 3-module core: within 3/7 of the
+            // pattern's width of the first, down and across.
+            let found = groups[..n].iter_mut().find(|c| {
+                c.0.abs_diff(h.x) * 4 <= c.2
+                    && c.1.abs_diff(h.y) * 2 <= c.2
+                    && similar(c.2, h.total)
             });
             match found {
-                Some(c) => c.3 += 1,
-                None if n < MAX_CLUSTERS => {
-                    clusters[n] = (h.x, h.y, h.total, 1);
+                Some(c) => {
+                    c.3 += 1;
+                    c.4 += h.x;
+                    c.5 += h.y;
+                    c.6 += h.total;
+                }
+                None if n < MAX_FINDERS => {
+                    groups[n] = (h.x, h.y, h.total, 1, h.x, h.y, h.total);
                     n += 1;
                 }
                 None => {}
             }
         }
-        let real = &clusters[..n];
-        real.iter().enumerate().any(|(i, a)| {
-            real[i + 1..].iter().any(|b| {
-                let d2 = a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2);
-                let m = a.2.max(b.2);
-                // 7 modules = one pattern width `m`; 40 modules = 40/7 m.
-                a.3 >= 2 && b.3 >= 2 && similar(a.2, b.2) && d2 >= m * m && 49 * d2 <= 1600 * m * m
-            })
-        })
+        let mut k = 0;
+        for g in groups[..n].iter().filter(|g| g.3 >= 2) {
+            let count = g.3 as f32;
+            // Pixel `i` covers [i, i + 1): its centre is i + 0.5.
+            self.finders[k] = Finder {
+                x: g.4 as f32 / count + 0.5,
+                y: g.5 as f32 / count + 0.5,
+                size: g.6 as f32 / count,
+            };
+            k += 1;
+        }
+        k
     }
 
     /// The decoder's region and decimation factor from the hits.
@@ -584,6 +675,404 @@ impl QrReader {
 /// Whether two pattern widths are within a factor of two.
 fn similar(a: usize, b: usize) -> bool {
     a <= 2 * b && b <= 2 * a
+}
+
+/// Finder-pattern candidates kept per attempt.
+pub const MAX_FINDERS: usize = 48;
+/// Finder triples fitted per attempt (best-shaped first).
+pub const MAX_TRIPLES: usize = 4;
+
+/// A finder-pattern candidate: its centre, pixels (pixel `i` covers
+/// `[i, i + 1)`), and its width (7 modules), pixels.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Finder {
+    x: f32,
+    y: f32,
+    size: f32,
+}
+
+/// Whether the candidates show at least two finder patterns of sizes within
+/// a factor of two, 7 to 40 modules apart. Stray 1:1:3:1:1 crossings in a
+/// room rarely repeat in two such places; a card's three finders always do.
+fn two_finders(f: &[Finder]) -> bool {
+    f.iter().enumerate().any(|(i, a)| {
+        f[i + 1..].iter().any(|b| {
+            let d2 = (a.x - b.x).powi(2) + (a.y - b.y).powi(2);
+            let m = a.size.max(b.size);
+            // 7 modules = one pattern width `m`; 40 modules = 40/7 m.
+            a.size <= 2.0 * b.size
+                && b.size <= 2.0 * a.size
+                && d2 >= m * m
+                && 49.0 * d2 <= 1600.0 * m * m
+        })
+    })
+}
+
+/// The triples of candidates shaped like a version-1 symbol's finders: a
+/// corner `A` and two neighbours `B` (along the symbol's rows) and `C`
+/// (down its columns), 14 modules from `A` each, about square (perspective
+/// and pixel noise allowed), ordered so that `A → B → C` turns clockwise on
+/// screen (the symbol is not mirrored). Best-shaped first; returns how many.
+fn finder_triples(f: &[Finder], out: &mut [[usize; 3]; MAX_TRIPLES]) -> usize {
+    let mut best = [(f32::MAX, [0usize; 3]); MAX_TRIPLES];
+    let d = |a: &Finder, b: &Finder| ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+    for i in 0..f.len() {
+        for j in i + 1..f.len() {
+            for k in j + 1..f.len() {
+                let (dij, dik, djk) = (d(&f[i], &f[j]), d(&f[i], &f[k]), d(&f[j], &f[k]));
+                // The corner is opposite the longest side.
+                let (a, mut b, mut c, hyp) = if djk >= dij && djk >= dik {
+                    (i, j, k, djk)
+                } else if dik >= dij {
+                    (j, i, k, dik)
+                } else {
+                    (k, i, j, dij)
+                };
+                let (ab, ac) = (d(&f[a], &f[b]), d(&f[a], &f[c]));
+                let sizes = [f[i].size, f[j].size, f[k].size];
+                let (lo, hi) = sizes
+                    .iter()
+                    .fold((f32::MAX, 0f32), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+                let module = sizes.iter().sum::<f32>() / 21.0;
+                let legs = (ab + ac) / 28.0;
+                let square = (hyp * hyp - ab * ab - ac * ac).abs() / (ab * ab + ac * ac);
+                if hi > 2.0 * lo
+                    || ab.max(ac) > 1.6 * ab.min(ac)
+                    || square > 0.45
+                    || legs > 1.7 * module
+                    || legs * 1.7 < module
+                {
+                    continue;
+                }
+                let cross =
+                    (f[b].x - f[a].x) * (f[c].y - f[a].y) - (f[b].y - f[a].y) * (f[c].x - f[a].x);
+                if cross < 0.0 {
+                    std::mem::swap(&mut b, &mut c);
+                }
+                let cost = square + (ab / ac).ln().abs() + (legs / module).ln().abs();
+                if let Some(slot) = best.iter().position(|x| cost < x.0) {
+                    best[slot..].rotate_right(1);
+                    best[slot] = (cost, [a, b, c]);
+                }
+            }
+        }
+    }
+    let mut n = 0;
+    for (cost, t) in best {
+        if cost < f32::MAX {
+            out[n] = t;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Passes of the grid fit's corner search at most (each tries 20 moves).
+pub const FIT_PASSES: usize = 16;
+
+/// What a module of a version-1 symbol is known to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Known {
+    Dark,
+    Light,
+    /// Data, error correction or format information.
+    Unknown,
+}
+
+/// A module (or a quiet-zone cell just outside the symbol) at column `x`,
+/// row `y`.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    x: i8,
+    y: i8,
+    known: Known,
+}
+
+/// Modules across a version-1 symbol, as an index.
+const N: usize = 21;
+
+/// The cells the grid fit scores: every module of a version-1 symbol
+/// (finders, separators, timing patterns and the dark module known, the
+/// rest unknown) and the quiet zone's first ring, light.
+fn v1_cells() -> Vec<Cell> {
+    let n = N as i8;
+    let mut cells = Vec::with_capacity((N + 2) * (N + 2));
+    for y in -1..=n {
+        for x in -1..=n {
+            let known = if x < 0 || y < 0 || x >= n || y >= n {
+                Known::Light
+            } else {
+                v1_module(x, y)
+            };
+            cells.push(Cell { x, y, known });
+        }
+    }
+    cells
+}
+
+/// The function pattern at module `(x, y)` of a version-1 symbol.
+fn v1_module(x: i8, y: i8) -> Known {
+    let finder = |fx: i8, fy: i8| -> Option<Known> {
+        let (dx, dy) = (x - fx, y - fy);
+        if (-1..=7).contains(&dx) && (-1..=7).contains(&dy) {
+            if dx < 0 || dy < 0 || dx > 6 || dy > 6 {
+                return Some(Known::Light);
+            }
+            let ring = dx.min(dy).min(6 - dx).min(6 - dy);
+            return Some(if ring == 1 { Known::Light } else { Known::Dark });
+        }
+        None
+    };
+    if let Some(k) = finder(0, 0).or(finder(14, 0)).or(finder(0, 14)) {
+        return k;
+    }
+    if y == 6 && (8..=12).contains(&x) || x == 6 && (8..=12).contains(&y) {
+        return if (x + y) % 2 == 0 {
+            Known::Dark
+        } else {
+            Known::Light
+        };
+    }
+    if (x, y) == (8, 13) {
+        return Known::Dark;
+    }
+    Known::Unknown
+}
+
+/// A plane projective map from module coordinates (`0..21` across the
+/// symbol) to pixels, from the pixels of the symbol's corners: module
+/// points (0, 0), (21, 0), (21, 21) and (0, 21).
+#[derive(Debug, Clone, Copy)]
+struct Homography([f32; 8]);
+
+impl Homography {
+    /// Heckbert's square-to-quad map, scaled to the 21-module square; `None`
+    /// for a degenerate quad.
+    fn from_corners(c: &[[f32; 2]; 4]) -> Option<Self> {
+        let [p0, p1, p2, p3] = *c;
+        let (dx1, dx2, dx3) = (p1[0] - p2[0], p3[0] - p2[0], p0[0] - p1[0] + p2[0] - p3[0]);
+        let (dy1, dy2, dy3) = (p1[1] - p2[1], p3[1] - p2[1], p0[1] - p1[1] + p2[1] - p3[1]);
+        let den = dx1 * dy2 - dx2 * dy1;
+        if den.abs() < 1e-6 {
+            return None;
+        }
+        let g = (dx3 * dy2 - dx2 * dy3) / den;
+        let h = (dx1 * dy3 - dx3 * dy1) / den;
+        let s = 1.0 / N as f32;
+        Some(Self([
+            (p1[0] - p0[0] + g * p1[0]) * s,
+            (p3[0] - p0[0] + h * p3[0]) * s,
+            p0[0],
+            (p1[1] - p0[1] + g * p1[1]) * s,
+            (p3[1] - p0[1] + h * p3[1]) * s,
+            p0[1],
+            g * s,
+            h * s,
+        ]))
+    }
+
+    /// Module point `(u, v)` to pixels.
+    fn map(&self, u: f32, v: f32) -> [f32; 2] {
+        let [a, b, c, d, e, f, g, h] = self.0;
+        let w = g * u + h * v + 1.0;
+        [(a * u + b * v + c) / w, (d * u + e * v + f) / w]
+    }
+}
+
+/// Bilinear luma at pixel point `q` (pixel `i` covers `[i, i + 1)`), clamped
+/// to the plane.
+fn bilinear(p: &LumaPlane<'_>, q: [f32; 2]) -> f32 {
+    let fx = (q[0] - 0.5).clamp(0.0, (p.width - 1) as f32);
+    let fy = (q[1] - 0.5).clamp(0.0, (p.height - 1) as f32);
+    let (x0, y0) = (fx as usize, fy as usize);
+    let (x1, y1) = ((x0 + 1).min(p.width - 1), (y0 + 1).min(p.height - 1));
+    let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+    let top = f32::from(p.at(x0, y0)) * (1.0 - ax) + f32::from(p.at(x1, y0)) * ax;
+    let bottom = f32::from(p.at(x0, y1)) * (1.0 - ax) + f32::from(p.at(x1, y1)) * ax;
+    top * (1.0 - ay) + bottom * ay
+}
+
+/// The luma of cell `(x, y)` under `h`: its centre, or for modules of 3
+/// pixels or more the mean of five points ±0.2 module around it.
+fn cell_luma(p: &LumaPlane<'_>, h: &Homography, x: i8, y: i8, wide: bool) -> f32 {
+    point_luma(p, h, f32::from(x) + 0.5, f32::from(y) + 0.5, wide)
+}
+
+/// The luma at module point `(u, v)` under `h`, as [`cell_luma`].
+fn point_luma(p: &LumaPlane<'_>, h: &Homography, u: f32, v: f32, wide: bool) -> f32 {
+    let c = bilinear(p, h.map(u, v));
+    if !wide {
+        return c;
+    }
+    let mut s = c;
+    for (du, dv) in [(-0.2, -0.2), (0.2, -0.2), (-0.2, 0.2), (0.2, 0.2)] {
+        s += bilinear(p, h.map(u + du, v + dv));
+    }
+    s / 5.0
+}
+
+/// How well `h` lays the version-1 grid on the plane: known cells on the
+/// right side of `mid`, unknown ones far from it (modules sampled at their
+/// centres are the most contrasted).
+fn grid_score(p: &LumaPlane<'_>, cells: &[Cell], h: &Homography, mid: f32, wide: bool) -> f32 {
+    cells
+        .iter()
+        .map(|c| {
+            let v = cell_luma(p, h, c.x, c.y, wide) - mid;
+            match c.known {
+                Known::Dark => -v,
+                Known::Light => v,
+                Known::Unknown => v.abs(),
+            }
+        })
+        .sum()
+}
+
+/// The mean luma of the known dark and the known light cells under `h`.
+fn dark_light(p: &LumaPlane<'_>, cells: &[Cell], h: &Homography, wide: bool) -> (f32, f32) {
+    let (mut d, mut nd, mut l, mut nl) = (0f32, 0f32, 0f32, 0f32);
+    for c in cells {
+        match c.known {
+            Known::Dark => {
+                d += cell_luma(p, h, c.x, c.y, wide);
+                nd += 1.0;
+            }
+            Known::Light => {
+                l += cell_luma(p, h, c.x, c.y, wide);
+                nl += 1.0;
+            }
+            Known::Unknown => {}
+        }
+    }
+    (d / nd.max(1.0), l / nl.max(1.0))
+}
+
+/// Fits the version-1 grid to the finder triple `a`, `b`, `c` (see
+/// [`finder_triples`]) and decodes it: `None` when it does not decode as a
+/// version-1 symbol, else a patient code or `Foreign` (another text).
+///
+/// The fit starts from the affine map that puts the finders' centres at
+/// modules (3.5, 3.5), (17.5, 3.5) and (3.5, 17.5), then moves the four
+/// corners of the symbol (and the whole grid) by halving steps from half a
+/// module while [`grid_score`] improves: a full perspective map, pulled
+/// into place by the finders, separators, timing patterns, the quiet zone
+/// and the contrast of the data modules. Each module's luma is then cut at
+/// a threshold; several thresholds and grid shifts of a fifth of a module
+/// are tried until one decodes (the QR's error correction and the code's
+/// check symbol make a wrong read all but impossible, see the module doc).
+fn read_grid(
+    p: &LumaPlane<'_>,
+    cells: &[Cell],
+    [a, b, c]: [Finder; 3],
+    fitted: &mut [[f32; 2]; 4],
+) -> Option<Seen> {
+    let aff = |u: f32, v: f32| -> [f32; 2] {
+        let (s, t) = ((u - 3.5) / 14.0, (v - 3.5) / 14.0);
+        [
+            a.x + s * (b.x - a.x) + t * (c.x - a.x),
+            a.y + s * (b.y - a.y) + t * (c.y - a.y),
+        ]
+    };
+    let n = N as f32;
+    let mut corners = [aff(0.0, 0.0), aff(n, 0.0), aff(n, n), aff(0.0, n)];
+    let module = (a.size + b.size + c.size) / 21.0;
+    let wide = module >= 3.0;
+    let h0 = Homography::from_corners(&corners)?;
+    let (dark, light) = dark_light(p, cells, &h0, wide);
+    if light - dark < 16.0 {
+        return None;
+    }
+    let mut mid = 0.5 * (dark + light);
+    let score = |corners: &[[f32; 2]; 4], mid: f32| -> f32 {
+        Homography::from_corners(corners).map_or(f32::MIN, |h| grid_score(p, cells, &h, mid, false))
+    };
+    // A coarse search over shifts of the whole grid, then corner moves.
+    let mut best = score(&corners, mid);
+    let start = corners;
+    for dy in -2..=2i8 {
+        for dx in -2..=2i8 {
+            let (sx, sy) = (f32::from(dx) * 0.25 * module, f32::from(dy) * 0.25 * module);
+            let moved = start.map(|q| [q[0] + sx, q[1] + sy]);
+            let s = score(&moved, mid);
+            if s > best {
+                best = s;
+                corners = moved;
+            }
+        }
+    }
+    let mut step = 0.5 * module;
+    let mut passes = 0;
+    while step >= 0.04 * module && passes < FIT_PASSES {
+        passes += 1;
+        let mut improved = false;
+        // Ten moves: each corner's x and y, and the whole grid's.
+        for k in 0..10 {
+            for sign in [-1.0f32, 1.0] {
+                let mut moved = corners;
+                if k < 8 {
+                    moved[k / 2][k % 2] += sign * step;
+                } else {
+                    for q in &mut moved {
+                        q[k % 2] += sign * step;
+                    }
+                }
+                let s = score(&moved, mid);
+                if s > best {
+                    best = s;
+                    corners = moved;
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
+    *fitted = corners;
+    let h = Homography::from_corners(&corners)?;
+    let (dark, light) = dark_light(p, cells, &h, wide);
+    mid = 0.5 * (dark + light);
+    // Tries: the fitted grid, then shifted by a fifth of a module.
+    let shifts = [(0.0, 0.0), (0.2, 0.0), (-0.2, 0.0), (0.0, 0.2), (0.0, -0.2)];
+    let mut luma = [0f32; N * N];
+    for (su, sv) in shifts {
+        for y in 0..N {
+            for x in 0..N {
+                let (u, v) = (x as f32 + 0.5 + su, y as f32 + 0.5 + sv);
+                luma[y * N + x] = point_luma(p, &h, u, v, wide);
+            }
+        }
+        // Thresholds: the fitted mid level, and the local mean of 5 × 5
+        // modules pulled halfway to it (uneven light, blur of lone modules).
+        for local in [false, true] {
+            let grid = rqrr::SimpleGrid::from_func(N, |x, y| {
+                let t = if local {
+                    let (x0, x1) = (x.saturating_sub(2), (x + 3).min(N));
+                    let (y0, y1) = (y.saturating_sub(2), (y + 3).min(N));
+                    let mut s = 0.0;
+                    for yy in y0..y1 {
+                        for xx in x0..x1 {
+                            s += luma[yy * N + xx];
+                        }
+                    }
+                    0.5 * (mid + s / ((x1 - x0) * (y1 - y0)) as f32)
+                } else {
+                    mid
+                };
+                luma[y * N + x] < t
+            });
+            if let Ok((meta, text)) = rqrr::Grid::new(grid).decode() {
+                if meta.version.0 != 1 {
+                    continue;
+                }
+                return Some(match PatientCode::parse(&text) {
+                    Ok(code) => Seen::Code(code),
+                    Err(_) => Seen::Foreign,
+                });
+            }
+        }
+    }
+    None
 }
 
 /// Dark against the local mean: below 7/8 of it.
@@ -698,8 +1187,8 @@ fn decode_region(p: &LumaPlane<'_>, roi: [usize; 4], f: usize) -> (Seen, usize, 
 }
 
 /// Pause between two attempts while idle, µs (4 a second: a card held up
-/// is read within half a second, and an idle station spends well under
-/// 1 % of a core on it; see the measured time per attempt).
+/// is read within half a second, and an idle station spends 0.6–7 % of a
+/// core on it, 320×240 to 1280×720; see the measured time per attempt).
 pub const ATTEMPT_INTERVAL_US: u64 = 250_000;
 /// A code read while idle is forgotten when no recording starts within
 /// this long of the card last being seen, µs (the patient walked away).
@@ -915,6 +1404,81 @@ mod tests {
                 let s = String::from_utf8(b).unwrap();
                 assert_eq!(PatientCode::parse(&s), Err(CodeError::Check), "{s}");
             }
+        }
+    }
+
+    #[test]
+    fn homography_maps_the_corners() {
+        let quad = [[10.0, 12.0], [80.0, 20.0], [75.0, 95.0], [5.0, 70.0]];
+        let h = Homography::from_corners(&quad).unwrap();
+        let n = N as f32;
+        for (q, (u, v)) in quad.iter().zip([(0.0, 0.0), (n, 0.0), (n, n), (0.0, n)]) {
+            let m = h.map(u, v);
+            assert!(
+                (m[0] - q[0]).abs() < 1e-3 && (m[1] - q[1]).abs() < 1e-3,
+                "{m:?} {q:?}"
+            );
+        }
+        // A square's map is the affine scale; a degenerate quad has none.
+        let sq = Homography::from_corners(&[[0.0, 0.0], [42.0, 0.0], [42.0, 42.0], [0.0, 42.0]]);
+        let m = sq.unwrap().map(10.5, 3.0);
+        assert!((m[0] - 21.0).abs() < 1e-4 && (m[1] - 6.0).abs() < 1e-4);
+        assert!(Homography::from_corners(&[[1.0, 1.0]; 4]).is_none());
+    }
+
+    #[test]
+    fn version_1_function_patterns() {
+        let cells = v1_cells();
+        assert_eq!(cells.len(), 23 * 23);
+        let count = |k: Known| cells.iter().filter(|c| c.known == k).count();
+        // Finders: 3 × 33 dark; timing 2 × 3 dark and the dark module.
+        assert_eq!(count(Known::Dark), 3 * 33 + 6 + 1);
+        // Finder light rings 3 × 16, separators 3 × 15, timing 2 × 2, and
+        // the quiet zone's ring of 88.
+        assert_eq!(count(Known::Light), 3 * 16 + 3 * 15 + 4 + 88);
+        assert_eq!(v1_module(3, 3), Known::Dark);
+        assert_eq!(v1_module(1, 3), Known::Light);
+        assert_eq!(v1_module(7, 3), Known::Light);
+        assert_eq!(v1_module(10, 6), Known::Dark);
+        assert_eq!(v1_module(6, 9), Known::Light);
+        assert_eq!(v1_module(10, 10), Known::Unknown);
+    }
+
+    #[test]
+    fn finder_triples_are_ordered_and_shaped() {
+        let f = |x: f32, y: f32| Finder { x, y, size: 21.0 };
+        // A symbol of 3 px modules rolled 90°: its corner finder at the
+        // top right, B below it, C to its left.
+        let found = [
+            f(200.0, 50.0),
+            f(158.0, 50.0),
+            f(200.0, 92.0),
+            f(20.0, 200.0),
+        ];
+        let mut out = [[0usize; 3]; MAX_TRIPLES];
+        let n = finder_triples(&found, &mut out);
+        assert!(n >= 1);
+        assert_eq!(out[0], [0, 2, 1]);
+        // The far stray candidate makes no symbol with them.
+        assert!(out[..n].iter().all(|t| !t.contains(&3)));
+        // Too far apart for their size (a bigger version): none.
+        let big = [f(0.0, 0.0), f(120.0, 0.0), f(0.0, 120.0)];
+        assert_eq!(finder_triples(&big, &mut out), 0);
+        assert!(two_finders(&found[..2]));
+        assert!(!two_finders(&[f(0.0, 0.0), f(5.0, 0.0)]));
+    }
+
+    proptest! {
+        #[test]
+        fn bilinear_stays_in_range_and_never_panics(
+            px in proptest::collection::vec(any::<u8>(), 64),
+            x in -20.0f32..40.0,
+            y in -20.0f32..40.0,
+        ) {
+            let plane = LumaPlane { width: 8, height: 8, stride: 8, bytes: &px };
+            let v = bilinear(&plane, [x, y]);
+            let (lo, hi) = px.iter().fold((255u8, 0u8), |(l, h), &p| (l.min(p), h.max(p)));
+            prop_assert!(v >= f32::from(lo) - 1e-3 && v <= f32::from(hi) + 1e-3);
         }
     }
 

@@ -23,7 +23,14 @@
 //! diag(cos yaw, cos pitch) and `p` = (sin yaw, sin pitch) / distance. Each
 //! pixel averages 4 × 4 samples mapped back through the inverse, so edges
 //! are anti-aliased as a sensor integrates them; the paper is lit
-//! unevenly (a 10 % gradient across the card). [`PatientCard::draw`] then
+//! unevenly (a 10 % gradient across the card). A sensor's pixel area is not
+//! a camera's whole blur: lens, cross-talk and demosaicing spread a point
+//! further, so the composite is blurred by a Gaussian of
+//! [`LENS_PSF_SIGMA_PX`] = 0.5 px before the noise (contrast left at the
+//! Nyquist frequency ≈ 0.19, webcam-class; without it the scene was
+//! sharper than any camera and 1.5 px modules read too easily). Motion
+//! blur is left out: a card held still sways a few cm/s, a fifth of a
+//! pixel in a 20 ms exposure at 2 m. [`PatientCard::draw`] then
 //! adds Gaussian noise of the given σ to every RGB channel of the pixels the
 //! card covers — the noise model of `kinogram-sim synth --noise`, so a card
 //! over a synthetic clip made with the same σ is as noisy as the room
@@ -213,8 +220,9 @@ impl PatientCard {
     }
 
     /// Draws the card at `pose` into `buf` (RGB and luma, or luma alone for
-    /// a grey frame), then adds noise of `sigma` grey levels to the pixels
-    /// it covers, from `seed`.
+    /// a grey frame): composites it, blurs the card's region with the
+    /// camera's [`LENS_PSF_SIGMA_PX`] point spread, then adds noise of
+    /// `sigma` grey levels to the pixels the card covers, from `seed`.
     pub fn draw(&self, pose: &CardPose, buf: &mut FrameBuf, sigma: f64, seed: u64) {
         let (w, h) = (buf.width() as usize, buf.height() as usize);
         let (hw, hh) = (CARD_W_MM / 2.0, CARD_H_MM / 2.0);
@@ -226,12 +234,21 @@ impl PatientCard {
             x1 = x1.max(c[0]);
             y1 = y1.max(c[1]);
         }
+        // The card's bounding box, grown by the blur kernel's reach.
+        let r = PSF_RADIUS as f64;
         let clamp = |v: f64, hi: usize| (v.max(0.0) as usize).min(hi);
-        let (x0, y0) = (clamp(x0.floor(), w), clamp(y0.floor(), h));
-        let (x1, y1) = (clamp(x1.ceil() + 1.0, w), clamp(y1.ceil() + 1.0, h));
+        let (x0, y0) = (clamp(x0.floor() - r, w), clamp(y0.floor() - r, h));
+        let (x1, y1) = (clamp(x1.ceil() + 1.0 + r, w), clamp(y1.ceil() + 1.0 + r, h));
+        if x0 >= x1 || y0 >= y1 {
+            return;
+        }
+        let (bw, bh) = (x1 - x0, y1 - y0);
         let (a, p) = pose.matrix();
         let rgb = buf.has_rgb();
-        let mut rng = Rng(seed ^ 0x5152_4341_5244);
+        let channels = if rgb { 3 } else { 1 };
+        // The sharp composite (card over the frame), then the blurred one.
+        let mut sharp = vec![0f64; bw * bh * channels];
+        let mut covered = vec![false; bw * bh];
         for y in y0..y1 {
             for x in x0..x1 {
                 let mut cover = 0usize;
@@ -252,32 +269,87 @@ impl PatientCard {
                         }
                     }
                 }
-                if cover == 0 {
-                    continue;
-                }
-                let n = (SUB * SUB) as f64;
-                let k = cover as f64 / n;
-                let r = refl / cover as f64;
                 let i = y * w + x;
+                let j = (y - y0) * bw + (x - x0);
+                covered[j] = cover > 0;
+                let k = cover as f64 / (SUB * SUB) as f64;
+                let r = if cover > 0 { refl / cover as f64 } else { 0.0 };
+                for c in 0..channels {
+                    let (ink, paper, old) = if rgb {
+                        (INK[c], PAPER[c], f64::from(buf.rgb[3 * i + c]))
+                    } else {
+                        (INK[1], PAPER[1], f64::from(buf.luma[i]))
+                    };
+                    let card = ink + r * (paper - ink);
+                    sharp[j * channels + c] = k * card + (1.0 - k) * old;
+                }
+            }
+        }
+        let blurred = blur(&sharp, bw, bh, channels);
+        let mut rng = Rng(seed ^ 0x5152_4341_5244);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * w + x;
+                let j = (y - y0) * bw + (x - x0);
+                // Noise where the card is; the frame's own pixels keep theirs.
+                let noise = if covered[j] { sigma } else { 0.0 };
                 if rgb {
                     let mut px = [0u8; 3];
                     for (c, v) in px.iter_mut().enumerate() {
-                        let card = INK[c] + r * (PAPER[c] - INK[c]);
-                        let old = f64::from(buf.rgb[3 * i + c]);
-                        let mixed = k * card + (1.0 - k) * old + sigma * rng.normal();
-                        *v = (mixed + 0.5).clamp(0.0, 255.0) as u8;
+                        let value = blurred[j * 3 + c] + noise * rng.normal();
+                        *v = (value + 0.5).clamp(0.0, 255.0) as u8;
                     }
                     buf.rgb[3 * i..3 * i + 3].copy_from_slice(&px);
                     buf.luma[i] = luma_of(px[0], px[1], px[2]);
                 } else {
-                    let card = INK[1] + r * (PAPER[1] - INK[1]);
-                    let old = f64::from(buf.luma[i]);
-                    let mixed = k * card + (1.0 - k) * old + sigma * rng.normal();
-                    buf.luma[i] = (mixed + 0.5).clamp(0.0, 255.0) as u8;
+                    let value = blurred[j] + noise * rng.normal();
+                    buf.luma[i] = (value + 0.5).clamp(0.0, 255.0) as u8;
                 }
             }
         }
     }
+}
+
+/// The camera's point spread on top of the pixel's own area, pixels (σ of
+/// a Gaussian): lens, sensor cross-talk and demosaicing. With the pixel box
+/// the contrast left at the Nyquist frequency is 0.64 · e^(−2π²σ²/4) ≈ 0.19,
+/// about what a webcam-class camera keeps (see the module doc).
+pub const LENS_PSF_SIGMA_PX: f64 = 0.5;
+/// Reach of the blur kernel, pixels (4σ).
+const PSF_RADIUS: usize = 2;
+
+/// `img` (`w × h`, `channels` interleaved) blurred by a separable Gaussian
+/// of σ = [`LENS_PSF_SIGMA_PX`], edges clamped.
+fn blur(img: &[f64], w: usize, h: usize, channels: usize) -> Vec<f64> {
+    let mut k = [0f64; 2 * PSF_RADIUS + 1];
+    for (i, v) in k.iter_mut().enumerate() {
+        let d = i as f64 - PSF_RADIUS as f64;
+        *v = (-d * d / (2.0 * LENS_PSF_SIGMA_PX * LENS_PSF_SIGMA_PX)).exp();
+    }
+    let sum: f64 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= sum);
+    let pass = |src: &[f64], horizontal: bool| -> Vec<f64> {
+        let mut out = vec![0f64; src.len()];
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..channels {
+                    let mut acc = 0.0;
+                    for (t, kv) in k.iter().enumerate() {
+                        let off = t as isize - PSF_RADIUS as isize;
+                        let (sx, sy) = if horizontal {
+                            ((x as isize + off).clamp(0, w as isize - 1) as usize, y)
+                        } else {
+                            (x, (y as isize + off).clamp(0, h as isize - 1) as usize)
+                        };
+                        acc += kv * src[(sy * w + sx) * channels + c];
+                    }
+                    out[(y * w + x) * channels + c] = acc;
+                }
+            }
+        }
+        out
+    };
+    pass(&pass(img, true), false)
 }
 
 /// SplitMix64 with the synthesiser's approximate normal (Irwin–Hall of
@@ -505,6 +577,43 @@ mod tests {
         pose.yaw = 0.2;
         card.draw(&pose, &mut buf, 4.0, 1);
         assert_eq!(read(&buf), Seen::Code(code));
+    }
+
+    #[test]
+    fn small_modules_read_by_the_grid_fit() {
+        // 1280 × 720 at 2 m and 640 × 480 at 1.5 m: 2.96 and 1.97 px a
+        // module, turned and tilted, σ = 4.
+        for (w, h, d, n) in [(1280u32, 720u32, 2.0, 4242u32), (640, 480, 1.5, 99)] {
+            let code = PatientCode::from_number(n).unwrap();
+            let card = PatientCard::new(code.as_str()).unwrap();
+            let mut buf = blank(w, h);
+            let mut pose = CardPose::at_distance(w, d, [w as f64 * 0.4, h as f64 * 0.55]);
+            pose.roll = 0.15;
+            pose.yaw = -0.25;
+            pose.pitch = 0.15;
+            card.draw(&pose, &mut buf, 4.0, 7);
+            let mut r = QrReader::new(w as usize);
+            assert_eq!(r.read(&plane(&buf)), Seen::Code(code), "{w}x{h} {d} m");
+            assert!(r.last_attempt().by_grid);
+        }
+    }
+
+    #[test]
+    fn the_lens_blurs_an_edge_over_two_pixels() {
+        // A card edge on a dark frame: the pixel just outside the card is
+        // lifted by the point spread, the one two pixels further is not.
+        let card = PatientCard::new("KG-0000012").unwrap();
+        let mut buf = blank(200, 200);
+        buf.luma.fill(0);
+        buf.rgb.fill(0);
+        let mut pose = CardPose::at_distance(200, 1.0, [100.0, 100.0]);
+        pose.scale = 0.5;
+        card.draw(&pose, &mut buf, 0.0, 1);
+        // The card spans x = 100 ± 37: its left edge at 63.
+        let row = 100 * 200;
+        assert!(buf.luma[row + 62] > 10, "{}", buf.luma[row + 62]);
+        assert!(buf.luma[row + 62] < buf.luma[row + 64]);
+        assert_eq!(buf.luma[row + 59], 0);
     }
 
     #[test]

@@ -3,8 +3,12 @@
 //! `--noise 4` on the room and σ = 4 on the card, the card at 0.5–2 m
 //! equivalent size (the geometry of `kinogram::patient`'s module doc) in
 //! random hand-held poses (anywhere in the frame, roll ±15°, yaw ±20°,
-//! pitch ±15°), one decode attempt each. Prints one line per resolution
-//! and distance; ignored by default (about a minute in release):
+//! pitch ±15°), one decode attempt each, and whether any of four attempts
+//! reads a card held for a second (the idle loop's rate; the card sways a
+//! little between them). Prints one line per resolution and distance, with
+//! how many were read by the grid fit and how many had no finder triple;
+//! asserts that no wrong code is read. Ignored by default (about five
+//! minutes in release):
 //!
 //! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
 //!
@@ -63,7 +67,9 @@ fn decode_rate_per_distance_and_resolution() {
     let trials = env("QR_TRIALS", 200);
     let seed = env("QR_SEED", 1);
     println!("QR decode rate, {trials} trials a cell, seeds from {seed}");
-    println!("camera     distance  px/module  read   misread  ms/attempt");
+    println!(
+        "camera     distance  px/module  read   misread  ms/attempt  any of 4 (1 s)  (diagnostics)"
+    );
     for (w, h) in [(320u32, 240u32), (640, 480), (1280, 720)] {
         let rooms = rooms(w, h, seed);
         let mut reader = QrReader::new(w as usize);
@@ -80,7 +86,8 @@ fn decode_rate_per_distance_and_resolution() {
             rooms.len()
         );
         for d in [0.5, 0.75, 1.0, 1.25, 1.5, 2.0] {
-            let (mut read, mut misread) = (0u64, 0u64);
+            let (mut read, mut misread, mut by_grid, mut no_triple) = (0u64, 0u64, 0u64, 0u64);
+            let mut held = 0u64;
             let mut ms = 0.0;
             for t in 0..trials {
                 let k = seed * 1_000_003 + t * 7919 + (d * 100.0) as u64;
@@ -96,17 +103,45 @@ fn decode_rate_per_distance_and_resolution() {
                 let t1 = Instant::now();
                 let seen = reader.read(&plane(&f));
                 ms += t1.elapsed().as_secs_f64() * 1e3;
+                let a = reader.last_attempt();
+                by_grid += u64::from(a.by_grid);
+                no_triple += u64::from(a.triples == 0);
                 match seen {
                     Seen::Code(c) if c == code => read += 1,
                     Seen::Code(_) => misread += 1,
                     _ => {}
                 }
+                // The card held for a second: the idle loop's next three
+                // attempts see it swayed a little (±2 px, ±1° roll), with
+                // fresh noise; read if any of the four attempts reads it.
+                let mut any = seen == Seen::Code(code);
+                for a in 1..4u64 {
+                    if any {
+                        break;
+                    }
+                    let mut pose = random_pose(w, h, d, k);
+                    let j = k.wrapping_mul(31).wrapping_add(a);
+                    let u = |s: u64| ((j.wrapping_mul(s) >> 7) % 1001) as f64 / 500.0 - 1.0;
+                    pose.center[0] += 2.0 * u(0x9E37_79B9);
+                    pose.center[1] += 2.0 * u(0x85EB_CA6B);
+                    pose.roll += u(0xC2B2_AE35).to_radians();
+                    let mut f = rooms[(t as usize) % rooms.len()].clone();
+                    card.draw(&pose, &mut f, 4.0, j);
+                    reader = QrReader::new(w as usize);
+                    match reader.read(&plane(&f)) {
+                        Seen::Code(c) if c == code => any = true,
+                        Seen::Code(_) => misread += 1,
+                        _ => {}
+                    }
+                }
+                held += u64::from(any);
             }
             println!(
-                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:.2}",
+                "{w}x{h}    {d:.2} m    {:>6.2}     {:>5.1} %  {misread}        {:>6.2}      {:>5.1} %    (grid fit {by_grid}, no finder triple {no_triple})",
                 module_px(w, d),
                 100.0 * read as f64 / trials as f64,
-                ms / trials as f64
+                ms / trials as f64,
+                100.0 * held as f64 / trials as f64,
             );
             assert_eq!(misread, 0, "a wrong code was read");
         }
@@ -154,6 +189,25 @@ fn where_attempts_fail() {
         }
         if seen != Seen::Code(code) && env("QR_VERBOSE", 0) == 1 {
             println!("{t}: {a:?} pose {pose:?}");
+            // The true corners of the symbol, for the fitted ones.
+            let m = kinogram::patient::CARD_QR_MM / 21.0;
+            let (x0, y0) = (-74.0 + 11.0, -105.0 + 11.0);
+            let truth = [[0.0, 0.0], [21.0, 0.0], [21.0, 21.0], [0.0, 21.0]]
+                .map(|c: [f64; 2]| pose.forward([x0 + c[0] * m, y0 + c[1] * m]));
+            if let Some(g) = a.grid {
+                let err: Vec<String> = g
+                    .iter()
+                    .zip(truth)
+                    .map(|(g, t)| {
+                        format!(
+                            "({:+.2},{:+.2})",
+                            g[0] as f64 / 16.0 - t[0],
+                            g[1] as f64 / 16.0 - t[1]
+                        )
+                    })
+                    .collect();
+                println!("   fitted − true corners, px: {}", err.join(" "));
+            }
         }
         if reader.read_whole(&plane(&f)) == Seen::Code(code) {
             whole_ok += 1;
