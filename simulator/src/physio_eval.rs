@@ -15,7 +15,7 @@ use std::path::Path;
 
 use kinogram::config::BoardConfig;
 use kinogram::pipeline::parts::{FrameTrack, Pt};
-use kinogram::pipeline::physio::{analyse, joint_angles, Joint, Physio, PhysioParams, Sides};
+use kinogram::pipeline::physio::{analyse, clip_angles, Joint, Physio, PhysioParams, Sides};
 use kinogram::pipeline::segment::SegmentParams;
 use kinogram::recorder::Recorder;
 use kinogram::summarize::{summarize, Segment};
@@ -37,12 +37,29 @@ pub struct ClipTracks {
     pub fps_milli: u64,
     /// Input pixels per working pixel.
     pub scale: usize,
+    /// The detector's raw candidates per frame and part type
+    /// ([`kinogram::pipeline::parts::PartType::ALL`] order), best first,
+    /// `[x1, y1, x2, y2, score]`: what the association chose from.
+    #[serde(default)]
+    pub raw: Vec<Vec<Vec<[i32; 5]>>>,
+    /// The associated tracks refined by their end points' trajectories
+    /// (§2.2.2, `run --tracks`), same layout as [`Self::tracks`].
+    #[serde(default)]
+    pub refined: Vec<[Option<[i32; 4]>; 10]>,
 }
 
 impl ClipTracks {
     /// The tracks as the pipeline's type.
     pub fn frame_tracks(&self) -> Vec<FrameTrack> {
         self.tracks
+            .iter()
+            .map(|f| f.map(|s| s.map(|[a, b, c, d]| (Pt::new(a, b), Pt::new(c, d)))))
+            .collect()
+    }
+
+    /// The refined tracks as the pipeline's type (empty when not kept).
+    pub fn refined_tracks(&self) -> Vec<FrameTrack> {
+        self.refined
             .iter()
             .map(|f| f.map(|s| s.map(|[a, b, c, d]| (Pt::new(a, b), Pt::new(c, d)))))
             .collect()
@@ -88,14 +105,45 @@ pub fn pipeline_tracks<S: FrameSource<Error = SimError> + ?Sized>(
         }
     }
     let s = summarize(&rec);
-    let tracks = s
-        .parts
-        .unwrap_or_default()
+    let parts = s.parts.unwrap_or_default();
+    let as_json = |t: &[FrameTrack]| -> Vec<[Option<[i32; 4]>; 10]> {
+        t.iter()
+            .map(|f| f.map(|p| p.map(|(a, b)| [a.x, a.y, b.x, b.y])))
+            .collect()
+    };
+    let refined = kinogram::pipeline::trajectory::refine_parts(
+        &parts,
+        rec.store(),
+        kinogram::pipeline::trajectory::TrajParams::default(),
+    );
+    let raw = rec
+        .store()
+        .parts()
         .iter()
-        .map(|f| f.map(|p| p.map(|(a, b)| [a.x, a.y, b.x, b.y])))
+        .map(|f| {
+            kinogram::pipeline::parts::PartType::ALL
+                .iter()
+                .map(|&t| {
+                    f.of(t)
+                        .iter()
+                        .map(|c| {
+                            [
+                                c.proximal.x,
+                                c.proximal.y,
+                                c.distal.x,
+                                c.distal.y,
+                                i32::from(c.score),
+                            ]
+                        })
+                        .collect()
+                })
+                .collect()
+        })
         .collect();
     Ok(ClipTracks {
-        tracks,
+        tracks: as_json(&parts),
+        raw,
+        refined: as_json(&refined),
         segments: s
             .segments
             .unwrap_or_default()
@@ -105,6 +153,28 @@ pub fn pipeline_tracks<S: FrameSource<Error = SimError> + ?Sized>(
         fps_milli: fmt.fps.millis(),
         scale: s.scale,
     })
+}
+
+/// The error of one repetition's min and max of one angle against the
+/// truth joints over the same frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RepError {
+    /// The angle ([`Joint::is_angle`]).
+    pub joint: Joint,
+    /// The pipeline's slot (0 = index 1).
+    pub slot: usize,
+    /// Whether it is the angle the movement counts on.
+    pub counted: bool,
+    /// Whether the angle moves in the repetition (its true range is at
+    /// least [`kinogram::pipeline::session::ROM_MIN_RANGE`]: a row of the
+    /// card's ROM table).
+    pub moving: bool,
+    /// Pipeline min − true min, degrees.
+    pub min_err: f64,
+    /// Pipeline max − true max, degrees.
+    pub max_err: f64,
+    /// True min and max, degrees.
+    pub truth: (f64, f64),
 }
 
 /// One clip's score.
@@ -119,12 +189,20 @@ pub struct Score {
     pub sides: Sides,
     /// Whether the named sides are the patient's (always true for A/B).
     pub sides_right: bool,
-    /// Largest error of a repetition's min or max angle (degrees) against
-    /// the truth joints over the same frames, on the movement's counted
-    /// joint when it is an angle; `None` without repetitions.
-    pub max_err_deg: Option<f64>,
-    /// The same over every image-plane angle of every repetition.
-    pub max_err_all_deg: Option<f64>,
+    /// Every image-plane angle of every repetition found.
+    pub reps: Vec<RepError>,
+}
+
+impl Score {
+    /// Largest |error| of a repetition's min (`max == false`) or max over
+    /// the repetitions' angles that `keep` selects; `None` without any.
+    pub fn worst(&self, keep: impl Fn(&RepError) -> bool, max: bool) -> Option<f64> {
+        self.reps
+            .iter()
+            .filter(|r| keep(r))
+            .map(|r| if max { r.max_err } else { r.min_err }.abs())
+            .reduce(f64::max)
+    }
 }
 
 /// Min and max of angle `j`, slot `k`, over frames `[a, b)` of `tracks`
@@ -144,12 +222,23 @@ fn truth_range(
     Some((*v.iter().min()?, *v.iter().max()?))
 }
 
-/// Scores the physio numbers of `clip` against `truth` (index 1 of the
-/// truth tracks is the patient's left); `front` is the camera orientation.
+/// Scores the physio numbers of `clip` (its associated tracks) against
+/// `truth` (index 1 of the truth tracks is the patient's left); `front` is
+/// the camera orientation.
 pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) -> Score {
-    let tracks = clip.frame_tracks();
+    score_tracks(&clip.frame_tracks(), clip, truth, front, p)
+}
+
+/// [`score`] on other tracks of the same clip (e.g. [`ClipTracks::refined`]).
+pub fn score_tracks(
+    tracks: &[FrameTrack],
+    clip: &ClipTracks,
+    truth: &Truth,
+    front: bool,
+    p: &PhysioParams,
+) -> Score {
     let segments = clip.segment_list();
-    let phys = analyse(&tracks, &segments, clip.fps_milli, front, p);
+    let phys = analyse(tracks, &segments, clip.fps_milli, front, p);
     if std::env::var_os("PHYSIO_DEBUG").is_some() {
         for m in &phys.movements {
             eprintln!(
@@ -167,60 +256,55 @@ pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) ->
     }
     let truth_tracks = crate::cards::tracks_from_truth(truth, clip.scale);
     let truth_phys = analyse(&truth_tracks, &segments, clip.fps_milli, front, p);
-    let angles: Vec<_> = truth_tracks.iter().map(joint_angles).collect();
-    let counts = counts_of(&phys);
-    let truth_counts = counts_of(&truth_phys);
+    // The same convention as the pipeline's: no image-plane angle of a
+    // part seen end-on.
+    let angles = clip_angles(&truth_tracks);
     // Which truth side the pipeline's index 1 is: the nearer one in most
     // frames, over the upper arms' and upper legs' proximal ends.
-    let oriented = kinogram::pipeline::physio::orient_pairs(&tracks);
+    let oriented = kinogram::pipeline::physio::orient_pairs(tracks);
     let one_is_left = index_one_is_left(&oriented, &truth_tracks);
     let sides_right = match phys.sides {
         Sides::Unknown => true,
         s => (s == Sides::OneIsLeft) == one_is_left,
     };
-    let maps: Vec<[usize; 2]> = vec![if one_is_left { [0, 1] } else { [1, 0] }];
-    let mut best: Option<(f64, f64)> = None;
-    for map in maps {
-        let (mut dom, mut all) = (None::<f64>, None::<f64>);
-        for m in &phys.movements {
-            let mj = Joint::ALL.iter().position(|&j| j == m.joint).unwrap_or(0);
-            for rep in &m.repetitions {
-                for (j, joint) in Joint::ALL.iter().enumerate() {
-                    if !joint.is_angle() {
+    let map = if one_is_left { [0, 1] } else { [1, 0] };
+    let mut reps = Vec::new();
+    for m in &phys.movements {
+        for rep in &m.repetitions {
+            for (j, &joint) in Joint::ALL.iter().enumerate() {
+                if !joint.is_angle() {
+                    continue;
+                }
+                for (k, cell) in rep.rom[j].iter().enumerate() {
+                    let Some(r) = cell else { continue };
+                    let tk = if joint.is_paired() { map[k] } else { k };
+                    let Some((lo, hi)) = truth_range(&angles, j, tk, rep.start, rep.end) else {
                         continue;
-                    }
-                    #[allow(clippy::needless_range_loop)]
-                    for k in 0..2 {
-                        let Some(r) = rep.rom[j][k] else { continue };
-                        let tk = if joint.is_paired() { map[k] } else { k };
-                        let Some((lo, hi)) = truth_range(&angles, j, tk, rep.start, rep.end) else {
-                            continue;
-                        };
-                        let e = f64::from((r.min - lo).abs().max((r.max - hi).abs())) / 10.0;
-                        all = Some(all.map_or(e, |a| a.max(e)));
-                        if j == mj {
-                            dom = Some(dom.map_or(e, |a| a.max(e)));
-                        }
-                    }
+                    };
+                    reps.push(RepError {
+                        joint,
+                        slot: k,
+                        counted: joint == m.joint,
+                        moving: hi - lo >= kinogram::pipeline::session::ROM_MIN_RANGE,
+                        min_err: f64::from(r.min - lo) / 10.0,
+                        max_err: f64::from(r.max - hi) / 10.0,
+                        truth: (f64::from(lo) / 10.0, f64::from(hi) / 10.0),
+                    });
                 }
             }
         }
-        let key = all.unwrap_or(0.0);
-        if best.is_none_or(|(_, b)| key < b) {
-            best = Some((dom.unwrap_or(f64::NAN), key));
-        }
     }
-    let any = phys.movements.iter().any(|m| !m.repetitions.is_empty());
     Score {
-        counts,
-        truth_counts,
+        counts: counts_of(&phys),
+        truth_counts: counts_of(&truth_phys),
         sides: phys.sides,
         sides_right,
-        max_err_deg: best.filter(|_| any).map(|b| b.0).filter(|v| !v.is_nan()),
-        max_err_all_deg: best.filter(|_| any).map(|b| b.1),
+        reps,
     }
 }
 
+/// Whether the pipeline's index 1 is the truth's left (index 1) in most
+/// frames.
 fn index_one_is_left(tracks: &[FrameTrack], truth: &[FrameTrack]) -> bool {
     use kinogram::pipeline::parts::Part;
     let (mut same, mut swapped) = (0u32, 0u32);

@@ -448,9 +448,10 @@ impl Range {
 /// One repetition of a movement.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Repetition {
-    /// First frame (leaving rest).
+    /// First frame: the one nearest rest before the angle leaves rest.
     pub start: usize,
-    /// One past the last frame (back at rest).
+    /// One past the frame nearest rest once the angle is back (a whole
+    /// cycle, rest to rest; see [`analyse`]).
     pub end: usize,
     /// Per joint and slot, the angle range within the repetition.
     pub rom: [[Option<Range>; 2]; 10],
@@ -534,9 +535,13 @@ const MIN_LENGTH_PCT: i64 = 70;
 /// `[upper arm, lower arm, upper leg, lower leg]` takes part in.
 const ANGLES_OF_LIMB: [&[usize]; 4] = [&[0, 1], &[1], &[2, 3], &[3]];
 
-/// Every angle signal of the clip, median-filtered, plus the pelvis height:
-/// `[joint][slot][frame]`.
-fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
+/// Every signal of the clip per frame, before filtering: the joint angles
+/// of [`joint_angles`] where the parts they are measured between are not
+/// seen end-on (at least 70 % of their full length, the clip's 95th
+/// percentile), the pelvis height and the limb tilts. The angles the
+/// physio numbers are made of, in the convention of the module doc: a
+/// reference computed on other tracks (the truth) must use this too.
+pub fn clip_angles(tracks: &[FrameTrack]) -> Vec<FrameAngles> {
     let mut angles: Vec<FrameAngles> = tracks.iter().map(joint_angles).collect();
     // Height: pelvis y relative to the highest pelvis, per mille of the
     // median torso length.
@@ -588,6 +593,13 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
             }
         }
     }
+    angles
+}
+
+/// Every signal of [`clip_angles`], median-filtered over `k` frames:
+/// `[joint][slot][frame]`.
+fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
+    let angles = clip_angles(tracks);
     (0..10)
         .map(|j| {
             let side = |s: usize| {
@@ -610,21 +622,25 @@ fn dominant_signal(sig: &[[Vec<Option<Deci>>; 2]], j: usize, r: Segment) -> Vec<
 /// Repetitions of joint `j` over frames `r`, on both sides: sides that move
 /// together (most repetitions of one overlap one of the other: jumping
 /// jacks, two-arm raises) count once, on the side with more; sides that
-/// take turns (alternating knee raises) add up. Offsets are relative to
-/// `r.start`.
-fn count_sides(
+/// take turns (alternating knee raises) add up. Each is the stretch from
+/// leaving rest (past [`PhysioParams::return_pct`]) to being back, with
+/// the slot it was counted on; offsets are relative to `r.start`.
+fn count_sides_tagged(
     sig: &[[Vec<Option<Deci>>; 2]],
     j: usize,
     r: Segment,
     p: &PhysioParams,
-) -> Vec<(usize, usize)> {
+) -> Vec<(usize, usize, usize)> {
     let min = p.min_range * noise_halves(j) / 2;
-    let a = count(&sig[j][0][r.start..r.end], min, p);
-    let b = count(&sig[j][1][r.start..r.end], min, p);
+    let tag = |v: Vec<(usize, usize)>, k: usize| -> Vec<(usize, usize, usize)> {
+        v.into_iter().map(|(s, e)| (s, e, k)).collect()
+    };
+    let a = tag(count(&sig[j][0][r.start..r.end], min, p), 0);
+    let b = tag(count(&sig[j][1][r.start..r.end], min, p), 1);
     if a.is_empty() || b.is_empty() {
         return if a.len() >= b.len() { a } else { b };
     }
-    let overlaps = |x: &(usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
+    let overlaps = |x: &(usize, usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
     let shared = a.iter().filter(|x| overlaps(x)).count();
     if 2 * shared >= a.len().min(b.len()) {
         if a.len() >= b.len() {
@@ -640,20 +656,86 @@ fn count_sides(
     }
 }
 
+/// [`count_sides_tagged`] without the slots.
+fn count_sides(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    j: usize,
+    r: Segment,
+    p: &PhysioParams,
+) -> Vec<(usize, usize)> {
+    count_sides_tagged(sig, j, r, p)
+        .into_iter()
+        .map(|(s, e, _)| (s, e))
+        .collect()
+}
+
+/// The repetitions of [`count_sides_tagged`] widened to whole cycles, rest
+/// to rest: each starts at the frame nearest rest (the extreme on the rest
+/// side of the counted slot's signal) before it leaves rest and ends just
+/// after the frame nearest rest once it is back, so a repetition's min and
+/// max are its rest and its peak (the departure windows alone start and
+/// end at the 30 % level, which is no angle the patient held). The search
+/// looks back and ahead at most half the repetition's departure window
+/// and never past the middle of the gap to a neighbouring repetition, so
+/// windows do not overlap and a long hold stays outside. Offsets are
+/// relative to `r.start`.
+fn rest_to_rest(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    j: usize,
+    r: Segment,
+    reps: &[(usize, usize, usize)],
+) -> Vec<(usize, usize)> {
+    let n = r.end - r.start;
+    let mut out = Vec::with_capacity(reps.len());
+    for (i, &(s, e, k)) in reps.iter().enumerate() {
+        let x = &sig[j][k][r.start..r.end];
+        let Some((_, low)) = rest_side(x) else {
+            out.push((s, e));
+            continue;
+        };
+        let reach = (e - s) / 2;
+        let prev_end = if i == 0 { 0 } else { reps[i - 1].1 };
+        let next_start = reps.get(i + 1).map_or(n, |q| q.0);
+        let from = s
+            .saturating_sub(reach)
+            .max(prev_end + (s.saturating_sub(prev_end)) / 2);
+        let to = (e + reach).min(e + next_start.saturating_sub(e) / 2).min(n);
+        // Nearest rest: the smallest (rest low) or largest value; ties go
+        // to the frame nearest the departure window.
+        let key = |v: Deci| if low { v } else { -v };
+        let start = (from..s)
+            .rev()
+            .filter_map(|t| Some((key(x[t]?), t)))
+            .min_by_key(|&(v, _)| v)
+            .map_or(s, |(_, t)| t);
+        let last = e.saturating_sub(1);
+        let end = (last..to)
+            .filter_map(|t| Some((key(x[t]?), t)))
+            .min_by_key(|&(v, _)| v)
+            .map_or(e, |(_, t)| t + 1);
+        out.push((start.min(s), end.max(e)));
+    }
+    out
+}
+
+/// The range of `x` and whether its rest (its first value) lies at the
+/// low end (`None` without values).
+fn rest_side(x: &[Option<Deci>]) -> Option<(Range, bool)> {
+    let r = range_of(x)?;
+    let rest = x.iter().flatten().next().copied()?;
+    Some((r, rest - r.min <= r.max - rest))
+}
+
 /// Counts repetitions on `x` (see the module doc); frame offsets are
 /// relative to `x`.
 fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, usize)> {
-    let Some(r) = range_of(x) else {
+    // Rest is the end of the range nearer the first value.
+    let Some((r, rest_low)) = rest_side(x) else {
         return Vec::new();
     };
     if r.span() < min_range {
         return Vec::new();
     }
-    let Some(rest) = x.iter().flatten().next().copied() else {
-        return Vec::new();
-    };
-    // Rest is the nearer end of the range.
-    let rest_low = rest - r.min <= r.max - rest;
     let level = |pct: i32| {
         if rest_low {
             r.min + r.span() * pct / 100
@@ -930,7 +1012,8 @@ pub fn analyse(
             let frames = Segment { start, end };
             let x = dominant_signal(&sig, j, frames);
             let features = features_over(&sig, frames);
-            let reps: Vec<Repetition> = count_sides(&sig, j, frames, p)
+            let counted = count_sides_tagged(&sig, j, frames, p);
+            let reps: Vec<Repetition> = rest_to_rest(&sig, j, frames, &counted)
                 .into_iter()
                 .map(|(a, b)| {
                     let (a, b) = (start + a, start + b);
@@ -941,11 +1024,13 @@ pub fn analyse(
                     }
                 })
                 .collect();
-            let tempo_ms = if reps.is_empty() {
+            // Tempo on the departure windows: the time away from rest, not
+            // the holds between repetitions.
+            let tempo_ms = if counted.is_empty() {
                 0
             } else {
-                let frames: usize = reps.iter().map(|r| r.end - r.start).sum();
-                let ms = frames as u64 * 1_000_000 / fps_milli.max(1) / reps.len() as u64;
+                let frames: usize = counted.iter().map(|r| r.1 - r.0).sum();
+                let ms = frames as u64 * 1_000_000 / fps_milli.max(1) / counted.len() as u64;
                 u32::try_from(ms).unwrap_or(u32::MAX)
             };
             let peak_speed = peak_speed(&x, fps_milli);
