@@ -79,7 +79,7 @@ fn main() {
     let front = view == View::Front;
 
     if args.iter().any(|a| a == "--real") {
-        real(&cache, &p);
+        real(&cache, &p, args.iter().any(|a| a == "--reps-detail"));
         return;
     }
     let refined = args.iter().any(|a| a == "--refined");
@@ -149,18 +149,7 @@ fn main() {
                     }
                 );
                 if args.iter().any(|a| a == "--reps-detail") {
-                    for e in s.reps.iter().filter(|e| e.moving) {
-                        println!(
-                            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}",
-                            e.joint.name(),
-                            e.slot,
-                            e.truth.0,
-                            e.truth.1,
-                            e.min_err,
-                            e.max_err,
-                            if e.counted { "  (counted)" } else { "" }
-                        );
-                    }
+                    print_detail(&s);
                 }
                 if args.iter().any(|a| a == "--joints") {
                     joint_errors(&clip, scene.truth());
@@ -216,6 +205,22 @@ impl Summary {
         self.wrong_sides += usize::from(!sides_right);
         self.counted = (m(self.counted.0, counted.0), m(self.counted.1, counted.1));
         self.moving = (m(self.moving.0, moving.0), m(self.moving.1, moving.1));
+    }
+}
+
+/// Every moving angle of every repetition.
+fn print_detail(s: &kinogram_sim::physio_eval::Score) {
+    for e in s.reps.iter().filter(|e| e.moving) {
+        println!(
+            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}",
+            e.joint.name(),
+            e.slot,
+            e.truth.0,
+            e.truth.1,
+            e.min_err,
+            e.max_err,
+            if e.counted { "  (counted)" } else { "" }
+        );
     }
 }
 
@@ -367,7 +372,7 @@ fn short(n: &str) -> &str {
     }
 }
 
-fn real(cache: &Path, p: &PhysioParams) {
+fn real(cache: &Path, p: &PhysioParams, detail: bool) {
     let data = kinogram_sim::shared_dir().join("data/real");
     let board = sim_board();
     println!(
@@ -387,12 +392,18 @@ fn real(cache: &Path, p: &PhysioParams) {
             pipeline_tracks(&mut src, &board, DetectorChoice::Landmark).unwrap()
         });
         let s = score(&clip, &truth, true, p);
+        let w = |keep: &dyn Fn(&RepError) -> bool| (s.worst(keep, false), s.worst(keep, true));
         println!(
-            "{name:24} {:19} {:19} {:6} {}",
+            "{name:24} {:19} {:19} {:7} {:>16} {:>16} {:>11}",
             fmt_counts(&s.counts),
             fmt_counts(&s.truth_counts),
             s.sides.kind(),
-            pair((s.worst(|_| true, false), s.worst(|_| true, true))),
+            pair(w(&|e: &RepError| e.counted)),
+            pair(w(&|e: &RepError| e.moving)),
+            pair(w(&|_: &RepError| true)),
         );
+        if detail {
+            print_detail(&s);
+        }
     }
 }

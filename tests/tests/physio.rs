@@ -1,14 +1,16 @@
 //! The physio numbers (`kinogram::pipeline::physio`) on the synthetic
 //! generator's exact joints: repetition counts for every exercise at 2 to
 //! 10 repetitions, and left/right named from the image in front views.
-//! This checks the counting and naming logic on perfect tracks; the numbers
-//! through the whole pipeline are measured on the pipeline's own tracks.
+//! This checks the counting, naming and range-of-motion logic on perfect
+//! tracks; the numbers through the whole pipeline are measured on the
+//! pipeline's own tracks (`cargo run --release -p kinogram-sim --example
+//! physio_numbers`).
 
 // Helpers outside #[test] functions may unwrap too.
 #![allow(clippy::unwrap_used)]
 
 use kinogram::pipeline::parts::{FrameTrack, Part, Pt};
-use kinogram::pipeline::physio::{analyse, PhysioParams, Sides};
+use kinogram::pipeline::physio::{analyse, clip_angles, Joint, PhysioParams, Sides};
 use kinogram::summarize::Segment;
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
@@ -134,4 +136,66 @@ fn two_exercises_are_two_movements() {
         ["pelvis_height", "upper_leg_tilt"].contains(&found[1].0) && found[1].1 == 3,
         "{phys:?}"
     );
+}
+
+/// On true joints the stage itself adds no range-of-motion error: each
+/// repetition's min and max of every image-plane angle is within 1° of the
+/// unfiltered true angles over the same frames (the median filter only
+/// removes one-frame spikes), and a repetition is a whole cycle: the
+/// counted angle's min is the rest angle, within 2° of the lowest value of
+/// the whole movement.
+#[test]
+fn repetition_extremes_are_the_true_angles_on_true_joints() {
+    let p = PhysioParams::default();
+    for ex in EXERCISES {
+        for reps in [3, 7] {
+            let scene = SyntheticScene::new(&SynthOptions {
+                exercises: parse_exercises(ex).unwrap(),
+                reps,
+                seed: 1,
+                ..SynthOptions::default()
+            })
+            .unwrap();
+            let t = scene.truth();
+            let tracks = tracks_of(t);
+            let angles = clip_angles(&tracks);
+            let phys = analyse(&tracks, &segments_of(t), 25_000, true, &p);
+            for m in &phys.movements {
+                let mj = Joint::ALL.iter().position(|&j| j == m.joint).unwrap();
+                for (i, rep) in m.repetitions.iter().enumerate() {
+                    for (j, joint) in Joint::ALL.iter().enumerate() {
+                        if !joint.is_angle() {
+                            continue;
+                        }
+                        for k in 0..2 {
+                            let Some(r) = rep.rom[j][k] else { continue };
+                            let v: Vec<i32> = angles[rep.start..rep.end]
+                                .iter()
+                                .filter_map(|a| a[j][k])
+                                .collect();
+                            let (lo, hi) = (*v.iter().min().unwrap(), *v.iter().max().unwrap());
+                            assert!(
+                                (r.min - lo).abs() <= 10 && (r.max - hi).abs() <= 10,
+                                "{ex} ×{reps} rep {i} {joint:?} slot {k}: {r:?} vs {lo}..{hi}"
+                            );
+                        }
+                    }
+                    if m.joint.is_angle() {
+                        let k = (0..2)
+                            .max_by_key(|&k| m.rom[mj][k].map_or(-1, |r| r.span()))
+                            .unwrap();
+                        let (Some(r), Some(all)) = (rep.rom[mj][k], m.rom[mj][k]) else {
+                            continue;
+                        };
+                        assert!(
+                            r.min - all.min <= 20,
+                            "{ex} ×{reps} rep {i}: min {} is not the rest ({})",
+                            r.min,
+                            all.min
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

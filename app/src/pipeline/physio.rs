@@ -1178,6 +1178,18 @@ mod tests {
         assert_eq!(m.repetitions.len(), 3);
         let rom = m.rom[0][0].unwrap();
         assert!(rom.min <= 10 && (rom.max - 900).abs() <= 15, "{rom:?}");
+        // Each repetition is a whole cycle, rest to rest, and they do not
+        // overlap.
+        for (i, r) in m.repetitions.iter().enumerate() {
+            let rom = r.rom[0][0].unwrap();
+            assert!(
+                rom.min <= 10 && (rom.max - 900).abs() <= 15,
+                "rep {i}: {rom:?}"
+            );
+            if let Some(next) = m.repetitions.get(i + 1) {
+                assert!(r.end <= next.start + 1, "{r:?} {next:?}");
+            }
+        }
         // 90° in 19 frames at 25 fps: about 118°/s.
         assert!((m.peak_speed - 1184).abs() <= 60, "{}", m.peak_speed);
         // Index 1's shoulder is right of index 2's: the patient's left.
