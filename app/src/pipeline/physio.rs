@@ -718,11 +718,32 @@ fn rest_to_rest(
     out
 }
 
-/// The range of `x` and whether its rest (its first value) lies at the
-/// low end (`None` without values).
+/// Share of a signal's values, percent, left out at either end of the
+/// range the repetition levels are set from: a few frames of a wrong
+/// detection (the first frames of a shaking camera, a torso found on the
+/// background) would otherwise set the range, and no repetition would
+/// cross 70 % of it.
+const RANGE_TRIM_PCT: usize = 5;
+/// Values whose median is the rest level: the first frames of the signal
+/// (0.36 s at 25 fps; a wrong detection of up to 4 frames there does not
+/// move it).
+const REST_FRAMES: usize = 9;
+
+/// The range of `x` the repetitions are counted in (its
+/// [`RANGE_TRIM_PCT`]th to (100 − [`RANGE_TRIM_PCT`])th percentile) and
+/// whether its rest (the median of its first [`REST_FRAMES`] values) lies
+/// at the low end; `None` without values.
 fn rest_side(x: &[Option<Deci>]) -> Option<(Range, bool)> {
-    let r = range_of(x)?;
-    let rest = x.iter().flatten().next().copied()?;
+    let mut v: Vec<Deci> = x.iter().flatten().copied().collect();
+    let mut first: Vec<Deci> = v.iter().take(REST_FRAMES).copied().collect();
+    first.sort_unstable();
+    let rest = *first.get(first.len() / 2)?;
+    v.sort_unstable();
+    let cut = v.len() * RANGE_TRIM_PCT / 100;
+    let r = Range {
+        min: v[cut],
+        max: v[v.len() - 1 - cut],
+    };
     Some((r, rest - r.min <= r.max - rest))
 }
 
@@ -1196,6 +1217,26 @@ mod tests {
         assert_eq!(p.sides, Sides::OneIsLeft);
         let side = analyse(&tracks, &segments, 25_000, false, &PhysioParams::default());
         assert_eq!(side.sides, Sides::Unknown);
+    }
+
+    #[test]
+    fn a_few_wrong_frames_do_not_set_the_range() {
+        // Three raises 50° → 110° → 50° after three frames of a wrong
+        // detection at 0° (as a shaking camera's first frames gave the
+        // pelvis height of a noisy squat): with the plain range (0–110°)
+        // the angle would never come back within 30 % of it.
+        let mut x = vec![Some(0); 3];
+        for _ in 0..3 {
+            x.extend((0..10).map(|_| Some(500)));
+            x.extend((0..=20).map(|t| Some(500 + 30 * t)));
+            x.extend((1..=20).map(|t| Some(1100 - 30 * t)));
+        }
+        x.extend((0..10).map(|_| Some(500)));
+        let p = PhysioParams::default();
+        let reps = count(&x, p.min_range, &p);
+        assert_eq!(reps.len(), 3, "{reps:?}");
+        let plain = range_of(&x).unwrap();
+        assert_eq!((plain.min, plain.max), (0, 1100));
     }
 
     #[test]
