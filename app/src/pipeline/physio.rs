@@ -37,12 +37,21 @@
 //! between them, form one *movement* (an exercise); a hold at a movement's
 //! edge belongs to it. Repetitions are counted on the movement's dominant
 //! angle, on each side, by hysteresis, as
-//! exercise counters do: the rest level is the angle at the movement's start;
-//! a repetition is a departure past 70 % of the movement's range from rest
-//! and the return past 30 %. Sides that move together count once, sides
-//! that take turns (alternating knee raises) add up. Counting on the angle
-//! rather than on sub-actions keeps a missed or an extra boundary from
-//! changing the count.
+//! exercise counters do: the rest level is the angle at the movement's start
+//! (the median of its first 9 values); a repetition is a departure past
+//! 70 % of the movement's range from rest and the return past 30 %, lasting
+//! at least [`PhysioParams::min_rep_ms`]. The range is the 5th to 95th
+//! percentile, so a few frames of a wrong detection do not set it. Sides
+//! that move together count once, sides that take turns (alternating knee
+//! raises) add up. Counting on the angle rather than on sub-actions keeps a
+//! missed or an extra boundary from changing the count.
+//!
+//! A repetition's frames, its min/max and the `numbers.csv` duration are a
+//! whole cycle, rest to rest: from the frame nearest rest before it leaves
+//! to the frame nearest rest once it is back (within half its departure
+//! window, never past the middle of the gap to the next repetition). Its
+//! min is therefore the rest angle, not the 30 % level where the counter
+//! fires; the tempo is the mean departure window (time away from rest).
 //!
 //! # Left and right
 //!
@@ -69,16 +78,32 @@
 //!
 //! # Measured through the pipeline (landmark detector)
 //!
-//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 1 --reps 2,3,5`
-//! (the calibration seed): exact counts 17/18 front-view clips (side bend
-//! ×5 missed), no wrong side name. Seed 2 (held out): arm raise 2–8 reps
-//! all exact, bicep curl ×2 exact. Per-repetition min/max error of the
-//! counted angle against the truth joints: 24–32° on arm raises and
-//! jumping jacks — the detector places elbows and wrists short of the
-//! truth with the arms overhead (150° true, about 125° tracked); the ≤ 5°
-//! target is not met. Real clips (`--real`): jumping_jacks_a 4 = 4 on its
-//! truth joints; taiji 7 vs 5; bicep_curl, dance, jhmdb differ (1 vs 1 on
-//! another joint, 0 vs 1, 0 vs 2).
+//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 2 --reps 2-9`
+//! (add `--noise 4 --shake 2`, `--view side`, `--joints`, `--refined`,
+//! `--reps-detail`, `--real`; seed 1 is the calibration seed). Counts,
+//! seed 2 front view: arm raise 2–9 all exact; at 2 and 10 reps squat and
+//! jumping jack exact, bicep curl ×10 counted 15, knee raise ×10 counted 8,
+//! side bend ×10 counted 5 (on the lower-arm tilt, not the trunk). Noisy
+//! (`--noise 4 --shake 2`, 3 reps): 5/6 exact (side bend again on the
+//! lower-arm tilt). No wrong side name on any clip; side views always say
+//! A/B.
+//!
+//! Per-repetition min/max error of the counted angle against the truth
+//! joints: min within 3.0–8.3° (the rest angle), max 21–34° off on arm
+//! raises and jumping jacks, 15–17° on side bends; not the ≤ 5° target.
+//! The error is the detector's, not this stage's (`--joints`): with the
+//! arms overhead the landmark network places elbows 10 px, wrists 9 px and
+//! shoulders 7 px (median, 320×240) from the synthetic figure's joints —
+//! 2–3 px with the arms down — and the associated tracks have the same
+//! errors as the raw detections; refining by the end-point trajectories
+//! (§2.2.2) does not remove them (arm raise seed 2: 30.2° → 32.3°). The
+//! bias holds for every overhead frame of every repetition, so no robust
+//! extreme over a repetition can remove it. On the real jumping-jack clip
+//! (a person, arms to 120°) the counted shoulder angle is within 8.1° of
+//! its (MediaPipe heavy) truth: the synthetic figure — capsules with no
+//! visible joints, a shoulder that does not rise with the arm — is what
+//! the network misreads. On true joints this stage reproduces every
+//! repetition's min and max within 1° (`tests/tests/physio.rs`).
 
 use super::parts::{FrameTrack, Part, PartSeg, Pt};
 use crate::summarize::Segment;
@@ -297,6 +322,10 @@ pub struct PhysioParams {
     /// Neighbouring movements merge when the longer one's joint changes in
     /// the shorter one by at least this share of its range, percent.
     pub coupled_pct: i32,
+    /// A departure from rest shorter than this (ms) is no repetition: a
+    /// few frames of a wrong detection (a shaking camera's first frames)
+    /// would otherwise count as one. No exercise repetition is this quick.
+    pub min_rep_ms: u32,
 }
 
 impl Default for PhysioParams {
@@ -310,6 +339,7 @@ impl Default for PhysioParams {
             side_agreement_pct: 80,
             same_movement_permille: 700,
             coupled_pct: 50,
+            min_rep_ms: 400,
         }
     }
 }
@@ -629,14 +659,15 @@ fn count_sides_tagged(
     sig: &[[Vec<Option<Deci>>; 2]],
     j: usize,
     r: Segment,
+    min_frames: usize,
     p: &PhysioParams,
 ) -> Vec<(usize, usize, usize)> {
     let min = p.min_range * noise_halves(j) / 2;
     let tag = |v: Vec<(usize, usize)>, k: usize| -> Vec<(usize, usize, usize)> {
         v.into_iter().map(|(s, e)| (s, e, k)).collect()
     };
-    let a = tag(count(&sig[j][0][r.start..r.end], min, p), 0);
-    let b = tag(count(&sig[j][1][r.start..r.end], min, p), 1);
+    let a = tag(count(&sig[j][0][r.start..r.end], min, min_frames, p), 0);
+    let b = tag(count(&sig[j][1][r.start..r.end], min, min_frames, p), 1);
     if a.is_empty() || b.is_empty() {
         return if a.len() >= b.len() { a } else { b };
     }
@@ -661,9 +692,10 @@ fn count_sides(
     sig: &[[Vec<Option<Deci>>; 2]],
     j: usize,
     r: Segment,
+    min_frames: usize,
     p: &PhysioParams,
 ) -> Vec<(usize, usize)> {
-    count_sides_tagged(sig, j, r, p)
+    count_sides_tagged(sig, j, r, min_frames, p)
         .into_iter()
         .map(|(s, e, _)| (s, e))
         .collect()
@@ -749,7 +781,12 @@ fn rest_side(x: &[Option<Deci>]) -> Option<(Range, bool)> {
 
 /// Counts repetitions on `x` (see the module doc); frame offsets are
 /// relative to `x`.
-fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, usize)> {
+fn count(
+    x: &[Option<Deci>],
+    min_range: Deci,
+    min_frames: usize,
+    p: &PhysioParams,
+) -> Vec<(usize, usize)> {
     // Rest is the end of the range nearer the first value.
     let Some((r, rest_low)) = rest_side(x) else {
         return Vec::new();
@@ -778,7 +815,9 @@ fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, u
                 out = true;
             }
         } else if !beyond(v, back) {
-            reps.push((left_rest.min(t), t + 1));
+            if t + 1 - left_rest.min(t) >= min_frames {
+                reps.push((left_rest.min(t), t + 1));
+            }
             out = false;
             left_rest = t + 1;
         }
@@ -876,6 +915,7 @@ fn group_segments(
     sig: &[[Vec<Option<Deci>>; 2]],
     segments: &[Segment],
     features: &[Features],
+    min_frames: usize,
     p: &PhysioParams,
 ) -> Vec<(usize, Vec<usize>)> {
     let n = sig.first().map_or(0, |s| s[0].len());
@@ -919,7 +959,7 @@ fn group_segments(
     // until every movement counts at least one (or one is left).
     let reps_of = |g: &[usize]| {
         let j = group_joint(features, g);
-        count_sides(sig, j, group_frames(segments, g, n), p).len()
+        count_sides(sig, j, group_frames(segments, g, n), min_frames, p).len()
     };
     while groups.len() > 1 {
         let Some(i) = (0..groups.len()).find(|&i| reps_of(&groups[i]) == 0) else {
@@ -1014,7 +1054,8 @@ pub fn analyse(
             )
         })
         .collect();
-    let groups = group_segments(&sig, segments, &features, p);
+    let min_frames = usize::try_from(u64::from(p.min_rep_ms) * fps_milli / 1_000_000).unwrap_or(0);
+    let groups = group_segments(&sig, segments, &features, min_frames, p);
     let movements = groups
         .into_iter()
         .map(|(j, members)| {
@@ -1033,7 +1074,7 @@ pub fn analyse(
             let frames = Segment { start, end };
             let x = dominant_signal(&sig, j, frames);
             let features = features_over(&sig, frames);
-            let counted = count_sides_tagged(&sig, j, frames, p);
+            let counted = count_sides_tagged(&sig, j, frames, min_frames, p);
             let reps: Vec<Repetition> = rest_to_rest(&sig, j, frames, &counted)
                 .into_iter()
                 .map(|(a, b)| {
@@ -1233,7 +1274,7 @@ mod tests {
         }
         x.extend((0..10).map(|_| Some(500)));
         let p = PhysioParams::default();
-        let reps = count(&x, p.min_range, &p);
+        let reps = count(&x, p.min_range, 10, &p);
         assert_eq!(reps.len(), 3, "{reps:?}");
         let plain = range_of(&x).unwrap();
         assert_eq!((plain.min, plain.max), (0, 1100));
