@@ -82,11 +82,11 @@
 //! (add `--noise 4 --shake 2`, `--view side`, `--joints`, `--refined`,
 //! `--reps-detail`, `--real`; seed 1 is the calibration seed). Counts,
 //! seed 2 front view: arm raise 2–9 all exact; at 2 and 10 reps squat and
-//! jumping jack exact, bicep curl ×10 counted 15, knee raise ×10 counted 8,
-//! side bend ×10 counted 5 (on the lower-arm tilt, not the trunk). Noisy
-//! (`--noise 4 --shake 2`, 3 reps): 5/6 exact (side bend again on the
-//! lower-arm tilt). No wrong side name on any clip; side views always say
-//! A/B.
+//! jumping jack exact, bicep curl ×10 counted 15, knee raise ×10 counted
+//! 12, side bend ×2 and ×10 counted 1 and 5 (on the lower-arm tilt, not the
+//! trunk). Noisy (`--noise 4 --shake 2`, 3 reps): 5/6 exact (side bend
+//! again on the lower-arm tilt). Seed 1: 12/12 clean (3 and 6 reps), 6/6
+//! noisy. No wrong side name on any clip; side views always say A/B.
 //!
 //! Per-repetition min/max error of the counted angle against the truth
 //! joints: min within 3.0–8.3° (the rest angle), max 21–34° off on arm
