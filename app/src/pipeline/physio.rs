@@ -37,12 +37,21 @@
 //! between them, form one *movement* (an exercise); a hold at a movement's
 //! edge belongs to it. Repetitions are counted on the movement's dominant
 //! angle, on each side, by hysteresis, as
-//! exercise counters do: the rest level is the angle at the movement's start;
-//! a repetition is a departure past 70 % of the movement's range from rest
-//! and the return past 30 %. Sides that move together count once, sides
-//! that take turns (alternating knee raises) add up. Counting on the angle
-//! rather than on sub-actions keeps a missed or an extra boundary from
-//! changing the count.
+//! exercise counters do: the rest level is the angle at the movement's start
+//! (the median of its first 9 values); a repetition is a departure past
+//! 70 % of the movement's range from rest and the return past 30 %, lasting
+//! at least [`PhysioParams::min_rep_ms`]. The range is the 5th to 95th
+//! percentile, so a few frames of a wrong detection do not set it. Sides
+//! that move together count once, sides that take turns (alternating knee
+//! raises) add up. Counting on the angle rather than on sub-actions keeps a
+//! missed or an extra boundary from changing the count.
+//!
+//! A repetition's frames, its min/max and the `numbers.csv` duration are a
+//! whole cycle, rest to rest: from the frame nearest rest before it leaves
+//! to the frame nearest rest once it is back (within half its departure
+//! window, never past the middle of the gap to the next repetition). Its
+//! min is therefore the rest angle, not the 30 % level where the counter
+//! fires; the tempo is the mean departure window (time away from rest).
 //!
 //! # Left and right
 //!
@@ -69,16 +78,32 @@
 //!
 //! # Measured through the pipeline (landmark detector)
 //!
-//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 1 --reps 2,3,5`
-//! (the calibration seed): exact counts 17/18 front-view clips (side bend
-//! ×5 missed), no wrong side name. Seed 2 (held out): arm raise 2–8 reps
-//! all exact, bicep curl ×2 exact. Per-repetition min/max error of the
-//! counted angle against the truth joints: 24–32° on arm raises and
-//! jumping jacks — the detector places elbows and wrists short of the
-//! truth with the arms overhead (150° true, about 125° tracked); the ≤ 5°
-//! target is not met. Real clips (`--real`): jumping_jacks_a 4 = 4 on its
-//! truth joints; taiji 7 vs 5; bicep_curl, dance, jhmdb differ (1 vs 1 on
-//! another joint, 0 vs 1, 0 vs 2).
+//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 2 --reps 2-9`
+//! (add `--noise 4 --shake 2`, `--view side`, `--joints`, `--refined`,
+//! `--reps-detail`, `--real`; seed 1 is the calibration seed). Counts,
+//! seed 2 front view: arm raise 2–9 all exact; at 2 and 10 reps squat and
+//! jumping jack exact, bicep curl ×10 counted 15, knee raise ×10 counted
+//! 12, side bend ×2 and ×10 counted 1 and 5 (on the lower-arm tilt, not the
+//! trunk). Noisy (`--noise 4 --shake 2`, 3 reps): 5/6 exact (side bend
+//! again on the lower-arm tilt). Seed 1: 12/12 clean (3 and 6 reps), 6/6
+//! noisy. No wrong side name on any clip; side views always say A/B.
+//!
+//! Per-repetition min/max error of the counted angle against the truth
+//! joints: min within 3.0–8.3° (the rest angle), max 21–34° off on arm
+//! raises and jumping jacks, 15–17° on side bends; not the ≤ 5° target.
+//! The error is the detector's, not this stage's (`--joints`): with the
+//! arms overhead the landmark network places elbows 10 px, wrists 9 px and
+//! shoulders 7 px (median, 320×240) from the synthetic figure's joints —
+//! 2–3 px with the arms down — and the associated tracks have the same
+//! errors as the raw detections; refining by the end-point trajectories
+//! (§2.2.2) does not remove them (arm raise seed 2: 30.2° → 32.3°). The
+//! bias holds for every overhead frame of every repetition, so no robust
+//! extreme over a repetition can remove it. On the real jumping-jack clip
+//! (a person, arms to 120°) the counted shoulder angle is within 8.1° of
+//! its (MediaPipe heavy) truth: the synthetic figure — capsules with no
+//! visible joints, a shoulder that does not rise with the arm — is what
+//! the network misreads. On true joints this stage reproduces every
+//! repetition's min and max within 1° (`tests/tests/physio.rs`).
 
 use super::parts::{FrameTrack, Part, PartSeg, Pt};
 use crate::summarize::Segment;
@@ -297,6 +322,10 @@ pub struct PhysioParams {
     /// Neighbouring movements merge when the longer one's joint changes in
     /// the shorter one by at least this share of its range, percent.
     pub coupled_pct: i32,
+    /// A departure from rest shorter than this (ms) is no repetition: a
+    /// few frames of a wrong detection (a shaking camera's first frames)
+    /// would otherwise count as one. No exercise repetition is this quick.
+    pub min_rep_ms: u32,
 }
 
 impl Default for PhysioParams {
@@ -310,6 +339,7 @@ impl Default for PhysioParams {
             side_agreement_pct: 80,
             same_movement_permille: 700,
             coupled_pct: 50,
+            min_rep_ms: 400,
         }
     }
 }
@@ -448,9 +478,10 @@ impl Range {
 /// One repetition of a movement.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Repetition {
-    /// First frame (leaving rest).
+    /// First frame: the one nearest rest before the angle leaves rest.
     pub start: usize,
-    /// One past the last frame (back at rest).
+    /// One past the frame nearest rest once the angle is back (a whole
+    /// cycle, rest to rest; see [`analyse`]).
     pub end: usize,
     /// Per joint and slot, the angle range within the repetition.
     pub rom: [[Option<Range>; 2]; 10],
@@ -534,9 +565,13 @@ const MIN_LENGTH_PCT: i64 = 70;
 /// `[upper arm, lower arm, upper leg, lower leg]` takes part in.
 const ANGLES_OF_LIMB: [&[usize]; 4] = [&[0, 1], &[1], &[2, 3], &[3]];
 
-/// Every angle signal of the clip, median-filtered, plus the pelvis height:
-/// `[joint][slot][frame]`.
-fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
+/// Every signal of the clip per frame, before filtering: the joint angles
+/// of [`joint_angles`] where the parts they are measured between are not
+/// seen end-on (at least 70 % of their full length, the clip's 95th
+/// percentile), the pelvis height and the limb tilts. The angles the
+/// physio numbers are made of, in the convention of the module doc: a
+/// reference computed on other tracks (the truth) must use this too.
+pub fn clip_angles(tracks: &[FrameTrack]) -> Vec<FrameAngles> {
     let mut angles: Vec<FrameAngles> = tracks.iter().map(joint_angles).collect();
     // Height: pelvis y relative to the highest pelvis, per mille of the
     // median torso length.
@@ -588,6 +623,13 @@ fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
             }
         }
     }
+    angles
+}
+
+/// Every signal of [`clip_angles`], median-filtered over `k` frames:
+/// `[joint][slot][frame]`.
+fn signals(tracks: &[FrameTrack], k: usize) -> Vec<[Vec<Option<Deci>>; 2]> {
+    let angles = clip_angles(tracks);
     (0..10)
         .map(|j| {
             let side = |s: usize| {
@@ -610,21 +652,26 @@ fn dominant_signal(sig: &[[Vec<Option<Deci>>; 2]], j: usize, r: Segment) -> Vec<
 /// Repetitions of joint `j` over frames `r`, on both sides: sides that move
 /// together (most repetitions of one overlap one of the other: jumping
 /// jacks, two-arm raises) count once, on the side with more; sides that
-/// take turns (alternating knee raises) add up. Offsets are relative to
-/// `r.start`.
-fn count_sides(
+/// take turns (alternating knee raises) add up. Each is the stretch from
+/// leaving rest (past [`PhysioParams::return_pct`]) to being back, with
+/// the slot it was counted on; offsets are relative to `r.start`.
+fn count_sides_tagged(
     sig: &[[Vec<Option<Deci>>; 2]],
     j: usize,
     r: Segment,
+    min_frames: usize,
     p: &PhysioParams,
-) -> Vec<(usize, usize)> {
+) -> Vec<(usize, usize, usize)> {
     let min = p.min_range * noise_halves(j) / 2;
-    let a = count(&sig[j][0][r.start..r.end], min, p);
-    let b = count(&sig[j][1][r.start..r.end], min, p);
+    let tag = |v: Vec<(usize, usize)>, k: usize| -> Vec<(usize, usize, usize)> {
+        v.into_iter().map(|(s, e)| (s, e, k)).collect()
+    };
+    let a = tag(count(&sig[j][0][r.start..r.end], min, min_frames, p), 0);
+    let b = tag(count(&sig[j][1][r.start..r.end], min, min_frames, p), 1);
     if a.is_empty() || b.is_empty() {
         return if a.len() >= b.len() { a } else { b };
     }
-    let overlaps = |x: &(usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
+    let overlaps = |x: &(usize, usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
     let shared = a.iter().filter(|x| overlaps(x)).count();
     if 2 * shared >= a.len().min(b.len()) {
         if a.len() >= b.len() {
@@ -640,20 +687,113 @@ fn count_sides(
     }
 }
 
+/// [`count_sides_tagged`] without the slots.
+fn count_sides(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    j: usize,
+    r: Segment,
+    min_frames: usize,
+    p: &PhysioParams,
+) -> Vec<(usize, usize)> {
+    count_sides_tagged(sig, j, r, min_frames, p)
+        .into_iter()
+        .map(|(s, e, _)| (s, e))
+        .collect()
+}
+
+/// The repetitions of [`count_sides_tagged`] widened to whole cycles, rest
+/// to rest: each starts at the frame nearest rest (the extreme on the rest
+/// side of the counted slot's signal) before it leaves rest and ends just
+/// after the frame nearest rest once it is back, so a repetition's min and
+/// max are its rest and its peak (the departure windows alone start and
+/// end at the 30 % level, which is no angle the patient held). The search
+/// looks back and ahead at most half the repetition's departure window
+/// and never past the middle of the gap to a neighbouring repetition, so
+/// windows do not overlap and a long hold stays outside. Offsets are
+/// relative to `r.start`.
+fn rest_to_rest(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    j: usize,
+    r: Segment,
+    reps: &[(usize, usize, usize)],
+) -> Vec<(usize, usize)> {
+    let n = r.end - r.start;
+    let mut out = Vec::with_capacity(reps.len());
+    for (i, &(s, e, k)) in reps.iter().enumerate() {
+        let x = &sig[j][k][r.start..r.end];
+        let Some((_, low)) = rest_side(x) else {
+            out.push((s, e));
+            continue;
+        };
+        let reach = (e - s) / 2;
+        let prev_end = if i == 0 { 0 } else { reps[i - 1].1 };
+        let next_start = reps.get(i + 1).map_or(n, |q| q.0);
+        let from = s
+            .saturating_sub(reach)
+            .max(prev_end + (s.saturating_sub(prev_end)) / 2);
+        let to = (e + reach).min(e + next_start.saturating_sub(e) / 2).min(n);
+        // Nearest rest: the smallest (rest low) or largest value; ties go
+        // to the frame nearest the departure window.
+        let key = |v: Deci| if low { v } else { -v };
+        let start = (from..s)
+            .rev()
+            .filter_map(|t| Some((key(x[t]?), t)))
+            .min_by_key(|&(v, _)| v)
+            .map_or(s, |(_, t)| t);
+        let last = e.saturating_sub(1);
+        let end = (last..to)
+            .filter_map(|t| Some((key(x[t]?), t)))
+            .min_by_key(|&(v, _)| v)
+            .map_or(e, |(_, t)| t + 1);
+        out.push((start.min(s), end.max(e)));
+    }
+    out
+}
+
+/// Share of a signal's values, percent, left out at either end of the
+/// range the repetition levels are set from: a few frames of a wrong
+/// detection (the first frames of a shaking camera, a torso found on the
+/// background) would otherwise set the range, and no repetition would
+/// cross 70 % of it.
+const RANGE_TRIM_PCT: usize = 5;
+/// Values whose median is the rest level: the first frames of the signal
+/// (0.36 s at 25 fps; a wrong detection of up to 4 frames there does not
+/// move it).
+const REST_FRAMES: usize = 9;
+
+/// The range of `x` the repetitions are counted in (its
+/// [`RANGE_TRIM_PCT`]th to (100 − [`RANGE_TRIM_PCT`])th percentile) and
+/// whether its rest (the median of its first [`REST_FRAMES`] values) lies
+/// at the low end; `None` without values.
+fn rest_side(x: &[Option<Deci>]) -> Option<(Range, bool)> {
+    let mut v: Vec<Deci> = x.iter().flatten().copied().collect();
+    let mut first: Vec<Deci> = v.iter().take(REST_FRAMES).copied().collect();
+    first.sort_unstable();
+    let rest = *first.get(first.len() / 2)?;
+    v.sort_unstable();
+    let cut = v.len() * RANGE_TRIM_PCT / 100;
+    let r = Range {
+        min: v[cut],
+        max: v[v.len() - 1 - cut],
+    };
+    Some((r, rest - r.min <= r.max - rest))
+}
+
 /// Counts repetitions on `x` (see the module doc); frame offsets are
 /// relative to `x`.
-fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, usize)> {
-    let Some(r) = range_of(x) else {
+fn count(
+    x: &[Option<Deci>],
+    min_range: Deci,
+    min_frames: usize,
+    p: &PhysioParams,
+) -> Vec<(usize, usize)> {
+    // Rest is the end of the range nearer the first value.
+    let Some((r, rest_low)) = rest_side(x) else {
         return Vec::new();
     };
     if r.span() < min_range {
         return Vec::new();
     }
-    let Some(rest) = x.iter().flatten().next().copied() else {
-        return Vec::new();
-    };
-    // Rest is the nearer end of the range.
-    let rest_low = rest - r.min <= r.max - rest;
     let level = |pct: i32| {
         if rest_low {
             r.min + r.span() * pct / 100
@@ -675,7 +815,9 @@ fn count(x: &[Option<Deci>], min_range: Deci, p: &PhysioParams) -> Vec<(usize, u
                 out = true;
             }
         } else if !beyond(v, back) {
-            reps.push((left_rest.min(t), t + 1));
+            if t + 1 - left_rest.min(t) >= min_frames {
+                reps.push((left_rest.min(t), t + 1));
+            }
             out = false;
             left_rest = t + 1;
         }
@@ -773,6 +915,7 @@ fn group_segments(
     sig: &[[Vec<Option<Deci>>; 2]],
     segments: &[Segment],
     features: &[Features],
+    min_frames: usize,
     p: &PhysioParams,
 ) -> Vec<(usize, Vec<usize>)> {
     let n = sig.first().map_or(0, |s| s[0].len());
@@ -816,7 +959,7 @@ fn group_segments(
     // until every movement counts at least one (or one is left).
     let reps_of = |g: &[usize]| {
         let j = group_joint(features, g);
-        count_sides(sig, j, group_frames(segments, g, n), p).len()
+        count_sides(sig, j, group_frames(segments, g, n), min_frames, p).len()
     };
     while groups.len() > 1 {
         let Some(i) = (0..groups.len()).find(|&i| reps_of(&groups[i]) == 0) else {
@@ -911,7 +1054,8 @@ pub fn analyse(
             )
         })
         .collect();
-    let groups = group_segments(&sig, segments, &features, p);
+    let min_frames = usize::try_from(u64::from(p.min_rep_ms) * fps_milli / 1_000_000).unwrap_or(0);
+    let groups = group_segments(&sig, segments, &features, min_frames, p);
     let movements = groups
         .into_iter()
         .map(|(j, members)| {
@@ -930,7 +1074,8 @@ pub fn analyse(
             let frames = Segment { start, end };
             let x = dominant_signal(&sig, j, frames);
             let features = features_over(&sig, frames);
-            let reps: Vec<Repetition> = count_sides(&sig, j, frames, p)
+            let counted = count_sides_tagged(&sig, j, frames, min_frames, p);
+            let reps: Vec<Repetition> = rest_to_rest(&sig, j, frames, &counted)
                 .into_iter()
                 .map(|(a, b)| {
                     let (a, b) = (start + a, start + b);
@@ -941,11 +1086,13 @@ pub fn analyse(
                     }
                 })
                 .collect();
-            let tempo_ms = if reps.is_empty() {
+            // Tempo on the departure windows: the time away from rest, not
+            // the holds between repetitions.
+            let tempo_ms = if counted.is_empty() {
                 0
             } else {
-                let frames: usize = reps.iter().map(|r| r.end - r.start).sum();
-                let ms = frames as u64 * 1_000_000 / fps_milli.max(1) / reps.len() as u64;
+                let frames: usize = counted.iter().map(|r| r.1 - r.0).sum();
+                let ms = frames as u64 * 1_000_000 / fps_milli.max(1) / counted.len() as u64;
                 u32::try_from(ms).unwrap_or(u32::MAX)
             };
             let peak_speed = peak_speed(&x, fps_milli);
@@ -1093,12 +1240,44 @@ mod tests {
         assert_eq!(m.repetitions.len(), 3);
         let rom = m.rom[0][0].unwrap();
         assert!(rom.min <= 10 && (rom.max - 900).abs() <= 15, "{rom:?}");
+        // Each repetition is a whole cycle, rest to rest, and they do not
+        // overlap.
+        for (i, r) in m.repetitions.iter().enumerate() {
+            let rom = r.rom[0][0].unwrap();
+            assert!(
+                rom.min <= 10 && (rom.max - 900).abs() <= 15,
+                "rep {i}: {rom:?}"
+            );
+            if let Some(next) = m.repetitions.get(i + 1) {
+                assert!(r.end <= next.start + 1, "{r:?} {next:?}");
+            }
+        }
         // 90° in 19 frames at 25 fps: about 118°/s.
         assert!((m.peak_speed - 1184).abs() <= 60, "{}", m.peak_speed);
         // Index 1's shoulder is right of index 2's: the patient's left.
         assert_eq!(p.sides, Sides::OneIsLeft);
         let side = analyse(&tracks, &segments, 25_000, false, &PhysioParams::default());
         assert_eq!(side.sides, Sides::Unknown);
+    }
+
+    #[test]
+    fn a_few_wrong_frames_do_not_set_the_range() {
+        // Three raises 50° → 110° → 50° after three frames of a wrong
+        // detection at 0° (as a shaking camera's first frames gave the
+        // pelvis height of a noisy squat): with the plain range (0–110°)
+        // the angle would never come back within 30 % of it.
+        let mut x = vec![Some(0); 3];
+        for _ in 0..3 {
+            x.extend((0..10).map(|_| Some(500)));
+            x.extend((0..=20).map(|t| Some(500 + 30 * t)));
+            x.extend((1..=20).map(|t| Some(1100 - 30 * t)));
+        }
+        x.extend((0..10).map(|_| Some(500)));
+        let p = PhysioParams::default();
+        let reps = count(&x, p.min_range, 10, &p);
+        assert_eq!(reps.len(), 3, "{reps:?}");
+        let plain = range_of(&x).unwrap();
+        assert_eq!((plain.min, plain.max), (0, 1100));
     }
 
     #[test]
