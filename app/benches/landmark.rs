@@ -2,8 +2,9 @@
 //! (the vendored, quantised BlazePose lite model) on a fixed pseudo-random
 //! crop (the engine's work does not depend on the pixels), plus the crop
 //! resampling. Before the timed runs it prints a per-operator-kind profile
-//! (median of 15 runs per operator, summed by kind; every operator
-//! with `LM_PROFILE_OPS=1`). Run by hand:
+//! (best of 15 runs per operator, summed by kind: on a loaded machine the
+//! best run is the one that did not wait for a core; every operator with
+//! `LM_PROFILE_OPS=1`). Run by hand:
 //! `cargo bench -p kinogram --bench landmark`;
 //! `bench/mediapipe_landmark.sh` times it next to MediaPipe's runtime.
 
@@ -35,7 +36,7 @@ fn profile(engine: &mut Engine, rgb: &[u8]) {
     let mut total = 0;
     for (k, tk) in t.iter_mut().enumerate() {
         tk.sort_unstable();
-        let med = tk[RUNS / 2];
+        let med = tk[0];
         let (label, macs) = engine.op_label(k);
         if std::env::var_os("LM_PROFILE_OPS").is_some() {
             let io = engine
@@ -53,7 +54,7 @@ fn profile(engine: &mut Engine, rgb: &[u8]) {
         e.2 += med;
         total += med;
     }
-    eprintln!("# per-op profile (sum of per-op medians of {RUNS} runs)");
+    eprintln!("# per-op profile (sum of per-op bests of {RUNS} runs)");
     eprintln!("# kind           ops   MACs/elems      ms   share");
     for (label, (count, macs, ns)) in &by {
         eprintln!(

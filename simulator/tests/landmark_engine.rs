@@ -9,11 +9,10 @@
 //! - the integer engine against the float one: mean landmark distance in
 //!   256-px crop space over the 33 body landmarks, and visibility agreement
 //!   (both sides of 0.5). The gate, ≤ 1.5 px and ≥ 98 % over all
-//!   frames, is NOT met yet: measured 3.37 px mean (jumping_jacks_a 1.20,
-//!   taiji_hybrik 3.19, bicep_curl 2.97, jhmdb 9.38, davis 5.71; the worst
-//!   frames are those where a small letterboxed person leaves the network
-//!   unsure) and 96.5 % visibility agreement. The assertions below are
-//!   regression bounds just above those figures, not the gate.
+//!   frames, is asserted: measured 0.400 px mean (jumping_jacks_a 0.25,
+//!   taiji_hybrik 0.34, bicep_curl 0.44, jhmdb 0.89, davis 0.71; worst
+//!   frame 2.79) and 99.57 % visibility agreement, with the 12-bit weights
+//!   (3.37 px and 96.5 % with 8-bit ones).
 //!
 //! `cargo test --release -p kinogram-sim --test landmark_engine -- --ignored --nocapture`
 //! (skips when ../shared/data/real is absent; about 5 minutes, the float
@@ -103,8 +102,11 @@ fn float_reference_and_integer_engine_on_the_shared_clips() {
         100.0 * vis
     );
     assert!(
-        mean <= 3.6,
-        "mean landmark difference {mean} px (measured 3.37)"
+        mean <= 1.5,
+        "mean landmark difference {mean} px (gate 1.5, measured 0.400)"
     );
-    assert!(vis >= 0.96, "visibility agreement {vis} (measured 0.965)");
+    assert!(
+        vis >= 0.98,
+        "visibility agreement {vis} (gate 0.98, measured 0.9957)"
+    );
 }

@@ -241,6 +241,21 @@ impl FloatNet {
         }
     }
 
+    /// Re-runs the operators after the one that writes tensor `t`
+    /// (and every PAD, RESHAPE or DEQUANTIZE, which only move values), from
+    /// the values now in [`Self::values`]: a caller that overwrote the
+    /// tensors up to `t` sees their effect on the outputs.
+    pub fn run_after(&mut self, t: usize) {
+        let Some(cut) = self.ops.iter().position(|o| o.output == t) else {
+            return;
+        };
+        for k in 0..self.ops.len() {
+            if k > cut || matches!(self.ops[k].kind, OpKind::Pad | OpKind::Reshape) {
+                self.step(k, |_, _| {});
+            }
+        }
+    }
+
     fn val(&self, t: usize) -> &[f32] {
         match &self.consts[t] {
             Some(c) => c,

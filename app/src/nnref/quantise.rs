@@ -5,8 +5,9 @@
 //!   maximum |value| at [`ACT_CALIB`] (12 bits + sign), clamped at
 //!   [`ACT_MAX`]. The input keeps its bytes (scale 1/255). MAX_POOL and
 //!   RESIZE outputs take their input's scale (they only reorder and average).
-//! - Weights: symmetric `i8` per output channel (max |w| → 127); biases
-//!   `i32` at `s_x · s_w`.
+//! - Weights: symmetric per output channel, max |w| → [`WEIGHT_MAX`]
+//!   (12 bits), or 32767 in the layers with fewer than [`WIDE_BELOW_ROWS`]
+//!   output rows; stored as `i16`; biases at `s_x · s_w`.
 //! - Requantisation: TFLite's multiplier in `[2^30, 2^31)` and a right
 //!   shift, per output channel.
 //! - The landmark and pose-flag convolutions become `Head`s writing `i32`
@@ -23,6 +24,15 @@ use crate::pipeline::nn::tflite::{pad_before, Act, OpKind};
 
 /// Layers whose output has fewer rows than this get 16-bit weights.
 pub const WIDE_BELOW_ROWS: usize = 8;
+
+/// Largest |weight| of the other layers: 12 bits with sign. The kernels
+/// widen every weight to `i16` anyway (their dot products are `i16 × i16`),
+/// so 12 bits cost no time over 8, and they keep every lane's weight sum
+/// within `kernels::MAX_LANE_ABS_SUM` for these filters. Measured with the
+/// `nn_int_error` example (float net, only the weights rounded, every 16th
+/// frame of the shared clips): 3.32 px from float at 127 (8 bits), 1.97
+/// at 255, 0.77 at 511, 0.21 at 2047.
+pub const WEIGHT_MAX: i32 = 2047;
 
 /// Largest |value| seen per tensor of a [`FloatNet`].
 #[derive(Debug, Clone)]
@@ -85,6 +95,16 @@ fn multiplier(r: f64) -> Result<(i32, u8), String> {
 
 /// Quantises `net` with the ranges of `cal`.
 pub fn quantise(net: &FloatNet, cal: &Calibration) -> Result<QModel, String> {
+    quantise_mapped(net, cal).map(|(m, _)| m)
+}
+
+/// Per float tensor: its quantised tensor and scale, if the model holds it.
+pub type TensorMap = Vec<Option<(u16, f64)>>;
+
+/// [`quantise`], also giving per float tensor its quantised tensor and
+/// scale (real value = scale · integer), `None` for tensors the integer
+/// model does not hold (constants, folded PADs, the heads' outputs).
+pub fn quantise_mapped(net: &FloatNet, cal: &Calibration) -> Result<(QModel, TensorMap), String> {
     let n = net.shapes.len();
     // Float tensor → quantised tensor index; scale of each.
     let mut qid: Vec<Option<u16>> = vec![None; n];
@@ -219,9 +239,8 @@ pub fn quantise(net: &FloatNet, cal: &Calibration) -> Result<QModel, String> {
                 // example: 2.06 px with every layer at 8 bits, 1.08 px with
                 // these at 16).
                 let wide = oh < WIDE_BELOW_ROWS;
-                let qmax = if wide { 32767.0 } else { 127.0 };
-                let mut qw = vec![0i8; if wide { 0 } else { w.len() }];
-                let mut qw16 = vec![0i16; if wide { w.len() } else { 0 }];
+                let qmax = if wide { 32767.0 } else { f64::from(WEIGHT_MAX) };
+                let mut qw16 = vec![0i16; w.len()];
                 let (mut bias, mut mult, mut shift) = (Vec::new(), Vec::new(), Vec::new());
                 for o in 0..oc {
                     let cw = ch_w(o);
@@ -235,11 +254,7 @@ pub fn quantise(net: &FloatNet, cal: &Calibration) -> Result<QModel, String> {
                     for (t, &v) in cw.iter().enumerate() {
                         let q = (f64::from(v) / sw).round().clamp(-qmax, qmax);
                         let at = if dw { t * oc + o } else { o * per + t };
-                        if wide {
-                            qw16[at] = q as i16;
-                        } else {
-                            qw[at] = q as i8;
-                        }
+                        qw16[at] = q as i16;
                     }
                     let acc_scale = sx * sw;
                     let bq = (f64::from(b[o]) / acc_scale).round();
@@ -261,7 +276,7 @@ pub fn quantise(net: &FloatNet, cal: &Calibration) -> Result<QModel, String> {
                     k: (u8_of(kh)?, u8_of(kw)?),
                     stride: (u8_of(stride.0)?, u8_of(stride.1)?),
                     pad: (u8_of(pt)?, u8_of(pl)?),
-                    weights: qw,
+                    weights: Vec::new(),
                     weights16: qw16,
                     bias,
                     mult,
@@ -337,12 +352,20 @@ pub fn quantise(net: &FloatNet, cal: &Calibration) -> Result<QModel, String> {
         }
     }
     let len = |t: usize| u16::try_from(net.hwc(t).2).unwrap_or(0);
-    Ok(QModel {
-        version: VERSION,
-        tensors,
-        ops,
-        outputs: (len(net.landmarks), len(net.pose_flag)),
-    })
+    let map = qid
+        .iter()
+        .zip(&scale)
+        .map(|(q, &s)| q.map(|q| (q, s)))
+        .collect();
+    Ok((
+        QModel {
+            version: VERSION,
+            tensors,
+            ops,
+            outputs: (len(net.landmarks), len(net.pose_flag)),
+        },
+        map,
+    ))
 }
 
 fn clamp_of(act: Act, sy: f64) -> (i16, i16) {

@@ -1,5 +1,5 @@
 //! The integer inference engine: runs a [`QModel`] on a 256×256 RGB crop
-//! with `i16` activations, `i8` per-output-channel weights and `i32`
+//! with `i16` activations, 12-bit (`i16`) per-output-channel weights and `i32`
 //! accumulators, in one arena allocated at construction.
 //!
 //! Construction validates the whole model once (every tensor index, weight
@@ -8,13 +8,13 @@
 //! last reader has run (greedy first fit in execution order). After that
 //! [`Engine::run`] neither allocates nor fails.
 //!
-//! Construction also packs every 8-bit layer for [`kernels`] (the `nnk`
+//! Construction also packs every layer whose weights fit the kernels'
+//! `i32` lanes ([`kernels::MAX_LANE_ABS_SUM`]: the `i8` and 12-bit ones) for [`kernels`] (the `nnk`
 //! kernels: [`kernels::conv2d`] for CONV_2D — its 16-lane `pmaddwd` /
 //! `smlal` dot products —, [`kernels::depthwise_conv2d`] and
 //! [`kernels::add`]), with the model's multipliers, shifts and clamps
-//! taken over unchanged, so the arithmetic is the same single-rounding
-//! requantisation as before and the output the same bits (an output hash is
-//! pinned by a test in [`super`]). The 16-bit-weight layers of the 4×4 and
+//! taken over unchanged: the same single-rounding requantisation as the
+//! loops of this file (an output hash is pinned by a test in [`super`]). The 16-bit-weight layers of the 4×4 and
 //! 2×2 blocks, the heads, MAX_POOL and the ×2 RESIZE keep the loops of this
 //! file (under 3 % of the time). Every operation is integer: the results do
 //! not depend on the platform or the build profile.
@@ -69,9 +69,9 @@ pub struct Engine {
 enum Packed {
     /// Run by the loops in this file (16-bit weights, heads, pools, resize).
     Own,
-    /// CONV_2D with 8-bit weights.
+    /// CONV_2D run by [`kernels::conv2d`].
     Conv(Box<PackedConv<ConvFilter>>),
-    /// DEPTHWISE_CONV_2D with 8-bit weights.
+    /// DEPTHWISE_CONV_2D run by [`kernels::depthwise_conv2d`].
     Depthwise(Box<PackedConv<DepthwiseFilter>>),
 
     /// ADD.
@@ -93,7 +93,7 @@ fn shape(t: QTensor) -> Shape {
     Shape::new(usize::from(t.h), usize::from(t.w), usize::from(t.c))
 }
 
-/// Packs an 8-bit convolution for [`kernels`]: explicit padding (the rows
+/// Packs a convolution for [`kernels`]: explicit padding (the rows
 /// and columns after the input follow from the recorded output shape),
 /// `i32` biases, [`Requant`]s and the output clamp. Checks that the kernel
 /// computes exactly the recorded output shape.
@@ -139,7 +139,7 @@ fn pack_conv(
         .collect::<Result<Vec<i32>, _>>()
         .map_err(|_| EngineError {
             op,
-            what: "8-bit layer bias beyond i32".into(),
+            what: "kernel layer bias beyond i32".into(),
         })?;
     let requant = c
         .mult
@@ -157,7 +157,12 @@ fn pack_conv(
         }
     };
     if dw {
-        let filter = DepthwiseFilter::from_hwc(&c.weights, kh, kw, ys.c).map_err(kerr)?;
+        let filter = if c.weights16.is_empty() {
+            DepthwiseFilter::from_hwc(&c.weights, kh, kw, ys.c)
+        } else {
+            DepthwiseFilter::from_hwc_i16(&c.weights16, kh, kw, ys.c)
+        }
+        .map_err(kerr)?;
         got(kernels::depthwise_output_shape(&params, xs, &filter).map_err(kerr)?)?;
         Ok(Packed::Depthwise(Box::new(PackedConv {
             params,
@@ -169,7 +174,12 @@ fn pack_conv(
         })))
     } else {
         // The model stores [o][ky][kx][i], TFLite's OHWI.
-        let filter = ConvFilter::from_ohwi(&c.weights, ys.c, kh, kw, xs.c).map_err(kerr)?;
+        let filter = if c.weights16.is_empty() {
+            ConvFilter::from_ohwi(&c.weights, ys.c, kh, kw, xs.c)
+        } else {
+            ConvFilter::from_ohwi_i16(&c.weights16, ys.c, kh, kw, xs.c)
+        }
+        .map_err(kerr)?;
         got(kernels::conv2d_output_shape(&params, xs, &filter).map_err(kerr)?)?;
         Ok(Packed::Conv(Box::new(PackedConv {
             params,
@@ -399,7 +409,7 @@ impl Engine {
         let tensors = model.tensors.clone();
         for (k, op) in model.ops.iter_mut().enumerate() {
             let p = match op {
-                QOp::Conv(c) | QOp::Depthwise(c) if c.weights16.is_empty() => {
+                QOp::Conv(_) | QOp::Depthwise(_) => {
                     let dw = matches!(op, QOp::Depthwise(_));
                     let c = match op {
                         QOp::Conv(c) | QOp::Depthwise(c) => c,
@@ -407,17 +417,28 @@ impl Engine {
                     };
                     let xs = tensors[usize::from(c.x)];
                     let ys = tensors[usize::from(c.y)];
-                    let p = pack_conv(k, c, xs, ys, dw)?;
-                    // The kernel holds its own (widened) copy.
-                    c.weights = Vec::new();
-                    p
-                }
-                QOp::Conv(c) => {
-                    // [o][ky][kx][i] → [ky][kx][i][o]: the 16-bit loop then
-                    // sums outer products across the output channels.
-                    let cin = usize::from(tensors[usize::from(c.x)].c);
-                    c.weights16 = to_tap_major(&c.weights16, c.bias.len(), cin);
-                    Packed::Own
+                    match pack_conv(k, c, xs, ys, dw) {
+                        Ok(p) => {
+                            // The kernel holds its own (widened) copy.
+                            c.weights = Vec::new();
+                            c.weights16 = Vec::new();
+                            p
+                        }
+                        // 8-bit layers always fit the kernels; a 16-bit one
+                        // whose weight sums or bias do not runs the `i64`
+                        // loops of this file.
+                        Err(e) if c.weights16.is_empty() => return Err(e),
+                        Err(_) => {
+                            if !dw {
+                                // [o][ky][kx][i] → [ky][kx][i][o]: the loop
+                                // then sums outer products across the output
+                                // channels.
+                                let cin = usize::from(xs.c);
+                                c.weights16 = to_tap_major(&c.weights16, c.bias.len(), cin);
+                            }
+                            Packed::Own
+                        }
+                    }
                 }
                 QOp::Add {
                     ma,
@@ -517,6 +538,27 @@ impl Engine {
         let n = self.model.tensors[0].len();
         for (d, &s) in self.arena[..n].iter_mut().zip(rgb) {
             *d = i16::from(s);
+        }
+    }
+
+    /// The values of tensor `t` as the arena holds them now: those of the
+    /// last run once the operator writing `t` has run, until a later
+    /// operator reuses its space (empty for an unknown tensor).
+    pub fn tensor(&self, t: u16) -> &[i16] {
+        let Some(s) = self.model.tensors.get(usize::from(t)) else {
+            return &[];
+        };
+        let o = self.offset[usize::from(t)];
+        self.arena.get(o..o + s.len()).unwrap_or(&[])
+    }
+
+    /// The tensor that operator `k` writes (`None` for a head or an
+    /// unknown `k`).
+    pub fn op_output(&self, k: usize) -> Option<u16> {
+        match self.model.ops.get(k)? {
+            QOp::Conv(c) | QOp::Depthwise(c) => Some(c.y),
+            QOp::Head(_) => None,
+            QOp::Add { y, .. } | QOp::MaxPool { y, .. } | QOp::Resize2x { y, .. } => Some(*y),
         }
     }
 
@@ -644,7 +686,7 @@ impl Engine {
                     let v = requant_wide(a, c.mult[o], c.shift[o]).clamp(lo, hi);
                     y[i] = i16::try_from(v).unwrap_or(0);
                 };
-                // 8-bit layers are packed for the kernels above.
+                // Layers whose weights fit the kernels are packed above.
                 if matches!(op, QOp::Depthwise(_)) {
                     depthwise(c, &c.weights16, x, xs, ys, acc64, &mut store);
                 } else {
@@ -768,7 +810,7 @@ fn requant_wide(a: i64, mult: i32, shift: u8) -> i32 {
 }
 
 /// A weight type with its accumulator for the loops in this file: `i16`
-/// → `i64` (the 8-bit layers run in [`kernels`]).
+/// → `i64` (the other layers run in [`kernels`]).
 trait Weight: Copy {
     /// The accumulator.
     type Acc: Copy;

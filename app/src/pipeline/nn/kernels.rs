@@ -129,6 +129,13 @@ use thiserror::Error;
 /// module doc) and sizes the patch buffer on the stack (8 KiB).
 pub const MAX_PATCH: usize = 4096;
 
+/// Largest `Σ |w|` over the weights that one `i32` lane accumulates (a
+/// conv dot-product lane, or one depthwise channel over its taps): with
+/// `|q − zp| ≤ 2^15` every lane stays below `2^31`. Always met by `i8`
+/// weights (at most 256 per lane, `256 · 128 = 2^15`); checked when `i16`
+/// weights are packed.
+pub const MAX_LANE_ABS_SUM: i64 = (1 << 16) - 1;
+
 /// Largest depthwise kernel (`kh · kw`): 256 products of at most `2^22`
 /// keep the `i32` accumulator below `2^30`.
 pub const MAX_DEPTHWISE_TAPS: usize = 256;
@@ -803,6 +810,31 @@ impl ConvFilter {
         kw: usize,
         in_ch: usize,
     ) -> Result<Self, KernelError> {
+        Self::pack(data, out_ch, kh, kw, in_ch)
+    }
+
+    /// Packs an OHWI filter of `i16` weights (finer than `i8`). Each of the
+    /// 16 lanes of a dot product sums every 16th weight of a row; the
+    /// filter is refused unless every lane's `Σ |w|` is at most
+    /// [`MAX_LANE_ABS_SUM`], so that no lane can overflow `i32` for any
+    /// `i16` input (`2^15 · (2^16 − 1) < 2^31`). `i8` filters always pass.
+    pub fn from_ohwi_i16(
+        data: &[i16],
+        out_ch: usize,
+        kh: usize,
+        kw: usize,
+        in_ch: usize,
+    ) -> Result<Self, KernelError> {
+        Self::pack(data, out_ch, kh, kw, in_ch)
+    }
+
+    fn pack<W: Copy + Into<i16>>(
+        data: &[W],
+        out_ch: usize,
+        kh: usize,
+        kw: usize,
+        in_ch: usize,
+    ) -> Result<Self, KernelError> {
         const K: &str = "ConvFilter";
         if out_ch == 0 || kh == 0 || kw == 0 || in_ch == 0 {
             return Err(param(K, "filter dimensions must be positive"));
@@ -818,14 +850,22 @@ impl ConvFilter {
         let mut weights = vec![0i16; out_ch * row];
         for (dst, src) in weights.chunks_exact_mut(row).zip(data.chunks_exact(patch)) {
             for (d, &s) in dst.iter_mut().zip(src) {
-                *d = i16::from(s);
+                *d = s.into();
             }
         }
-        let max_abs_sum = data
-            .chunks_exact(patch)
-            .map(|r| r.iter().map(|&w| i64::from(w).abs()).sum::<i64>())
-            .max()
-            .unwrap_or(0);
+        let mut max_abs_sum = 0i64;
+        for r in weights.chunks_exact(row) {
+            let mut lanes = [0i64; LANES];
+            for chunk in r.chunks_exact(LANES) {
+                for (l, &w) in lanes.iter_mut().zip(chunk) {
+                    *l += i64::from(w).abs();
+                }
+            }
+            if lanes.iter().any(|&l| l > MAX_LANE_ABS_SUM) {
+                return Err(param(K, "a lane's weight sum exceeds MAX_LANE_ABS_SUM"));
+            }
+            max_abs_sum = max_abs_sum.max(lanes.iter().sum());
+        }
         Ok(Self {
             out_ch,
             kh,
@@ -878,7 +918,8 @@ fn dot_lanes(a: &[i16], b: &[i16]) -> [i32; LANES] {
     let (b, _) = b.as_chunks::<LANES>();
     for (x, y) in a.iter().zip(b) {
         for l in 0..LANES {
-            // |x·y| ≤ 2^22 and at most MAX_PATCH/16 = 256 terms: no overflow.
+            // |x| ≤ 2^15 and this lane's Σ|y| ≤ MAX_LANE_ABS_SUM (checked
+            // at packing): the lane stays below 2^31.
             acc[l] += i32::from(x[l]) * i32::from(y[l]);
         }
     }
@@ -961,8 +1002,19 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
     let patch = &mut patch_buf[..row];
     let pixel_taps = filter.kh * kw;
     // The i32 path is exact when every dot product is at most 2^30:
-    // |q − zp| ≤ amax and Σ|w| ≤ max_abs_sum bound it (always true for i8).
-    let amax = i64::from((I::MAX - zp_in).max(zp_in - I::MIN));
+    // |q − zp| ≤ amax and Σ|w| ≤ max_abs_sum bound it (always true for i8
+    // activations). For i16 ones amax is this input's own largest |q|,
+    // one pass over it: both paths are exact, so the choice never changes
+    // a bit.
+    let amax = if I::WIDE {
+        input
+            .iter()
+            .map(|&q| (q.get() - zp_in).abs())
+            .max()
+            .map_or(0, i64::from)
+    } else {
+        i64::from((I::MAX - zp_in).max(zp_in - I::MIN))
+    };
     let narrow = amax.saturating_mul(filter.max_abs_sum) <= 1 << 30;
     let full_window = g.pad_t == 0 && g.pad_l == 0 && p.window.padding == Padding::Valid;
 
@@ -1012,11 +1064,29 @@ pub struct DepthwiseFilter {
     kw: usize,
     c: usize,
     weights: Vec<i16>,
+    /// A weight outside `-128..=127`: `i16` inputs only.
+    wide: bool,
 }
 
 impl DepthwiseFilter {
     /// Packs a `kh × kw × c` filter. Allocates; call at load time.
     pub fn from_hwc(data: &[i8], kh: usize, kw: usize, c: usize) -> Result<Self, KernelError> {
+        Self::pack(data, kh, kw, c)
+    }
+
+    /// Packs a `kh × kw × c` filter of `i16` weights; refused unless every
+    /// channel's `Σ |w|` over its taps is at most [`MAX_LANE_ABS_SUM`]. A
+    /// filter with a weight beyond the `i8` range runs on `i16` inputs only.
+    pub fn from_hwc_i16(data: &[i16], kh: usize, kw: usize, c: usize) -> Result<Self, KernelError> {
+        Self::pack(data, kh, kw, c)
+    }
+
+    fn pack<W: Copy + Into<i16>>(
+        data: &[W],
+        kh: usize,
+        kw: usize,
+        c: usize,
+    ) -> Result<Self, KernelError> {
         const K: &str = "DepthwiseFilter";
         if kh == 0 || kw == 0 || c == 0 {
             return Err(param(K, "filter dimensions must be positive"));
@@ -1025,11 +1095,23 @@ impl DepthwiseFilter {
             .len()
             .ok_or(param(K, "filter too large"))?;
         check_len(K, "data", data.len(), n)?;
+        let weights: Vec<i16> = data.iter().map(|&w| w.into()).collect();
+        let mut sums = vec![0i64; c];
+        for tap in weights.chunks_exact(c) {
+            for (s, &w) in sums.iter_mut().zip(tap) {
+                *s += i64::from(w).abs();
+            }
+        }
+        if sums.iter().any(|&s| s > MAX_LANE_ABS_SUM) {
+            return Err(param(K, "a channel's weight sum exceeds MAX_LANE_ABS_SUM"));
+        }
+        let wide = weights.iter().any(|&w| !(-128..=127).contains(&w));
         Ok(Self {
             kh,
             kw,
             c,
-            weights: data.iter().map(|&w| i16::from(w)).collect(),
+            weights,
+            wide,
         })
     }
 
@@ -1086,7 +1168,8 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>
         let (w, _) = w.as_chunks::<N>();
         for ((a, sv), wv) in acc.iter_mut().zip(src).zip(w) {
             for l in 0..N {
-                // |q − zp| ≤ 2^15, |w| ≤ 2^7, ≤ MAX_DEPTHWISE_TAPS taps: no overflow.
+                // |q − zp| ≤ 2^15 and this channel's Σ|w| ≤ MAX_LANE_ABS_SUM
+                // (checked at packing): no overflow.
                 a[l] += I::centred_mul(sv[l], zp_in, wv[l]);
             }
         }
@@ -1134,6 +1217,10 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
     }
     if filter.kh * filter.kw > MAX_DEPTHWISE_TAPS {
         return Err(param(K, "kernel above MAX_DEPTHWISE_TAPS taps"));
+    }
+    if filter.wide && !I::WIDE {
+        // The i8 product is formed in i16, exact for |w| ≤ 128 only.
+        return Err(param(K, "i16 weights beyond the i8 range need i16 input"));
     }
     let g = p
         .window
@@ -2143,6 +2230,41 @@ mod tests {
         // Too large a patch.
         assert!(ConvFilter::from_ohwi(&vec![0; 9 * 512], 1, 3, 3, 512).is_err());
         assert!(ConvFilter::from_ohwi(&[0; 8], 1, 3, 3, 1).is_err());
+        // i16 weights: a lane holds every 16th weight of a row; 33 weights
+        // of 2047 in one lane exceed MAX_LANE_ABS_SUM, 32 do not.
+        let row = |n: usize| -> Vec<i16> {
+            (0..16 * n)
+                .map(|i| if i % 16 == 3 { 2047 } else { 0 })
+                .collect()
+        };
+        assert!(ConvFilter::from_ohwi_i16(&row(32), 1, 1, 1, 16 * 32).is_ok());
+        assert!(ConvFilter::from_ohwi_i16(&row(33), 1, 1, 1, 16 * 33).is_err());
+        assert!(ConvFilter::from_ohwi_i16(&[i16::MIN; 2], 1, 1, 1, 2).is_ok());
+        // Depthwise: a channel's taps sum; beyond the i8 range, i16 input only.
+        assert!(DepthwiseFilter::from_hwc_i16(&[7281; 9], 3, 3, 1).is_ok());
+        assert!(DepthwiseFilter::from_hwc_i16(&[7282; 9], 3, 3, 1).is_err());
+        let dw = DepthwiseFilter::from_hwc_i16(&[200; 9], 3, 3, 1).unwrap();
+        let p = ConvParams {
+            window: Window {
+                stride_h: 1,
+                stride_w: 1,
+                padding: Padding::Same,
+            },
+            input_zero_point: 0,
+            output: OutputStage::from_activation::<i8>(FusedActivation::None, 1.0, 0).unwrap(),
+        };
+        let s = Shape::new(3, 3, 1);
+        let mut out = [0i8; 9];
+        assert!(
+            depthwise_conv2d(&p, &[1i8; 9], s, &dw, &[0], &[Requant::ONE], &mut out, s).is_err()
+        );
+        let p = ConvParams {
+            output: OutputStage::from_activation::<i16>(FusedActivation::None, 1.0, 0).unwrap(),
+            ..p
+        };
+        let mut out16 = [0i16; 9];
+        depthwise_conv2d(&p, &[1i16; 9], s, &dw, &[0], &[Requant::ONE], &mut out16, s).unwrap();
+        assert_eq!(out16[4], 1800);
     }
 
     // ---- float references -------------------------------------------------
@@ -2180,6 +2302,8 @@ mod tests {
         padding: Padding,
         input: Vec<i32>,
         weights: Vec<i8>,
+        /// 12-bit weights (`i16`), used instead of `weights` when not empty.
+        weights16: Vec<i16>,
         bias: Vec<i32>,
         s_in: f64,
         s_w: Vec<f64>,
@@ -2190,6 +2314,13 @@ mod tests {
     }
 
     fn conv_case(wide: bool, depthwise: bool) -> impl Strategy<Value = ConvCase> {
+        conv_case_w(wide, depthwise, false)
+    }
+
+    /// A case; `w16`: 12-bit `i16` weights (max |w| 2047, the quantiser's
+    /// `WEIGHT_MAX`), whose lane sums stay within [`MAX_LANE_ABS_SUM`] for
+    /// these sizes (at most 32 weights a lane).
+    fn conv_case_w(wide: bool, depthwise: bool, w16: bool) -> impl Strategy<Value = ConvCase> {
         (
             1usize..9,
             1usize..9,
@@ -2243,13 +2374,24 @@ mod tests {
                 } else {
                     cout * k * k * cin
                 };
-                let weights = (0..nw).map(|_| rng.int(-127, 127) as i8).collect();
+                let (weights, weights16) = if w16 {
+                    (
+                        Vec::new(),
+                        (0..nw).map(|_| rng.int(-2047, 2047) as i16).collect(),
+                    )
+                } else {
+                    (
+                        (0..nw).map(|_| rng.int(-127, 127) as i8).collect(),
+                        Vec::new(),
+                    )
+                };
                 let s_in = if wide {
                     1e-4 * rng.real(1.0, 4.0)
                 } else {
                     0.02 * rng.real(0.5, 2.0)
                 };
-                let s_w: Vec<f64> = (0..cout).map(|_| 0.01 * rng.real(0.2, 2.0)).collect();
+                let wscale = if w16 { 0.01 / 16.0 } else { 0.01 };
+                let s_w: Vec<f64> = (0..cout).map(|_| wscale * rng.real(0.2, 2.0)).collect();
                 let bias = (0..cout).map(|_| rng.int(-20000, 20000 - 1)).collect();
                 let taps = if depthwise {
                     (k * k) as f64
@@ -2274,6 +2416,7 @@ mod tests {
                     padding,
                     input,
                     weights,
+                    weights16,
                     bias,
                     s_in,
                     s_w,
@@ -2336,7 +2479,12 @@ mod tests {
                                 } else {
                                     ((o * case.k + ky) * case.k + kx) * case.cin + ci
                                 };
-                                acc += x * case.s_w[o] * f64::from(case.weights[wi]);
+                                let w = if case.weights16.is_empty() {
+                                    f64::from(case.weights[wi])
+                                } else {
+                                    f64::from(case.weights16[wi])
+                                };
+                                acc += x * case.s_w[o] * w;
                             }
                         }
                     }
@@ -2399,14 +2547,23 @@ mod tests {
         };
         let in_shape = Shape::new(case.h, case.w, case.cin);
         if depthwise {
-            let f = DepthwiseFilter::from_hwc(&case.weights, case.k, case.k, case.cin).unwrap();
+            let f = if case.weights16.is_empty() {
+                DepthwiseFilter::from_hwc(&case.weights, case.k, case.k, case.cin)
+            } else {
+                DepthwiseFilter::from_hwc_i16(&case.weights16, case.k, case.k, case.cin)
+            }
+            .unwrap();
             let s = depthwise_output_shape(&p, in_shape, &f).unwrap();
             let mut out = vec![O::default(); s.len().unwrap()];
             depthwise_conv2d(&p, &input, in_shape, &f, &case.bias, &rq, &mut out, s).unwrap();
             (s, out.iter().map(|v| v.get()).collect())
         } else {
-            let f =
-                ConvFilter::from_ohwi(&case.weights, case.cout, case.k, case.k, case.cin).unwrap();
+            let f = if case.weights16.is_empty() {
+                ConvFilter::from_ohwi(&case.weights, case.cout, case.k, case.k, case.cin)
+            } else {
+                ConvFilter::from_ohwi_i16(&case.weights16, case.cout, case.k, case.k, case.cin)
+            }
+            .unwrap();
             let s = conv2d_output_shape(&p, in_shape, &f).unwrap();
             let mut out = vec![O::default(); s.len().unwrap()];
             conv2d(&p, &input, in_shape, &f, &case.bias, &rq, &mut out, s).unwrap();
@@ -2457,6 +2614,22 @@ mod tests {
 
         #[test]
         fn depthwise_i16_matches_f64(case in conv_case(true, true)) {
+            let (s, got) = run_conv::<i16, i16>(&case, true, false);
+            let (rs, want) = ref_conv(&case, true, -32768, 32767);
+            prop_assert_eq!(s, rs);
+            assert_within_one(&got, &want)?;
+        }
+
+        #[test]
+        fn conv2d_i16_weights12_matches_f64(case in conv_case_w(true, false, true)) {
+            let (s, got) = run_conv::<i16, i16>(&case, false, false);
+            let (rs, want) = ref_conv(&case, false, -32768, 32767);
+            prop_assert_eq!(s, rs);
+            assert_within_one(&got, &want)?;
+        }
+
+        #[test]
+        fn depthwise_i16_weights12_matches_f64(case in conv_case_w(true, true, true)) {
             let (s, got) = run_conv::<i16, i16>(&case, true, false);
             let (rs, want) = ref_conv(&case, true, -32768, 32767);
             prop_assert_eq!(s, rs);

@@ -21,9 +21,10 @@
 //! in crop pixels and logits) and the pose flag (`Identity_1`) need are
 //! kept; the segmentation and heatmap decoders are pruned. Activations are
 //! `i16` (not `i8`) because the regression heads resolve sub-pixel
-//! positions: with 8-bit weights everywhere the landmarks move 2.1 px from
-//! float (`nn_sensitivity` example), so the blocks below 8×8 and the heads
-//! keep 16-bit weights.
+//! positions. Weights are 12-bit per output channel (16-bit in the blocks
+//! below 8×8 and the heads): the kernels widen every weight to `i16` for
+//! their `i16 × i16` dot products anyway, so 12 bits cost no time over 8,
+//! and 8-bit weights were what moved the landmarks (see below).
 //!
 //! Measured (machine under load average ≈ 9 on 2 cores, so times are
 //! inflated; ratios come from one run of `LM_BASE=<main's landmark_time>
@@ -34,20 +35,24 @@
 //!   2.8× faster, same output bits. Criterion median in that run 60.1 ms;
 //!   per-op profile in [`engine`];
 //! - arena 1,971,472 bytes; engine heap (arena + the kernels' packed,
-//!   `i16`-widened weights) 4.7 MB; model file 1,787,680 bytes (`cargo run
+//!   `i16` weights) 4.7 MB; model file 2,491,749 bytes (`cargo run
 //!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
 //!   both);
 //! - int vs float over the 768 frames of the shared clips, letterboxed:
-//!   mean 3.37 px in 256-px crop space, visibility agreement 96.5 %
-//!   (`cargo test --release -p kinogram-sim --test landmark_engine --
-//!   --nocapture`) — short of the 1.5 px / 98 % gate; 1.07 px on held-out
-//!   jumping_jacks_a frames. The error is not activation resolution:
-//!   requantised with 14-bit instead of 12-bit activations (`ACT_CALIB`
-//!   16383, `ACT_MAX` 32767, same calibration) it stays at 3.35 px and
-//!   96.6 % (jumping_jacks_a 1.17, taiji_hybrik 3.15, bicep_curl 2.99,
-//!   jhmdb 9.49, davis 5.69), so that model was not kept; the 8-bit
-//!   weights are what is left (float fake-quantised weights alone give
-//!   1.08 px on jumping_jacks_a, `nn_sensitivity` example);
+//!   mean 0.400 px in 256-px crop space (worst frame 2.79), visibility
+//!   agreement 99.57 % (jumping_jacks_a 0.25, taiji_hybrik 0.34,
+//!   bicep_curl 0.44, jhmdb 0.89, davis 0.71 px; `cargo test --release -p
+//!   kinogram-sim --test landmark_engine -- --ignored --nocapture`): the
+//!   gate is 1.5 px / 98 %. With 8-bit weights it was 3.37 px and 96.5 %.
+//!   Where that came from (`nn_int_error` example, every 16th frame):
+//!   the float net with only its weights rounded to 8 bits per channel
+//!   was already 3.32 px from float, the integer engine with the same
+//!   weights 3.35 px, so neither the activations, the requantisation nor
+//!   ADD / RESIZE added to it; rounding the weights to 9, 10 or 12 bits
+//!   gives 1.97, 0.77 and 0.21 px, depthwise weights alone at 16 bits
+//!   3.12 px, the full convs alone 1.14 px (the 1×1 convs are the
+//!   sensitive ones). The 0.2 px left beyond the weights is activation
+//!   rounding spread over the layers;
 //! - float lite, letterboxed whole frame, PCK@0.2 vs the truth: 0.997
 //!   jumping_jacks_a, 0.725 taiji_hybrik, 0.970 bicep_curl (agreement with
 //!   MediaPipe heavy), 0.392 jhmdb_catch_goalkeeping (accuracy, human
@@ -190,7 +195,8 @@ mod tests {
         assert_eq!(output_hash(&e), GOLDEN, "{:?}", &e.landmarks()[..6]);
     }
 
-    const GOLDEN: u64 = 7_699_936_091_788_487_095;
+    /// Taken with the 12-bit-weight model (`models/README.md` sha256).
+    const GOLDEN: u64 = 15_620_675_274_661_674_132;
 
     #[test]
     fn truncated_model_names_file_and_offset() {

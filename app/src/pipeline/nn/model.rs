@@ -8,8 +8,9 @@
 //! - activations are `i16` with one scale per tensor, symmetric (zero point
 //!   0, so zero padding stays exact), at most [`ACT_MAX`] in magnitude after
 //!   the calibration maximum maps to [`ACT_CALIB`];
-//! - weights are `i8`, one scale per output channel; biases `i32` on the
-//!   accumulator's scale;
+//! - weights are `i16` of 12 bits (max |w| 2047; 16 bits in the blocks
+//!   below 8×8), one scale per output channel; biases `i32` on the
+//!   accumulator's scale (`i8` weights are still read and run);
 //! - every requantisation is `(acc · mult + 2^(shift−1)) >> shift` with
 //!   `mult` in `[2^30, 2^31)` (TFLite's fixed-point multiplier);
 //! - the two output heads (landmarks, pose flag) stay at accumulator width
@@ -70,9 +71,10 @@ pub struct QConv {
     /// 8-bit weights (`i32` accumulators): full `[cout][kh][kw][cin]`,
     /// depthwise `[kh][kw][c]`; empty when [`Self::weights16`] is used.
     pub weights: Vec<i8>,
-    /// 16-bit weights (`i64` accumulators), same layout; for the layers
-    /// whose 8-bit error shows in the landmarks (the 4×4 and 2×2 blocks
-    /// before the heads); empty otherwise.
+    /// 16-bit weights, same layout; empty when [`Self::weights`] is used.
+    /// The engine runs them in its kernels (`i32` lanes) when their weight
+    /// sums allow (the 12-bit layers), else in `i64` loops (the 16-bit
+    /// weights of the 4×4 and 2×2 blocks).
     pub weights16: Vec<i16>,
     /// Bias per output channel, on the accumulator's scale.
     pub bias: Vec<i64>,
