@@ -4,7 +4,7 @@
 //! resampling. Before the timed runs it prints a per-operator-kind profile
 //! (best of 15 runs per operator, summed by kind: on a loaded machine the
 //! best run is the one that did not wait for a core; every operator with
-//! `LM_PROFILE_OPS=1`). Run by hand:
+//! `LM_PROFILE_OPS=1`; `LM_KGQ=FILE` profiles another quantised model). Run by hand:
 //! `cargo bench -p kinogram --bench landmark`;
 //! `bench/mediapipe_landmark.sh` times it next to MediaPipe's runtime.
 
@@ -17,6 +17,7 @@ use kinogram::pipeline::image::Plane;
 use kinogram::pipeline::nn::crop::{Crop, CROP};
 use kinogram::pipeline::nn::engine::Engine;
 use kinogram::pipeline::nn::lite_engine;
+use kinogram::pipeline::nn::model::QModel;
 
 /// Prints, per operator kind, the count, MACs (or elements) and the summed
 /// per-operator median time.
@@ -70,7 +71,16 @@ fn profile(engine: &mut Engine, rgb: &[u8]) {
 }
 
 fn bench(c: &mut Criterion) {
-    let mut engine = lite_engine().expect("vendored model");
+    // LM_KGQ=FILE: profile another quantised model (e.g. a previous one)
+    // with this engine.
+    let mut engine = match std::env::var_os("LM_KGQ") {
+        Some(f) => {
+            let bytes = std::fs::read(&f).expect("LM_KGQ file");
+            let m = QModel::from_bytes("LM_KGQ", &bytes).expect("model");
+            Engine::new(m).expect("engine")
+        }
+        None => lite_engine().expect("vendored model"),
+    };
     let mut rgb = vec![0u8; CROP * CROP * 3];
     let mut s = 0x9e37_79b9_u32;
     for v in &mut rgb {

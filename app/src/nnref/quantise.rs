@@ -7,7 +7,16 @@
 //!   RESIZE outputs take their input's scale (they only reorder and average).
 //! - Weights: symmetric per output channel, max |w| → [`WEIGHT_MAX`]
 //!   (12 bits), or 32767 in the layers with fewer than [`WIDE_BELOW_ROWS`]
-//!   output rows; stored as `i16`; biases at `s_x · s_w`.
+//!   output rows; stored as `i16`; biases at `s_x · s_w`. A full conv's
+//!   channel whose `Σ |q|` would pass [`NARROW_ABS_SUM`] gets a coarser
+//!   scale, so the kernels' `i32` dot products stay exact (only the 576-input
+//!   projections of the 8×8 block, which otherwise ran 1.8× slower in
+//!   `i64`). Tried and dropped: one power-of-two requantisation per layer
+//!   (per-tensor `i16` weights, requantised by a rounding shift that
+//!   vectorises, 4× faster requantisation in a stand-alone test): 2.9 px
+//!   from float, and with the rule "no channel coarser than 10 bits" only
+//!   the cheap projection convs qualified and ran slower (their larger
+//!   weight sums left the `i32` path).
 //! - Requantisation: TFLite's multiplier in `[2^30, 2^31)` and a right
 //!   shift, per output channel.
 //! - The landmark and pose-flag convolutions become `Head`s writing `i32`
@@ -24,6 +33,11 @@ use crate::pipeline::nn::tflite::{pad_before, Act, OpKind};
 
 /// Layers whose output has fewer rows than this get 16-bit weights.
 pub const WIDE_BELOW_ROWS: usize = 8;
+
+/// Largest `Σ |w|` of a 12-bit full conv's output channel: with
+/// activations within ±[`ACT_MAX`] every dot product stays below 2^30
+/// (`2^30 / 8191` is 131,088; the margin covers the weights' rounding).
+pub const NARROW_ABS_SUM: f64 = 130_000.0;
 
 /// Largest |weight| of the other layers: 12 bits with sign. The kernels
 /// widen every weight to `i16` anyway (their dot products are `i16 × i16`),
@@ -249,7 +263,18 @@ pub fn quantise_mapped(net: &FloatNet, cal: &Calibration) -> Result<(QModel, Ten
                     // gets a coarser weight scale, so its bias still fits
                     // 2^28 accumulator units.
                     let floor = f64::from(b[o].abs()) / (sx * 2f64.powi(28));
-                    let sw = (f64::from(m) / qmax).max(if wide { 0.0 } else { floor });
+                    // A full conv's channel keeps Σ|q| · ACT_MAX ≤ 2^30 (a
+                    // few long rows lose a fraction of a bit), so the kernels
+                    // sum its dot products in i32 lanes (their fast path).
+                    let sum: f64 = cw.iter().map(|&v| f64::from(v.abs())).sum();
+                    let narrow = if wide || dw {
+                        0.0
+                    } else {
+                        sum / NARROW_ABS_SUM
+                    };
+                    let sw = (f64::from(m) / qmax)
+                        .max(if wide { 0.0 } else { floor })
+                        .max(narrow);
                     let sw = if sw > 0.0 { sw } else { 1.0 };
                     for (t, &v) in cw.iter().enumerate() {
                         let q = (f64::from(v) / sw).round().clamp(-qmax, qmax);

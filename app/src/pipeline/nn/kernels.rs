@@ -18,15 +18,20 @@
 //!   layer can feed an `i16` one with no separate conversion. In general the
 //!   rule is that `q − zp` must fit an `i16` (checked, [`KernelError::Param`]);
 //! * **weights** are `i8`, symmetric (zero point 0), one scale per output
-//!   channel (`s_w[o]`);
+//!   channel (`s_w[o]`), or `i16` of up to 12 bits ([`ConvFilter::from_ohwi_i16`],
+//!   [`DepthwiseFilter::from_hwc_i16`]): every weight is widened to `i16`
+//!   for the dot products anyway, so finer weights cost no time; the
+//!   packing refuses an `i16` filter unless each `i32` lane's `Σ |w|` is at
+//!   most [`MAX_LANE_ABS_SUM`];
 //! * **biases** are `i32` in units of `s_in · s_w[o]`;
 //! * **accumulators** are `i32` lanes inside the dot products (each lane
-//!   sums at most [`MAX_PATCH`]/16 = 256 products of at most `2^15 · 2^7`,
-//!   so below `2^30`). A whole conv dot product is summed in `i32` when
-//!   `max|q − zp| · max_o Σ|w[o]| ≤ 2^30` — always for `i8` activations,
-//!   and for `i16` ones whenever the filter's largest weight sum is at most
-//!   32768 (checked per call from a sum kept in [`ConvFilter`]) — and in
-//!   `i64` otherwise, so no intermediate ever overflows;
+//!   sums products of `|q − zp| ≤ 2^15` with weights whose `Σ |w|` is at
+//!   most [`MAX_LANE_ABS_SUM`], so below `2^31`). A whole conv dot product
+//!   is summed in `i32` when `max|q − zp| · max_o Σ|w[o]| ≤ 2^30` — always
+//!   for `i8` activations; for `i16` ones `max|q|` is that call's input's
+//!   own largest value (one pass over it), against a sum kept in
+//!   [`ConvFilter`] — and in `i64` otherwise, so no intermediate ever
+//!   overflows (both paths are exact: the choice never changes a bit);
 //! * **requantisation** maps an accumulator to the output by a [`Requant`]:
 //!   a Q31 multiplier `m ∈ [2^30, 2^31)` and a right shift `s ∈ 1..=62`, so
 //!   `out = (acc · m + 2^(s−1)) >> s` — one rounding, round half up, the

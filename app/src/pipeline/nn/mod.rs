@@ -35,7 +35,7 @@
 //!   2.8× faster, same output bits. Criterion median in that run 60.1 ms;
 //!   per-op profile in [`engine`];
 //! - arena 1,971,472 bytes; engine heap (arena + the kernels' packed,
-//!   `i16` weights) 4.7 MB; model file 2,491,749 bytes (`cargo run
+//!   `i16` weights) 4.7 MB; model file 2,474,631 bytes (`cargo run
 //!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
 //!   both);
 //! - int vs float over the 768 frames of the shared clips, letterboxed:
@@ -196,7 +196,7 @@ mod tests {
     }
 
     /// Taken with the 12-bit-weight model (`models/README.md` sha256).
-    const GOLDEN: u64 = 15_620_675_274_661_674_132;
+    const GOLDEN: u64 = 13_087_665_578_951_118_383;
 
     #[test]
     fn truncated_model_names_file_and_offset() {
