@@ -9,9 +9,9 @@
 //! - the integer engine against the float one: mean landmark distance in
 //!   256-px crop space over the 33 body landmarks, and visibility agreement
 //!   (both sides of 0.5). The gate, ≤ 1.5 px and ≥ 98 % over all
-//!   frames, is asserted: measured 0.400 px mean (jumping_jacks_a 0.25,
-//!   taiji_hybrik 0.34, bicep_curl 0.44, jhmdb 0.89, davis 0.71; worst
-//!   frame 2.79) and 99.57 % visibility agreement, with the 12-bit weights
+//!   frames, is asserted: measured 0.405 px mean (jumping_jacks_a 0.25,
+//!   taiji_hybrik 0.34, bicep_curl 0.44, jhmdb 0.92, davis 0.71; worst
+//!   frame 2.89) and 99.61 % visibility agreement, with the 12-bit weights
 //!   (3.37 px and 96.5 % with 8-bit ones).
 //!
 //! `cargo test --release -p kinogram-sim --test landmark_engine -- --ignored --nocapture`
@@ -103,10 +103,10 @@ fn float_reference_and_integer_engine_on_the_shared_clips() {
     );
     assert!(
         mean <= 1.5,
-        "mean landmark difference {mean} px (gate 1.5, measured 0.400)"
+        "mean landmark difference {mean} px (gate 1.5, measured 0.405)"
     );
     assert!(
         vis >= 0.98,
-        "visibility agreement {vis} (gate 0.98, measured 0.9957)"
+        "visibility agreement {vis} (gate 0.98, measured 0.9961)"
     );
 }

@@ -29,6 +29,16 @@
 //! Measured (machine under load average ≈ 9 on 2 cores, so times are
 //! inflated; ratios come from one run of `LM_BASE=<main's landmark_time>
 //! LM_CRITERION=1 bench/mediapipe_landmark.sh 30 5`):
+//! - with the 12-bit weights, at load average ≈ 9 (`LM_BASE=<the 8-bit
+//!   build> bench/mediapipe_landmark.sh 20 5`): 233 ms against MediaPipe
+//!   lite's 106 ms, ratio 2.21 (the 8-bit build 2.07 in the same rounds;
+//!   wall-clock medians at that load are mostly waiting for a core). Sum
+//!   of per-operator bests of 15 (`LM_KGQ=<old .kgq> cargo bench --bench
+//!   landmark` against the vendored model, same binary): 28.4 ms against
+//!   27.6 ms for the 8-bit model before the weight-sum cap of
+//!   `nnref::quantise::NARROW_ABS_SUM`, which brought the two slow
+//!   576-input layers back to the 8-bit model's time. The speed gate
+//!   (≤ 1.5×) is not met;
 //! - one inference 47.3 ms against MediaPipe lite's 28.0 ms in the same
 //!   rounds: ratio 1.69 (gate 1.5, not met); the engine before the
 //!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
@@ -39,9 +49,9 @@
 //!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
 //!   both);
 //! - int vs float over the 768 frames of the shared clips, letterboxed:
-//!   mean 0.400 px in 256-px crop space (worst frame 2.79), visibility
-//!   agreement 99.57 % (jumping_jacks_a 0.25, taiji_hybrik 0.34,
-//!   bicep_curl 0.44, jhmdb 0.89, davis 0.71 px; `cargo test --release -p
+//!   mean 0.405 px in 256-px crop space (worst frame 2.89), visibility
+//!   agreement 99.61 % (jumping_jacks_a 0.25, taiji_hybrik 0.34,
+//!   bicep_curl 0.44, jhmdb 0.92, davis 0.71 px; `cargo test --release -p
 //!   kinogram-sim --test landmark_engine -- --ignored --nocapture`): the
 //!   gate is 1.5 px / 98 %. With 8-bit weights it was 3.37 px and 96.5 %.
 //!   Where that came from (`nn_int_error` example, every 16th frame):
