@@ -165,6 +165,20 @@ fn tap5(src: &[u16], len: usize, x: usize) -> u16 {
     u16::try_from((s + 8) >> 4).unwrap_or(u16::MAX)
 }
 
+/// Bilinear ×2 enlargement along one axis of `n` half pixels: full pixel
+/// `x` sits at half coordinate `x/2 − 1/4`, so it takes 3/4 of its own half
+/// pixel (the first index) and 1/4 of the neighbour on its side (the
+/// second), borders replicated.
+fn half_side(x: usize, n: usize) -> (usize, usize) {
+    let k = x / 2;
+    let other = if x.is_multiple_of(2) {
+        k.saturating_sub(1)
+    } else {
+        (k + 1).min(n - 1)
+    };
+    (k, other)
+}
+
 /// `g` from a full-resolution mask, computed at half resolution: the mask
 /// is reduced by 2×2 OR into `hmask` (`ceil(w/2) · ceil(h/2)`), its chamfer
 /// distance (doubled, so still 3 per *full* pixel) blurred by `half_passes`
@@ -223,25 +237,14 @@ pub fn g_from_half(
         *d = d.saturating_mul(2);
     }
     binomial_blur(&mut hdist[..hw * hh], htmp, hw, hh, half_passes);
-    // Bilinear ×2: full pixel x sits at half coordinate x/2 − 1/4, so it
-    // takes 3/4 of its own half pixel and 1/4 of the neighbour on its side.
-    let side = |x: usize, n: usize| -> (usize, usize) {
-        let k = x / 2;
-        let other = if x.is_multiple_of(2) {
-            k.saturating_sub(1)
-        } else {
-            (k + 1).min(n - 1)
-        };
-        (k, other)
-    };
     for y in 0..h {
-        let (ya, yb) = side(y, hh);
+        let (ya, yb) = half_side(y, hh);
         let (ra, rb) = (
             &hdist[ya * hw..(ya + 1) * hw],
             &hdist[yb * hw..(yb + 1) * hw],
         );
         for x in 0..w {
-            let (xa, xb) = side(x, hw);
+            let (xa, xb) = half_side(x, hw);
             let v = 9 * u32::from(ra[xa])
                 + 3 * u32::from(ra[xb])
                 + 3 * u32::from(rb[xa])
@@ -328,20 +331,11 @@ pub fn g_from_half_within(
     }
     binomial_blur(&mut hdist[..bw * bh], htmp, bw, bh, half_passes);
     // The ×2 enlargement of [`g_from_half`], in frame half coordinates.
-    let side = |x: usize, n: usize| -> (usize, usize) {
-        let k = x / 2;
-        let other = if x.is_multiple_of(2) {
-            k.saturating_sub(1)
-        } else {
-            (k + 1).min(n - 1)
-        };
-        (k, other)
-    };
     let at = |hx: usize, hy: usize| u32::from(hdist[(hy - by0) * bw + (hx - bx0)]);
     for y in roi.y0..y1 {
-        let (ya, yb) = side(y, hh);
+        let (ya, yb) = half_side(y, hh);
         for x in roi.x0..x1 {
-            let (xa, xb) = side(x, hw);
+            let (xa, xb) = half_side(x, hw);
             let v = 9 * at(xa, ya) + 3 * at(xb, ya) + 3 * at(xa, yb) + at(xb, yb);
             g[y * w + x] = u16::try_from((v + 8) >> 4).unwrap_or(u16::MAX);
         }
