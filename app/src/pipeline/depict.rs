@@ -504,7 +504,8 @@ pub fn depict(input: &DepictInput<'_>, params: &DepictParams) -> Vec<Card> {
 /// sub-actions, listed in [`Card::segments`]; the title says what moved and
 /// "× N" repetitions). The arrows show one sub-action: the one under the
 /// first quarter of the first repetition (its outward half), or the
-/// longest member without repetitions. Without movements (nothing tracked
+/// longest member without repetitions; when that one has no arrow (nothing
+/// tracked moved in it), the longest member that has one. Without movements (nothing tracked
 /// moved), one card per sub-action as [`depict`].
 pub fn depict_movements(
     input: &DepictInput<'_>,
@@ -542,7 +543,25 @@ pub fn depict_movements(
                 start: m.frames.start,
                 end: m.frames.end,
             });
-            let mut c = card(input, params, shown, n, seg);
+            let (seg, mut c) = {
+                let first = card(input, params, shown, n, seg);
+                if first.arrows.is_empty() {
+                    // Nothing tracked moved there: the longest member that
+                    // has arrows shows the movement instead.
+                    let mut others: Vec<usize> =
+                        m.segments.iter().copied().filter(|&k| k != shown).collect();
+                    others.sort_by_key(|&k| {
+                        core::cmp::Reverse(seg_of(k).map_or(0, |s| s.end - s.start))
+                    });
+                    others
+                        .into_iter()
+                        .filter_map(|k| seg_of(k).map(|s| (s, card(input, params, k, n, s))))
+                        .find(|(_, c)| !c.arrows.is_empty())
+                        .unwrap_or((seg, first))
+                } else {
+                    (seg, first)
+                }
+            };
             c.segments = m.segments.clone();
             let mut name = m.joint.movement().to_string();
             if let Some(first) = name.get_mut(0..1) {
@@ -1318,6 +1337,43 @@ mod tests {
         let title = &cards[0].header.title;
         assert!(title.ends_with("(no full repetition)"), "{title}");
         assert!(!title.contains('\u{d7}'), "{title}");
+    }
+
+    #[test]
+    fn a_movement_shows_a_sub_action_with_arrows_when_its_first_has_none() {
+        use crate::pipeline::physio::{Joint, Movement, Physio, Repetition, Sides};
+        // Frames 0..20 untracked, then the swing over 20..70.
+        let mut tracks: Vec<FrameTrack> = vec![[None; 10]; 20];
+        tracks.extend(swing(50));
+        let segs = [
+            Segment { start: 0, end: 20 },
+            Segment { start: 20, end: 70 },
+        ];
+        let physio = Physio {
+            movements: vec![Movement {
+                joint: Joint::Elbow,
+                segments: vec![0, 1],
+                frames: Segment { start: 0, end: 70 },
+                repetitions: vec![Repetition {
+                    start: 0,
+                    end: 70,
+                    rom: [[None; 2]; 10],
+                }],
+                rom: [[None; 2]; 10],
+                tempo_ms: 0,
+                peak_speed: 0,
+                features: [0; 10],
+            }],
+            sides: Sides::Unknown,
+        };
+        let cards = depict_movements(&input(&segs, &tracks), &DepictParams::default(), &physio);
+        assert_eq!(cards.len(), 1);
+        assert_eq!(cards[0].legend, vec![Part::LowerArm1]);
+        assert!(
+            cards[0].notes[0].contains("0.8\u{2013}2.8 s"),
+            "{:?}",
+            cards[0].notes
+        );
     }
 
     #[test]
