@@ -29,10 +29,12 @@
 //!   largest *recent* motion is chosen, never one who was seen beside the
 //!   followed person after the choice (the therapist stays ignored).
 //! - A second person was seen when a slot other than the target, at least
-//!   half the target's height, not stacked above or below it (less than
-//!   half of its width over the target's columns), moved in at least
-//!   [`FollowParams::second_frames`] frames (`second_min_moving` pixels or
-//!   more each).
+//!   half the target's height and person-sized by the same rule as the
+//!   target ([`FollowParams::min_height_permille`] of the frame: a goal post
+//!   or a watermark that a shaking camera makes "move" is no person), not
+//!   stacked above or below it (less than half of its width over the
+//!   target's columns), moved in at least [`FollowParams::second_frames`]
+//!   frames (`second_min_moving` pixels or more each).
 //!
 //! Choices where the issue is vague: "the first seconds" is 3 s (the
 //! foreground's own boot phase); motion is frame differences rather than
@@ -66,7 +68,7 @@ pub struct FollowParams {
     /// person (default 8).
     pub second_min_moving: u32,
     /// Only people at least this tall, per mille of the frame height, may
-    /// become the target (default 300: a patient at a physio station
+    /// become the target or count as a second person (default 300: a patient at a physio station
     /// stands in most of the picture; a poster or a hand of the therapist
     /// that moves before the patient does is not a person). While nobody
     /// is that tall, the largest is followed.
@@ -248,7 +250,7 @@ impl Follower {
                 sl.ignored |= s != t && matched_box[s].is_some();
             }
         }
-        self.note_second(t);
+        self.note_second(t, height);
         let tb = self.slots[t].bbox;
         let main = comps
             .iter()
@@ -275,12 +277,15 @@ impl Follower {
             .min_by_key(|&s| self.slots[s].last)
     }
 
-    fn note_second(&mut self, t: usize) {
+    fn note_second(&mut self, t: usize, height: usize) {
         if self.second {
             return;
         }
         let tb = self.slots[t].bbox;
         let th = u32::from(tb.3.saturating_sub(tb.1));
+        let tall = u64::try_from(height).unwrap_or(u64::MAX)
+            * u64::from(self.p.min_height_permille)
+            / 1000;
         self.second = (0..SLOTS).any(|s| {
             let sl = &self.slots[s];
             let b = sl.bbox;
@@ -290,6 +295,7 @@ impl Follower {
             s != t
                 && sl.live
                 && 2 * h >= th
+                && u64::from(h) >= tall
                 && 2 * cols < w
                 && sl.moving_frames >= self.p.second_frames
         });
@@ -387,6 +393,21 @@ mod tests {
             let c = [comp(100, 20, 160, 220, 0), comp(10, 50, 40, 80, 200)];
             assert_eq!(f.choose(&c, 10, 240, |_| true), Some(0), "frame {t}");
         }
+    }
+
+    #[test]
+    fn a_short_thing_that_moves_beside_a_short_target_is_no_second_person() {
+        let mut f = Follower::new(FollowParams::default());
+        for t in 0..100 {
+            // The followed body is broken to a 60 px fragment; beside it a
+            // 50 px goal corner "moves" with the camera.
+            let c = [
+                comp(160, 110, 220, 170, 300),
+                comp(70 + t % 2, 100, 130 + t % 2, 150, 40),
+            ];
+            f.choose(&c, 10, 240, |_| true);
+        }
+        assert!(!f.second_person_seen());
     }
 
     #[test]
