@@ -77,6 +77,7 @@
 use super::clip::ClipMotion;
 use super::fx::div_round_i64;
 use super::parts::{FrameTrack, Part, PartType, Pt, COORD_ONE};
+use super::physio::Sides;
 use super::segment::isqrt_u64;
 use super::thumbs::ThumbRing;
 use crate::summarize::Segment;
@@ -203,7 +204,8 @@ pub struct PartStyle {
     pub rgb: [u8; 3],
     /// Fill level on a 4-grey panel (0 black … 3 white).
     pub grey: u8,
-    /// Legend label.
+    /// The part's name without its side ("forearm"); [`part_label`] adds
+    /// the side.
     pub label: &'static str,
 }
 
@@ -212,16 +214,29 @@ pub const fn part_style(part: Part) -> PartStyle {
     let (rgb, grey, label) = match part {
         Part::Head => ([0x00, 0x96, 0x88], 0, "head"),
         Part::Torso => ([0xE6, 0x9F, 0x00], 0, "trunk"),
-        Part::UpperArm1 => ([0xC6, 0x28, 0x28], 2, "upper arm 1"),
-        Part::LowerArm1 => ([0xFF, 0x70, 0x43], 2, "forearm 1"),
-        Part::UpperArm2 => ([0x15, 0x65, 0xC0], 1, "upper arm 2"),
-        Part::LowerArm2 => ([0x29, 0xB6, 0xF6], 1, "forearm 2"),
-        Part::UpperLeg1 => ([0x2E, 0x7D, 0x32], 2, "thigh 1"),
-        Part::LowerLeg1 => ([0x8B, 0xC3, 0x4A], 2, "lower leg 1"),
-        Part::UpperLeg2 => ([0x6A, 0x1B, 0x9A], 1, "thigh 2"),
-        Part::LowerLeg2 => ([0xBA, 0x68, 0xC8], 1, "lower leg 2"),
+        Part::UpperArm1 => ([0xC6, 0x28, 0x28], 2, "upper arm"),
+        Part::LowerArm1 => ([0xFF, 0x70, 0x43], 2, "forearm"),
+        Part::UpperArm2 => ([0x15, 0x65, 0xC0], 1, "upper arm"),
+        Part::LowerArm2 => ([0x29, 0xB6, 0xF6], 1, "forearm"),
+        Part::UpperLeg1 => ([0x2E, 0x7D, 0x32], 2, "thigh"),
+        Part::LowerLeg1 => ([0x8B, 0xC3, 0x4A], 2, "lower leg"),
+        Part::UpperLeg2 => ([0x6A, 0x1B, 0x9A], 1, "thigh"),
+        Part::LowerLeg2 => ([0xBA, 0x68, 0xC8], 1, "lower leg"),
     };
     PartStyle { rgb, grey, label }
+}
+
+/// The name of `part` as the viewer reads it: "left forearm" when the
+/// sides are the patient's, "forearm A" when they are not known (index 1
+/// is A, as in the physio numbers), "trunk" for an unpaired part.
+pub fn part_label(part: Part, sides: Sides) -> String {
+    let base = part_style(part).label;
+    let paired = !matches!(part.part_type(), PartType::Head | PartType::Torso);
+    match sides {
+        _ if !paired => base.to_string(),
+        Sides::Unknown => format!("{base} {}", sides.name(part.slot())),
+        _ => format!("{} {base}", sides.name(part.slot())),
+    }
 }
 
 /// One arrow of a card.
@@ -312,6 +327,9 @@ pub struct Card {
     pub ghosts: Vec<Ghost>,
     /// The parts in the legend (those with an arrow), in part order.
     pub legend: Vec<Part>,
+    /// How the paired parts' index 1/2 map to the patient's sides, for
+    /// their names ([`part_label`]).
+    pub sides: Sides,
     /// Plain-language notes for the viewer.
     pub notes: Vec<String>,
 }
@@ -496,7 +514,7 @@ pub fn depict(input: &DepictInput<'_>, params: &DepictParams) -> Vec<Card> {
         .segments
         .iter()
         .enumerate()
-        .map(|(i, seg)| card(input, params, i, n, *seg))
+        .map(|(i, seg)| card(input, params, i, n, *seg, Sides::Unknown))
         .collect()
 }
 
@@ -544,7 +562,7 @@ pub fn depict_movements(
                 end: m.frames.end,
             });
             let (seg, mut c) = {
-                let first = card(input, params, shown, n, seg);
+                let first = card(input, params, shown, n, seg, physio.sides);
                 if first.arrows.is_empty() {
                     // Nothing tracked moved there: the longest member that
                     // has arrows shows the movement instead.
@@ -555,7 +573,7 @@ pub fn depict_movements(
                     });
                     others
                         .into_iter()
-                        .filter_map(|k| seg_of(k).map(|s| (s, card(input, params, k, n, s))))
+                        .filter_map(|k| seg_of(k).map(|s| (s, card(input, params, k, n, s, physio.sides))))
                         .find(|(_, c)| !c.arrows.is_empty())
                         .unwrap_or((seg, first))
                 } else {
@@ -787,8 +805,8 @@ fn hash(a: usize, b: usize, c: usize) -> u32 {
     u32::try_from(h >> 32).unwrap_or(0)
 }
 
-fn names(parts: &[Part]) -> String {
-    let v: Vec<&str> = parts.iter().map(|p| part_style(*p).label).collect();
+fn names(parts: &[Part], sides: Sides) -> String {
+    let v: Vec<String> = parts.iter().map(|p| part_label(*p, sides)).collect();
     v.join(", ")
 }
 
@@ -798,6 +816,7 @@ fn card(
     index: usize,
     count: usize,
     seg: Segment,
+    sides: Sides,
 ) -> Card {
     let (s, e) = (seg.start.min(input.frames), seg.end.min(input.frames));
     let e = e.max(s);
@@ -951,12 +970,12 @@ fn card(
         notes.push("Hardly any movement here: no part moved far enough for an arrow.".to_string());
     }
     if !left.is_empty() {
-        notes.push(format!("Left the picture for a while: {}.", names(&left)));
+        notes.push(format!("Left the picture for a while: {}.", names(&left, sides)));
     }
     if !unseen.is_empty() {
         notes.push(format!(
             "Not seen for part of the time: {}.",
-            names(&unseen)
+            names(&unseen, sides)
         ));
     }
     if params.second_person {
@@ -984,6 +1003,7 @@ fn card(
         particles,
         ghosts,
         legend,
+        sides,
         notes,
     }
 }
@@ -1377,6 +1397,17 @@ mod tests {
     }
 
     #[test]
+    fn paired_parts_are_named_by_the_patient_side_or_a_and_b() {
+        assert_eq!(part_label(Part::LowerArm1, Sides::OneIsLeft), "left forearm");
+        assert_eq!(part_label(Part::LowerArm1, Sides::OneIsRight), "right forearm");
+        assert_eq!(part_label(Part::UpperLeg2, Sides::OneIsLeft), "right thigh");
+        assert_eq!(part_label(Part::LowerLeg2, Sides::Unknown), "lower leg B");
+        assert_eq!(part_label(Part::UpperArm1, Sides::Unknown), "upper arm A");
+        assert_eq!(part_label(Part::Torso, Sides::OneIsLeft), "trunk");
+        assert_eq!(part_label(Part::Head, Sides::Unknown), "head");
+    }
+
+    #[test]
     fn only_the_moving_part_gets_an_arrow_pointing_its_way() {
         let tracks = swing(50);
         let segs = [Segment { start: 0, end: 50 }];
@@ -1454,7 +1485,7 @@ mod tests {
         assert!(
             c.notes
                 .iter()
-                .any(|n| n.contains("Left the picture") && n.contains("forearm 1")),
+                .any(|n| n.contains("Left the picture") && n.contains("forearm")),
             "{:?}",
             c.notes
         );

@@ -19,7 +19,7 @@
 //! figures, since the module takes no bitmap.
 
 use crate::pipeline::depict::{
-    part_style, Arrow, Card, Ghost, GhostRole, Overview, StatusKind, StatusScreen, BRIGHT_MAX,
+    part_label, part_style, Arrow, Card, Ghost, GhostRole, Overview, StatusKind, StatusScreen, BRIGHT_MAX,
 };
 use crate::pipeline::parts::{Part, Pt, COORD_ONE};
 use crate::pipeline::session::{tenths, SessionSummary};
@@ -284,7 +284,7 @@ fn card(st: &Style, c: &Card, thumbs: Option<&ThumbRing>, p: &mut Vec<Prim>) {
     let swatch = st.arrow_w * 3.2;
     let gap = m * 0.6;
     let row = st.normal * 1.35;
-    let labels: Vec<&str> = c.legend.iter().map(|p| part_style(*p).label).collect();
+    let labels: Vec<String> = c.legend.iter().map(|p| part_label(*p, c.sides)).collect();
     let mut hints: Vec<String> = Vec::new();
     if !c.arrows.is_empty() && st.target == Target::Colour {
         hints.push("brighter = faster".to_string());
@@ -387,7 +387,7 @@ fn card(st: &Style, c: &Card, thumbs: Option<&ThumbRing>, p: &mut Vec<Prim>) {
             p,
             cx + swatch + gap,
             cy,
-            part_style(*part).label.to_string(),
+            part_label(*part, c.sides),
             st.normal,
             false,
             INK,
