@@ -4,7 +4,7 @@
 use kinogram::pipeline::depict::Card;
 use kinogram::pipeline::parts::{Part, COORD_ONE};
 use kinogram::summarize::Segment;
-use kinogram_sim::cards::distal_joint;
+use kinogram_sim::cards::{distal_joint, part_joints};
 use kinogram_sim::truth::Truth;
 
 /// Counts of one scoring run.
@@ -12,7 +12,8 @@ use kinogram_sim::truth::Truth;
 pub struct Tally {
     pub arrows: usize,
     pub within_30: usize,
-    /// Arrows whose part's distal joint truly moved < 5 % of the torso.
+    /// Arrows whose part truly moved < 5 % of the torso (neither of its
+    /// end joints got that far from where it started).
     pub still_with_arrow: usize,
     /// Parts that truly moved ≥ 5 % but got no arrow (not a gate: the
     /// clutter threshold drops short ones on purpose).
@@ -51,9 +52,23 @@ pub fn score_cards(
         for part in Part::ALL {
             let track = truth.joint(distal_joint(part)).unwrap();
             let Some(p0) = track[seg.start] else { continue };
-            let moved = (seg.start..seg.end)
-                .filter_map(|t| track[t])
-                .map(|p| (p[0] - p0[0]).hypot(p[1] - p0[1]))
+            // How far the part truly moved: the farthest either of its end
+            // joints got from where it started (a rigid segment's points
+            // move no farther). A lower leg turning about a still ankle, or
+            // a trunk bending over still hips, moved.
+            let (proximal, distal) = part_joints(part);
+            let moved = [proximal, distal]
+                .into_iter()
+                .filter_map(|j| {
+                    let track = truth.joint(j)?;
+                    let q0 = (*track.get(seg.start)?)?;
+                    Some(
+                        (seg.start..seg.end)
+                            .filter_map(|t| *track.get(t)?)
+                            .map(|p| (p[0] - q0[0]).hypot(p[1] - q0[1]))
+                            .fold(0.0, f64::max),
+                    )
+                })
                 .fold(0.0, f64::max);
             let arrow = card.arrows.iter().find(|a| a.part == part);
             match arrow {
