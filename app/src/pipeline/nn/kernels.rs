@@ -264,6 +264,9 @@ pub trait QuantValue: Copy + Default + Ord + sealed::Sealed + 'static {
     /// `(q − zp) · w` for a zero point accepted by [`QuantValue`]'s rule
     /// and a weight in `-128..=127`, exact.
     fn centred_mul(q: Self, zp: i16, w: i16) -> i32;
+    /// The slice itself when `Self` is `i16` (a conv patch can then be read
+    /// in place), else `None`.
+    fn as_i16(s: &[Self]) -> Option<&[i16]>;
 }
 
 impl QuantValue for i8 {
@@ -290,6 +293,10 @@ impl QuantValue for i8 {
         // (one 16-bit multiply per lane).
         i32::from((i16::from(q) - zp).wrapping_mul(w))
     }
+    #[inline(always)]
+    fn as_i16(_: &[Self]) -> Option<&[i16]> {
+        None
+    }
 }
 
 impl QuantValue for i16 {
@@ -314,6 +321,10 @@ impl QuantValue for i16 {
     fn centred_mul(q: Self, zp: i16, w: i16) -> i32 {
         // The zero point of an i16 tensor is 0 (checked), so q − zp = q.
         i32::from(q.wrapping_sub(zp)) * i32::from(w)
+    }
+    #[inline(always)]
+    fn as_i16(s: &[Self]) -> Option<&[i16]> {
+        Some(s)
     }
 }
 
@@ -628,6 +639,148 @@ fn finish_biased<O: QuantValue>(acc: i32, bias: i32, rq: Requant, zp: i32, lo: i
     #[allow(clippy::cast_possible_truncation)] // clamped to [lo, hi] ⊂ i32 first
     let v = v.max(i64::from(lo)).min(i64::from(hi)) as i32;
     O::narrow(v)
+}
+
+/// Largest channel count whose requantisation runs in the lane form of
+/// [`LaneRequant`] (its constants live on the stack: 24 bytes a channel).
+const MAX_LANE_CHANNELS: usize = 1024;
+
+/// [`finish_biased`] for every output channel of one call, rewritten so
+/// that it vectorises on baseline SSE2 and on NEON with the same bits.
+///
+/// For an `i32` accumulator `a`, bias `b`, multiplier `m < 2^31` and shift
+/// `s`, let `u = a + 2^31` (as `u32`: the sign bit flipped) and
+/// `T = (b − 2^31)·m + 2^(s−1) = K·2^s + C` with `0 ≤ C < 2^s`. Then
+/// `(a + b)·m + 2^(s−1) = u·m + C + K·2^s`, so
+/// `((a + b)·m + 2^(s−1)) >> s = ((u·m + C) >> s) + K` exactly, where
+/// `u·m + C < 2^63 + 2^62` is one `u32 × u32 → u64` product (`pmuludq`,
+/// `umull`) and one add, and the shift is a logical one. With the output
+/// zero point folded into `k = K + zp`, the result `r` is formed in
+/// wrapping `u32` arithmetic, which is exact because `r` is checked to fit
+/// an `i32` over the whole accumulator range at set-up
+/// ([`LaneRequant::prepare`]); the clamp to `[lo, hi]` runs on `i16`
+/// (`packssdw`, `pmaxsw`, `pminsw`), exact because `lo` and `hi` lie in
+/// the `i16` range. A proptest checks it against [`finish_biased`].
+struct LaneRequant {
+    m: [u32; MAX_LANE_CHANNELS],
+    s: [u64; MAX_LANE_CHANNELS],
+    c: [u64; MAX_LANE_CHANNELS],
+    k: [i32; MAX_LANE_CHANNELS],
+    n: usize,
+    lo: i16,
+    hi: i16,
+}
+
+impl LaneRequant {
+    /// Uninitialised constants (call [`Self::prepare`]).
+    fn new() -> Self {
+        Self {
+            m: [0; MAX_LANE_CHANNELS],
+            s: [0; MAX_LANE_CHANNELS],
+            c: [0; MAX_LANE_CHANNELS],
+            k: [0; MAX_LANE_CHANNELS],
+            n: 0,
+            lo: 0,
+            hi: 0,
+        }
+    }
+
+    /// Fills the constants of `bias` and `requant` with output zero point
+    /// `zp` and clamp `[lo, hi]` (within `i16`), for accumulators
+    /// `|a| ≤ bound(o)`. False (use [`finish_biased`]) when there are too
+    /// many channels or some `r` could leave the `i32` range.
+    fn prepare(
+        &mut self,
+        bias: &[i32],
+        requant: &[Requant],
+        (zp, lo, hi): (i32, i32, i32),
+        bound: impl Fn(usize) -> i64,
+    ) -> bool {
+        let n = bias.len();
+        let (Ok(lo16), Ok(hi16)) = (i16::try_from(lo), i16::try_from(hi)) else {
+            return false;
+        };
+        if n > MAX_LANE_CHANNELS || requant.len() != n {
+            return false;
+        }
+        for (o, (&b, &rq)) in bias.iter().zip(requant).enumerate() {
+            let (m, s) = (i128::from(rq.multiplier), rq.shift);
+            let half = 1i128 << (s - 1);
+            let r = |a: i128| ((a + i128::from(b)) * m + half) >> s;
+            let a_max = i128::from(bound(o).clamp(0, i64::from(i32::MAX)));
+            let (lo_r, hi_r) = (r(-a_max) + i128::from(zp), r(a_max) + i128::from(zp));
+            if lo_r < i128::from(i32::MIN) || hi_r > i128::from(i32::MAX) {
+                return false;
+            }
+            let t = (i128::from(b) - (1i128 << 31)) * m + half;
+            let big_k = t >> s;
+            let c = t - (big_k << s);
+            let (Ok(m32), Ok(c64)) = (u32::try_from(rq.multiplier), u64::try_from(c)) else {
+                return false;
+            };
+            self.m[o] = m32;
+            self.s[o] = u64::from(s);
+            self.c[o] = c64;
+            // Only the value mod 2^32 matters (wrapping arithmetic).
+            #[allow(clippy::cast_possible_truncation)]
+            let k = (big_k + i128::from(zp)) as i32;
+            self.k[o] = k;
+        }
+        self.n = n;
+        self.lo = lo16;
+        self.hi = hi16;
+        true
+    }
+
+    /// Requantises `acc` (channels `c0..c0 + acc.len()`) into `dst`.
+    #[inline(always)]
+    fn apply<O: QuantValue>(&self, c0: usize, acc: &[i32], dst: &mut [O]) {
+        let n = acc.len().min(dst.len());
+        let (m, s, c, k) = (
+            &self.m[c0..c0 + n],
+            &self.s[c0..c0 + n],
+            &self.c[c0..c0 + n],
+            &self.k[c0..c0 + n],
+        );
+        let (a8, a_rest) = acc[..n].as_chunks::<8>();
+        let (d8, d_rest) = dst[..n].as_chunks_mut::<8>();
+        let (m8, m_rest) = m.as_chunks::<8>();
+        let (s8, s_rest) = s.as_chunks::<8>();
+        let (c8, c_rest) = c.as_chunks::<8>();
+        let (k8, k_rest) = k.as_chunks::<8>();
+        for (((((d, a), m), s), c), k) in d8.iter_mut().zip(a8).zip(m8).zip(s8).zip(c8).zip(k8) {
+            let mut r = [0i16; 8];
+            for t in 0..8 {
+                r[t] = self.lane(a[t], m[t], s[t], c[t], k[t]);
+            }
+            for (d, &v) in d.iter_mut().zip(&r) {
+                *d = O::narrow(i32::from(v));
+            }
+        }
+        for (((((d, &a), &m), &s), &c), &k) in d_rest
+            .iter_mut()
+            .zip(a_rest)
+            .zip(m_rest)
+            .zip(s_rest)
+            .zip(c_rest)
+            .zip(k_rest)
+        {
+            *d = O::narrow(i32::from(self.lane(a, m, s, c, k)));
+        }
+    }
+
+    /// One lane: see the type's doc.
+    #[inline(always)]
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    fn lane(&self, a: i32, m: u32, s: u64, c: u64, k: i32) -> i16 {
+        let u = (a as u32) ^ 0x8000_0000;
+        let p = u64::from(u) * u64::from(m) + c;
+        // s ≤ 62; the low 32 bits of p >> s plus k are r mod 2^32.
+        let r = ((p >> (s & 63)) as u32).wrapping_add(k as u32) as i32;
+        (r.clamp(i32::from(i16::MIN), i32::from(i16::MAX)) as i16)
+            .max(self.lo)
+            .min(self.hi)
+    }
 }
 
 /// Elementwise `out = clamp(rq(q − in_zp) + out.zero_point)`: changes the
@@ -1022,25 +1175,48 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
     };
     let narrow = amax.saturating_mul(filter.max_abs_sum) <= 1 << 30;
     let full_window = g.pad_t == 0 && g.pad_l == 0 && p.window.padding == Padding::Valid;
+    // Narrow dot products (|acc| ≤ 2^30) are requantised in the lane form.
+    let mut lanes = LaneRequant::new();
+    let use_lanes = narrow && lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
+    let mut acc_buf = [0i32; MAX_LANE_CHANNELS];
+    // A 1×1 window over unpadded `i16` pixels whose channel count is a
+    // multiple of the lanes is its own patch: no copy.
+    let in_place =
+        if filter.kh == 1 && kw == 1 && g.pad_t == 0 && g.pad_l == 0 && row == c && zp_in == 0 {
+            I::as_i16(input)
+        } else {
+            None
+        };
 
     let out_px = output.chunks_exact_mut(filter.out_ch);
     for (idx, dst) in out_px.enumerate() {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, sh, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, sw, g.pad_l, kw, in_shape.w);
-        let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
-        if partial {
-            patch[..pixel_taps * c].fill(0);
-        }
-        let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
-        for (ky, iy) in rows.zip(iy0..) {
-            let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
-            let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
-            for (d, &s) in dst_row.iter_mut().zip(src_row) {
-                *d = centre(s, zp_in);
+        let direct = in_place.map(|x| &x[(iy0 * in_shape.w + ix0) * c..][..c]);
+        if direct.is_none() {
+            let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
+            if partial {
+                patch[..pixel_taps * c].fill(0);
+            }
+            let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
+            for (ky, iy) in rows.zip(iy0..) {
+                let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
+                let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
+                for (d, &s) in dst_row.iter_mut().zip(src_row) {
+                    *d = centre(s, zp_in);
+                }
             }
         }
-        let patch = &*patch;
+        let patch = direct.unwrap_or(&*patch);
+        if use_lanes {
+            let acc = &mut acc_buf[..filter.out_ch];
+            for (a, wrow) in acc.iter_mut().zip(filter.weights.chunks_exact(row)) {
+                *a = dot_narrow(patch, wrow);
+            }
+            lanes.apply(0, acc, dst);
+            continue;
+        }
         for (((o, wrow), &b), &rq) in dst
             .iter_mut()
             .zip(filter.weights.chunks_exact(row))
@@ -1069,6 +1245,8 @@ pub struct DepthwiseFilter {
     kw: usize,
     c: usize,
     weights: Vec<i16>,
+    /// `Σ |w|` of each channel over its taps: bounds its accumulator.
+    abs_sums: Vec<i64>,
     /// A weight outside `-128..=127`: `i16` inputs only.
     wide: bool,
 }
@@ -1116,6 +1294,7 @@ impl DepthwiseFilter {
             kw,
             c,
             weights,
+            abs_sums: sums,
             wide,
         })
     }
@@ -1154,7 +1333,7 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>
     zp_in: i32,
     bias: &[i32],
     requant: &[Requant],
-    shared_shift: Option<u32>,
+    lanes: Option<&LaneRequant>,
     dst: &mut [O],
     out: (i32, i32, i32),
 ) {
@@ -1181,18 +1360,8 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>
     }
     let acc = acc.as_flattened();
     let (zp_out, lo, hi) = out;
-    if let Some(shift) = shared_shift {
-        // One shift for every lane: the same arithmetic as finish_biased
-        // with the shift hoisted, which the compiler can vectorise.
-        let round = 1i64 << (shift - 1);
-        let (zp, lo, hi) = (i64::from(zp_out), i64::from(lo), i64::from(hi));
-        for (((o, &a), &b), &rq) in dst.iter_mut().zip(acc).zip(bias).zip(requant) {
-            let x = i64::from(a) + i64::from(b);
-            let v = ((x * i64::from(rq.multiplier) + round) >> shift) + zp;
-            #[allow(clippy::cast_possible_truncation)] // clamped to [lo, hi] ⊂ i32 first
-            let v = v.max(lo).min(hi) as i32;
-            *o = O::narrow(v);
-        }
+    if let Some(lanes) = lanes {
+        lanes.apply(c0, acc, dst);
     } else {
         for (((o, &a), &b), &rq) in dst.iter_mut().zip(acc).zip(bias).zip(requant) {
             *o = finish_biased(a, b, rq, zp_out, lo, hi);
@@ -1249,10 +1418,14 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
         return Ok(());
     }
     let mut offsets = [(0usize, 0usize); MAX_DEPTHWISE_TAPS];
-    let shared_shift = requant
-        .first()
-        .map(|r| r.shift)
-        .filter(|&s0| requant.iter().all(|r| r.shift == s0));
+    // Every channel's accumulator is at most max|q − zp| · Σ|w| < 2^31.
+    let qmax = i64::from((I::MAX - zp_in).max(zp_in - I::MIN));
+    let mut lane_rq = LaneRequant::new();
+    let lanes = lane_rq
+        .prepare(bias, requant, out, |o| {
+            qmax.saturating_mul(filter.abs_sums.get(o).copied().unwrap_or(i64::MAX))
+        })
+        .then_some(&lane_rq);
     for (idx, dst) in output.chunks_exact_mut(c).enumerate() {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, p.window.stride_h, g.pad_t, filter.kh, in_shape.h);
@@ -1279,7 +1452,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
                 zp_in,
                 &bias[c0..c0 + 8],
                 &requant[c0..c0 + 8],
-                shared_shift,
+                lanes,
                 &mut dst[c0..c0 + 8],
                 out,
             );
@@ -1294,7 +1467,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
                 zp_in,
                 &bias[c0..=c0],
                 &requant[c0..=c0],
-                shared_shift,
+                lanes,
                 &mut dst[c0..=c0],
                 out,
             );
