@@ -2749,6 +2749,90 @@ mod tests {
         }
     }
 
+    /// The case through the scalar requantisation the lane form replaced:
+    /// exact `i64` sums, then [`finish`] per output, with the parameters
+    /// [`run_conv`] derives.
+    fn exact_conv<O: QuantValue>(case: &ConvCase, depthwise: bool, shared: bool) -> Vec<i32> {
+        let stage = if O::WIDE {
+            OutputStage::from_activation::<i16>(case.act, case.s_out, case.zp_out).unwrap()
+        } else {
+            OutputStage::from_activation::<i8>(case.act, case.s_out, case.zp_out).unwrap()
+        };
+        let (lo, hi) = stage.range::<O>("exact").unwrap();
+        let reals: Vec<f64> = case
+            .s_w
+            .iter()
+            .map(|&sw| case.s_in * sw / case.s_out)
+            .collect();
+        let rq: Vec<Requant> = if shared {
+            quantize_multipliers_shared(&reals).unwrap()
+        } else {
+            reals
+                .iter()
+                .map(|&r| quantize_multiplier(r).unwrap())
+                .collect()
+        };
+        let window = Window {
+            stride_h: case.stride,
+            stride_w: case.stride,
+            padding: case.padding,
+        };
+        let g = window
+            .geometry(
+                Shape::new(case.h, case.w, case.cin),
+                case.k,
+                case.k,
+                case.cout,
+            )
+            .unwrap();
+        let mut out = Vec::new();
+        for oy in 0..g.out.h {
+            for ox in 0..g.out.w {
+                for o in 0..case.cout {
+                    let mut acc = 0i64;
+                    for ky in 0..case.k {
+                        for kx in 0..case.k {
+                            let iy = (oy * case.stride + ky) as isize - g.pad_t as isize;
+                            let ix = (ox * case.stride + kx) as isize - g.pad_l as isize;
+                            if iy < 0 || ix < 0 || iy >= case.h as isize || ix >= case.w as isize {
+                                continue;
+                            }
+                            let (iy, ix) = (iy as usize, ix as usize);
+                            let chans: Vec<usize> = if depthwise {
+                                vec![o]
+                            } else {
+                                (0..case.cin).collect()
+                            };
+                            for ci in chans {
+                                let x = case.input[(iy * case.w + ix) * case.cin + ci] - case.zp_in;
+                                let wi = if depthwise {
+                                    (ky * case.k + kx) * case.cin + ci
+                                } else {
+                                    ((o * case.k + ky) * case.k + kx) * case.cin + ci
+                                };
+                                let w = if case.weights16.is_empty() {
+                                    i32::from(case.weights[wi])
+                                } else {
+                                    i32::from(case.weights16[wi])
+                                };
+                                acc += i64::from(x) * i64::from(w);
+                            }
+                        }
+                    }
+                    let v: O = finish(
+                        acc + i64::from(case.bias[o]),
+                        rq[o],
+                        stage.zero_point,
+                        lo,
+                        hi,
+                    );
+                    out.push(v.get());
+                }
+            }
+        }
+        out
+    }
+
     fn assert_within_one(got: &[i32], want: &[i32]) -> Result<(), TestCaseError> {
         prop_assert_eq!(got.len(), want.len());
         for (i, (g, w)) in got.iter().zip(want).enumerate() {
@@ -2761,6 +2845,53 @@ mod tests {
             );
         }
         Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The lane form of [`LaneRequant`] is bit-identical to the scalar
+        /// [`finish_biased`] it replaced, for 1..20 channels (the 8-wide
+        /// blocks and the tail).
+        #[test]
+        fn lane_requant_is_the_scalar_form(
+            chans in proptest::collection::vec(
+                (-(1i32 << 30)..=(1i32 << 30), -(1i32 << 29)..(1i32 << 29), 0i32..i32::MAX, 31u32..=62),
+                1..20,
+            ),
+            zp in -300i32..300,
+            lo in -32768i32..=32767,
+            span in 0i32..70000,
+        ) {
+            let hi = lo.saturating_add(span).min(32767);
+            let acc: Vec<i32> = chans.iter().map(|c| c.0).collect();
+            let bias: Vec<i32> = chans.iter().map(|c| c.1).collect();
+            let rq: Vec<Requant> = chans.iter().map(|c| Requant::new(c.2, c.3).unwrap()).collect();
+            let mut lanes = LaneRequant::new();
+            // |a| ≤ 2^30, |b| < 2^29 and m / 2^s < 1 keep r in i32.
+            prop_assert!(lanes.prepare(&bias, &rq, (zp, lo, hi), |_| 1 << 30));
+            let mut got = vec![0i16; acc.len()];
+            lanes.apply(0, &acc, &mut got);
+            for (o, &g) in got.iter().enumerate() {
+                prop_assert_eq!(g, finish_biased::<i16>(acc[o], bias[o], rq[o], zp, lo, hi), "channel {}", o);
+            }
+        }
+
+        /// Whole convolutions through the kernels (lane requantisation,
+        /// in-place 1×1 patches) against the scalar form: same bits.
+        #[test]
+        fn conv_kernels_are_the_scalar_form(
+            case in conv_case_w(true, false, true),
+            dw in conv_case_w(true, true, true),
+            case8 in conv_case(false, false),
+            dw8 in conv_case(false, true),
+        ) {
+            prop_assert_eq!(run_conv::<i16, i16>(&case, false, false).1, exact_conv::<i16>(&case, false, false));
+            prop_assert_eq!(run_conv::<i16, i16>(&dw, true, false).1, exact_conv::<i16>(&dw, true, false));
+            prop_assert_eq!(run_conv::<i16, i16>(&dw, true, true).1, exact_conv::<i16>(&dw, true, true));
+            prop_assert_eq!(run_conv::<i8, i8>(&case8, false, false).1, exact_conv::<i8>(&case8, false, false));
+            prop_assert_eq!(run_conv::<i8, i16>(&dw8, true, false).1, exact_conv::<i16>(&dw8, true, false));
+        }
     }
 
     proptest! {
