@@ -19,17 +19,30 @@
 //! file (under 3 % of the time). Every operation is integer: the results do
 //! not depend on the platform or the build profile.
 //!
-//! Per-op profile (`cargo bench -p kinogram --bench landmark`, which
-//! prints it before the timed runs; one core of this 2-core machine at
-//! load average ≈ 10, so absolute times are inflated 2–3×): of 31 ms,
-//! 1×1 convs 53 % (116 M MACs), depthwise convs 24 % (26 M MACs), the
-//! first 3×3 conv 19 % (10.6 M MACs over 3 input channels), ADD 1 %, the
-//! 16-bit layers 3 %. The slowest 1×1 convs are the expansions from few
-//! channels (8 → 32 at 128×128, 16 → 96 at 64×64), where each output's
-//! 16-lane reduction and requantisation outweigh its 8–16 MACs. Tried and
-//! dropped (slower, same bits): an outer-product 1×1 kernel across output
-//! channels (2–3× slower: no `pmaddwd` on SSE2) and four output channels
-//! per pass over the patch (bounds checks defeated the vectoriser).
+//! Per-op profile (`LM_CRITERION=1 bench/mediapipe_landmark.sh 30 5`,
+//! which runs `cargo bench -p kinogram --bench landmark` on one core; sum
+//! of per-operator bests of 15 runs; this 2-core machine at load average
+//! ≈ 7, so absolute times are inflated), before → after the lane-form
+//! requantisation of [`kernels`] (same output bits):
+//!
+//! | kind | ops | MACs | before ms | after ms |
+//! |---|---|---|---|---|
+//! | 1×1 conv | 31 | 116 M | 22.85 | 15.71 |
+//! | 1×1 conv, 16-bit weights | 7 | 2.4 M | 1.35 | 1.19 |
+//! | first 3×3 conv | 1 | 10.6 M | 4.22 | 2.18 |
+//! | depthwise | 17 | 25.6 M | 11.74 | 7.93 |
+//! | depthwise, 16-bit weights | 7 | 0.1 M | 0.12 | 0.11 |
+//! | ADD | 16 | 0.17 M elements | 0.44 | 0.40 |
+//! | heads, MAX_POOL | 4 | 0.15 M | 0.10 | 0.10 |
+//! | total | | | 40.83 | 27.62 |
+//!
+//! The slowest 1×1 convs per MAC are the expansions from few channels
+//! (8 → 32 at 128×128, 16 → 96 at 64×64), where each output's 16-lane
+//! reduction outweighs its 8–16 MACs. Tried and dropped (slower, same
+//! bits): an outer-product 1×1 kernel across output channels (2–3×
+//! slower: the compiler forms `pmaddwd` only from full reductions), four
+//! output channels per pass over the patch (bounds checks defeated the
+//! vectoriser), and the further 1×1 variants listed in [`kernels`].
 
 use super::kernels::{
     self, AddParams, ConvFilter, ConvParams, DepthwiseFilter, OutputStage, Padding, Requant, Shape,

@@ -39,9 +39,14 @@
 //!   written out in `i64` (or `i128` for accumulators beyond `i32`). The
 //!   result is saturated, offset by the output zero point and clamped to the
 //!   fused activation's range, which [`OutputStage`] holds in the quantised
-//!   domain (RELU and RELU6 are clamps there). When every channel of a
-//!   depthwise conv has the same shift ([`quantize_multipliers_shared`])
-//!   the kernel hoists it out of the per-lane loop (5 % faster here).
+//!   domain (RELU and RELU6 are clamps there). Inside [`conv2d`] and
+//!   [`depthwise_conv2d`] the `i32`-accumulator case runs in an equivalent
+//!   *lane form* (`LaneRequant`): bias, rounding term and zero point are
+//!   folded into per-channel constants once per call, so each output is
+//!   one `u32 × u32 → u64` product, an add, a logical shift and an `i16`
+//!   clamp, which vectorises on baseline SSE2 and NEON; it gives the same
+//!   bits as the scalar formula (proptest `lane_requant_is_the_scalar_form`,
+//!   and `conv_kernels_are_the_scalar_form` for whole convolutions).
 //!
 //! [`quantize_multiplier`] turns a real multiplier into a [`Requant`] and the
 //! `from_*` constructors compute clamp ranges and ADD parameters; they run
@@ -68,9 +73,27 @@
 //!   1.3–5×, because only the 16-lane form is reliably turned into `pmaddwd`.
 //!   Depthwise convs accumulate 8 channels at a time over the taps (16 or
 //!   2×8 channels were vectorised lane by lane and ran 2× slower).
-//! * Requantisation is per output element and scalar (a per-channel shift
-//!   cannot be vectorised on SSE2); with 9 MACs per output it is a large
-//!   share of a depthwise conv's time.
+//! * Requantisation: the scalar `(acc + bias)·m + 2^(s−1) >> s`, clamp,
+//!   cost about 14 instructions an output (an `i64` product, a variable
+//!   shift, two compares), which was most of the time of the small 1×1
+//!   convs and of the depthwise ones. Rewritten as `((acc ⊕ 2^31)·m + C) >>
+//!   s + k` (see `LaneRequant`) it needs no signed 64-bit product, no
+//!   bias add and no `i32` clamp (the clamp runs on `i16`: `packssdw`,
+//!   `pmaxsw`, `pminsw`), and compiles to 8-lane SSE2 code, about 8
+//!   instructions an output with per-lane shifts (for 524 K outputs of 32
+//!   channels: 10.1 M → 4.5 M instructions counted by valgrind, best of 40
+//!   1.3 → 0.6 ms, against the best branch-free scalar form, in a scratch
+//!   harness outside the repository). Tried and dropped: clamping the
+//!   accumulator first (`i32` min/max cost 4 SSE2 instructions each) and
+//!   making the shift uniform by scaling (the multiplier has no spare bit).
+//!   A 1×1 conv over `i16` pixels with a multiple of 16 channels reads the
+//!   input pixel in place instead of copying it into the patch.
+//! * Tried and dropped for the 1×1 convs (same bits, slower): an
+//!   outer-product kernel across output channels (LLVM forms `pmaddwd`
+//!   only from full reductions, so every 4 products cost 2 `pmaddwd` and
+//!   shuffles; 1.2–4× slower except at 8 input channels), 2 pixels per
+//!   weight row, 2 outputs per step and rows of a constant length (each
+//!   1.1–3× slower: the compiler stopped using `pmaddwd` or spilled).
 //! * Padding: SAME as TFLite (`out = ceil(in / stride)`, the total pad
 //!   `max((out − 1)·stride + k − in, 0)` split with the smaller half at the
 //!   top/left), VALID, or [`Padding::Explicit`] rows and columns on each
@@ -101,7 +124,10 @@
 //! `cargo bench -p kinogram --bench nn_kernels`, on this 2-core machine
 //! while other jobs kept the load average between 6 and 11 (criterion
 //! medians; in brackets the best of 200 back-to-back calls in one process,
-//! closer to an idle core):
+//! closer to an idle core), measured before the lane-form requantisation
+//! (for its effect see the side-by-side figures in the `engine` and `nn`
+//! module docs; a run after it at load average ≈ 7, not side by side, gave
+//! medians of 7.3 / 6.3 / 4.6 / 4.9 ms):
 //!
 //! | kernel | MACs | median | (best) | GMAC/s at best |
 //! |---|---|---|---|---|
@@ -498,8 +524,9 @@ pub fn quantize_multiplier(real: f64) -> Result<Requant, KernelError> {
     Requant::new(multiplier, u32::try_from(shift).unwrap_or(31))
 }
 
-/// Per-channel multipliers that share one shift, for the requantisation of
-/// a depthwise conv (whose kernel then runs a vectorisable loop): the
+/// Per-channel multipliers that share one shift (the kernels need no shared
+/// shift any more: their lane-form requantisation vectorises per-channel
+/// shifts; this stays for quantisers that want one): the
 /// largest real is normalised as by [`quantize_multiplier`], the others are
 /// `round(real · 2^shift)`. A channel whose real is `2^-k` of the largest
 /// keeps `31 − k` bits, so its outputs are off by at most `|out| · 2^(k−31)`
@@ -2752,6 +2779,7 @@ mod tests {
     /// The case through the scalar requantisation the lane form replaced:
     /// exact `i64` sums, then [`finish`] per output, with the parameters
     /// [`run_conv`] derives.
+    #[allow(clippy::needless_range_loop)] // indexes mirror the formula
     fn exact_conv<O: QuantValue>(case: &ConvCase, depthwise: bool, shared: bool) -> Vec<i32> {
         let stage = if O::WIDE {
             OutputStage::from_activation::<i16>(case.act, case.s_out, case.zp_out).unwrap()

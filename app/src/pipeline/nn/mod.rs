@@ -39,6 +39,14 @@
 //!   `nnref::quantise::NARROW_ABS_SUM`, which brought the two slow
 //!   576-input layers back to the 8-bit model's time. The speed gate
 //!   (≤ 1.5×) is not met;
+//! - with the lane-form requantisation of [`kernels`] (same bits on all
+//!   768 frames of the shared clips and in every operator's output), at
+//!   load average ≈ 7 (`LM_BASE=<main's landmark_time> LM_CRITERION=1
+//!   bench/mediapipe_landmark.sh 30 5`): 94.9 ms against MediaPipe lite's
+//!   55.3 ms, ratio 1.72, where the build before it took 118.5 ms (2.14×)
+//!   in the same rounds; sum of per-operator bests 40.8 → 27.6 ms (1.48×;
+//!   table in [`engine`]). The least loaded round gave 51.0 against
+//!   31.3 ms (1.63). The speed gate (≤ 1.5×) is still not met;
 //! - one inference 47.3 ms against MediaPipe lite's 28.0 ms in the same
 //!   rounds: ratio 1.69 (gate 1.5, not met); the engine before the
 //!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
