@@ -7,7 +7,8 @@ use crate::pipeline::associate::{AssocParams, Associator};
 use crate::pipeline::parts::FrameTrack;
 use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
-    find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
+    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
+    SpeedParams, SpeedScratch,
 };
 use crate::pipeline::trajectory::{ClipPoints, TrajParams};
 use crate::recorder::Recorder;
@@ -62,7 +63,14 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let mut boundaries = Vec::new();
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
-    rec.streamlines().refine(frames, &params, &mut boundaries);
+    let mut speed = Vec::with_capacity(frames);
+    person_speed(
+        rec.store(),
+        &SpeedParams::default(),
+        &mut SpeedScratch::default(),
+        &mut speed,
+    );
+    refine(&speed, &params, peaks.min_gap, &mut boundaries);
     let mut summary = Summary {
         frames,
         scale: rec.scale(),

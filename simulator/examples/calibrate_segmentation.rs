@@ -7,7 +7,8 @@
 //! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`.
 
 use kinogram::pipeline::segment::{
-    find_boundaries, segments_from_boundaries, CurveParams, PeakParams, SegmentParams,
+    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
+    SegmentParams, SpeedParams, SpeedScratch,
 };
 use kinogram::recorder::Recorder;
 use kinogram::report::{InputInfo, MemoryJson, Report};
@@ -23,7 +24,28 @@ use kinogram_sim::truth::Truth;
 struct Setting {
     curve: CurveParams,
     peaks_percent: u32,
+    floor_q4: i32,
 }
+
+impl Default for Setting {
+    fn default() -> Self {
+        Self {
+            curve: CurveParams::default(),
+            peaks_percent: PeakParams::for_fps(25_000).relative_percent,
+            floor_q4: SpeedParams::default().floor_q4,
+        }
+    }
+}
+
+/// A recorded clip with its truth and its person speed per noise floor.
+struct Clip {
+    name: String,
+    rec: Recorder,
+    truth: Truth,
+    speeds: Vec<(i32, Vec<u32>)>,
+}
+
+const FLOORS: [i32; 3] = [0, 4, 8];
 
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
@@ -37,7 +59,50 @@ fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, 
     Ok((rec, truth))
 }
 
-fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
+fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
+    let mut out = Vec::new();
+    for &seed in seeds {
+        for (noise, shake) in [(0.0, 0.0), (4.0, 2.0)] {
+            for ex in Exercise::ALL {
+                let opts = SynthOptions {
+                    exercises: vec![ex],
+                    noise,
+                    shake,
+                    seed,
+                    ..SynthOptions::default()
+                };
+                let (rec, truth) = record(&opts, sp)?;
+                let speeds = FLOORS
+                    .iter()
+                    .map(|&f| {
+                        let mut v = Vec::new();
+                        person_speed(
+                            rec.store(),
+                            &SpeedParams {
+                                floor_q4: f,
+                                ..SpeedParams::default()
+                            },
+                            &mut SpeedScratch::default(),
+                            &mut v,
+                        );
+                        (f, v)
+                    })
+                    .collect();
+                out.push(Clip {
+                    name: format!("{ex} n{noise} s{shake} seed {seed}"),
+                    rec,
+                    truth,
+                    speeds,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Boundaries a setting finds in a recording.
+fn boundaries(c: &Clip, s: &Setting) -> Vec<usize> {
+    let rec = &c.rec;
     let frames = rec.frames();
     let (mut curve, mut scratch, mut b) = (Vec::new(), Vec::new(), Vec::new());
     rec.streamlines()
@@ -47,54 +112,125 @@ fn f1(rec: &Recorder, truth: &Truth, s: &Setting) -> anyhow::Result<f64> {
         ..PeakParams::for_fps(rec.input().fps.millis())
     };
     find_boundaries(&curve, &peaks, &mut scratch, &mut b);
-    rec.streamlines().refine(frames, &s.curve, &mut b);
+    let speed = c
+        .speeds
+        .iter()
+        .find(|v| v.0 == s.floor_q4)
+        .map(|v| v.1.as_slice())
+        .unwrap_or(&[]);
+    refine(speed, &s.curve, peaks.min_gap, &mut b);
+    b
+}
+
+fn f1(c: &Clip, s: &Setting) -> anyhow::Result<f64> {
+    let frames = c.rec.frames();
+    let b = boundaries(c, s);
     let summary = Summary {
         frames,
         segments: Some(segments_from_boundaries(&b, frames)),
-        scale: rec.scale(),
+        scale: c.rec.scale(),
         ..Summary::default()
     };
     let input = InputInfo {
         width: 0,
         height: 0,
-        fps: truth.fps,
+        fps: c.truth.fps,
         frames,
     };
     let memory = MemoryJson {
         peak_heap_bytes: 0,
         budget_bytes: 0,
     };
-    let e = evaluate(&Report::new(input, &summary, memory), truth).map_err(anyhow::Error::msg)?;
+    let e =
+        evaluate(&Report::new(input, &summary, memory), &c.truth).map_err(anyhow::Error::msg)?;
     Ok(e.boundaries.at_0_1s.f1.unwrap_or(0.0))
 }
 
-fn main() -> anyhow::Result<()> {
-    let mut overall: Option<(f64, i32, Setting)> = None;
-    for still in [77] {
-        let sp = SegmentParams {
-            still_speed_q8: still,
-            ..SegmentParams::default()
-        };
-        let mut clips = Vec::new();
-        for (noise, shake) in [(0.0, 0.0), (4.0, 2.0)] {
-            for ex in Exercise::ALL {
-                let opts = SynthOptions {
-                    exercises: vec![ex],
-                    noise,
-                    shake,
-                    // Calibrated on seed 1; `bench/segmentation.sh` measures on seed 0.
-                    seed: 1,
-                    ..SynthOptions::default()
-                };
-                clips.push((format!("{ex} n{noise} s{shake}"), record(&opts, &sp)?));
+fn mean_f1(clips: &[Clip], s: &Setting) -> anyhow::Result<f64> {
+    let mut sum = 0.0;
+    for c in clips {
+        sum += f1(c, s)?;
+    }
+    Ok(sum / clips.len().max(1) as f64)
+}
+
+/// Per clip: each true boundary with its nearest prediction's offset, and
+/// the predictions nothing true is near (extras).
+fn diagnose(clips: &[Clip], s: &Setting, dump: bool) -> anyhow::Result<()> {
+    for c in clips {
+        let b = boundaries(c, s);
+        let truth = &c.truth.boundaries;
+        let offs: Vec<String> = truth
+            .iter()
+            .map(|&t| {
+                b.iter()
+                    .map(|&p| i64::try_from(p).unwrap_or(0) - i64::try_from(t).unwrap_or(0))
+                    .min_by_key(|d| d.abs())
+                    .map_or("miss".into(), |d| format!("{d:+}"))
+            })
+            .collect();
+        let extras: Vec<usize> = b
+            .iter()
+            .copied()
+            .filter(|&p| truth.iter().all(|&t| p.abs_diff(t) > 2))
+            .collect();
+        println!(
+            "{} F1 {:.3}\n  truth {truth:?}\n  pred  {b:?}\n  off   {}\n  extra {extras:?}",
+            c.name,
+            f1(c, s)?,
+            offs.join(" "),
+        );
+        if dump {
+            let frames = c.rec.frames();
+            let (mut curve, mut scratch) = (Vec::new(), Vec::new());
+            c.rec
+                .streamlines()
+                .curve(frames, &s.curve, &mut curve, &mut scratch);
+            let speed = &c.speeds.iter().find(|v| v.0 == s.floor_q4).map(|v| &v.1);
+            for (t, v) in curve.iter().enumerate() {
+                let mark = if truth.contains(&t) { "T" } else { " " };
+                let pm = if b.contains(&t) { "P" } else { " " };
+                let sp = speed.and_then(|v| v.get(t)).copied().unwrap_or(0);
+                println!("    {t:4} {mark}{pm} curve {v:6} speed {sp:6}");
             }
         }
-        let mut best: Option<(f64, Setting)> = None;
-        for (peaks_percent, refine, radius) in [50, 60, 70].into_iter().flat_map(|p| {
-            [0, 10, 20]
-                .into_iter()
-                .flat_map(move |r| [4, 6, 8].map(move |d| (p, r, d)))
-        }) {
+    }
+    Ok(())
+}
+
+/// Coordinate search from the defaults: the refinement first, then the
+/// curve and the peaks, each stage keeping the best mean F1.
+fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
+    let mut best = Setting::default();
+    let mut best_f1 = mean_f1(clips, &best)?;
+    println!("defaults: mean F1 {best_f1:.3}");
+    for _round in 0..2 {
+        let base = best.clone();
+        for floor_q4 in FLOORS {
+            for refine_percent in [0, 3, 5, 10, 20] {
+                for refine_radius in [4, 6, 8] {
+                    for reject_percent in [30, 40, 50, 60, 80, 100] {
+                        let s = Setting {
+                            floor_q4,
+                            curve: CurveParams {
+                                refine_percent,
+                                refine_radius,
+                                reject_percent,
+                                ..base.curve.clone()
+                            },
+                            ..base.clone()
+                        };
+                        let m = mean_f1(clips, &s)?;
+                        if m > best_f1 {
+                            (best, best_f1) = (s, m);
+                        }
+                    }
+                }
+            }
+        }
+        println!("refinement: {best:?} mean F1 {best_f1:.3}");
+        let base = best.clone();
+        for peaks_percent in [40, 50, 60, 70] {
             for census_window in [2, 3, 4] {
                 for onset_shift in -4..=0 {
                     for offset_shift in 0..=4 {
@@ -103,35 +239,44 @@ fn main() -> anyhow::Result<()> {
                                 census_window,
                                 onset_shift,
                                 offset_shift,
-                                refine_percent: refine,
-                                refine_radius: radius,
-                                ..CurveParams::default()
+                                ..base.curve.clone()
                             },
                             peaks_percent,
+                            ..base.clone()
                         };
-                        let mut sum = 0.0;
-                        for (_, (rec, truth)) in &clips {
-                            sum += f1(rec, truth, &s)?;
-                        }
-                        let mean = sum / clips.len() as f64;
-                        if best.as_ref().is_none_or(|b| mean > b.0) {
-                            best = Some((mean, s));
+                        let m = mean_f1(clips, &s)?;
+                        if m > best_f1 {
+                            (best, best_f1) = (s, m);
                         }
                     }
                 }
             }
         }
-        let (mean, s) = best.expect("the grid is not empty");
-        println!("still_speed_q8 {still}: {s:?} mean F1 {mean:.3}");
-        for (name, (rec, truth)) in &clips {
-            println!("  {name:28} F1 {:.3}", f1(rec, truth, &s)?);
-        }
-        if overall.as_ref().is_none_or(|o| mean > o.0) {
-            overall = Some((mean, still, s));
-        }
+        println!("curve: {best:?} mean F1 {best_f1:.3}");
     }
-    if let Some((mean, still, s)) = overall {
-        println!("best: still_speed_q8 {still} {s:?} mean F1 {mean:.3}");
+    Ok(best)
+}
+
+fn main() -> anyhow::Result<()> {
+    // `diagnose SEED [dump]`: per-boundary offsets with the defaults;
+    // otherwise calibrate on seeds 1 and 2 (`bench/segmentation.sh`
+    // measures on seed 0, which the calibration never sees).
+    let args: Vec<String> = std::env::args().collect();
+    let sp = SegmentParams::default();
+    if args.get(1).map(String::as_str) == Some("diagnose") {
+        let seed = args.get(2).and_then(|v| v.parse().ok()).unwrap_or(1);
+        let clips = clips(&[seed], &sp)?;
+        return diagnose(
+            &clips,
+            &Setting::default(),
+            args.get(3).map(String::as_str) == Some("dump"),
+        );
     }
+    let clips = clips(&[1, 2], &sp)?;
+    let best = calibrate(&clips)?;
+    for c in &clips {
+        println!("  {:36} F1 {:.3}", c.name, f1(c, &best)?);
+    }
+    println!("best: {best:?} mean F1 {:.3}", mean_f1(&clips, &best)?);
     Ok(())
 }

@@ -74,8 +74,10 @@
 //! are weakest: their motion foreshortens toward the camera, so the image
 //! motion starts later and slower than the movement itself.
 
+use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
 use crate::pipeline::fx::Px;
+use crate::pipeline::parts::{Pt, COORD_ONE};
 use crate::summarize::Segment;
 
 /// Q12 radians: 4096 = 1 rad.
@@ -162,6 +164,13 @@ pub struct CurveParams {
     pub refine_radius: usize,
     /// "Near the low": within this percentage of the window's range.
     pub refine_percent: u32,
+    /// A refined boundary whose person speed is above this percentage of
+    /// the highest speed within [`Self::reject_radius`] frames sits in the
+    /// middle of a motion, not at a rest or a reversal, and is dropped
+    /// (100 keeps every boundary).
+    pub reject_percent: u32,
+    /// Half-width of the window of [`Self::reject_percent`], frames.
+    pub reject_radius: usize,
 }
 
 impl Default for CurveParams {
@@ -173,6 +182,8 @@ impl Default for CurveParams {
             offset_shift: 3,
             refine_radius: 6,
             refine_percent: 10,
+            reject_percent: 100,
+            reject_radius: 15,
         }
     }
 }
@@ -592,49 +603,176 @@ impl StreamlineTracker {
 }
 
 impl StreamlineTracker {
-    /// Moves each boundary to where the motion actually rests. Every sub-action
-    /// boundary is a speed minimum (a reversal, or the edge of a pause), but
-    /// the curve's peaks lag or lead it by an amount that depends on how fast
-    /// the motion grows from rest. Within `refine_radius` frames of a
-    /// boundary, the frames whose mean centre speed is within
-    /// `refine_percent` of the window's range above its minimum are at rest;
-    /// the boundary moves to the one of them nearest to it (ties: the
-    /// earlier). Boundaries stay ascending and distinct.
-    pub fn refine(&self, frames: usize, p: &CurveParams, boundaries: &mut [usize]) {
+    /// The mean centre speed of the set whose centre is frame `t`, Q8 px per
+    /// frame, one value per frame of a clip of `frames` frames (0 where no
+    /// set is centred): the motion energy of the whole frame, which
+    /// [`refine`] takes when no per-frame person speed is at hand.
+    pub fn centre_energy(&self, frames: usize, p: &CurveParams, out: &mut Vec<u32>) {
         let centre = i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(p.align);
-        let energy = |t: usize| -> Option<u32> {
-            let s = usize::try_from(i64::try_from(t).ok()? - centre).ok()?;
-            self.raw.get(s).filter(|_| s >= 1).map(|v| v[2])
-        };
-        let r = p.refine_radius;
-        let mut floor = 0;
-        for i in 0..boundaries.len() {
-            let b = boundaries[i];
-            let lo = b.saturating_sub(r).max(floor);
-            let hi = (b + r).min(frames.saturating_sub(1));
-            let (mut emin, mut emax) = (u32::MAX, 0);
-            for t in lo..=hi {
-                if let Some(e) = energy(t) {
-                    emin = emin.min(e);
-                    emax = emax.max(e);
-                }
+        out.clear();
+        out.resize(frames, 0);
+        for (s, v) in self.raw.iter().enumerate().skip(1) {
+            let t = i64::try_from(s).unwrap_or(i64::MAX).saturating_add(centre);
+            if let Some(o) = usize::try_from(t).ok().and_then(|t| out.get_mut(t)) {
+                *o = v[2];
             }
-            if emin > emax {
-                floor = b + 1;
-                continue;
-            }
-            let limit =
-                u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
-            let best = (lo..=hi)
-                .filter(|&t| energy(t).is_some_and(|e| u64::from(e) <= limit))
-                .min_by_key(|&t| (t.abs_diff(b), t));
-            let next = boundaries.get(i + 1).copied().unwrap_or(usize::MAX);
-            if let Some(t) = best.filter(|&t| t < next) {
-                boundaries[i] = t;
-            }
-            floor = boundaries[i] + 1;
         }
     }
+}
+
+/// Parameters of [`person_speed`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SpeedParams {
+    /// Spacing of the sample grid, working pixels.
+    pub spacing: usize,
+    /// Speed below which a sample counts as still (flow noise), Q4 px per
+    /// frame.
+    pub floor_q4: i32,
+}
+
+impl Default for SpeedParams {
+    fn default() -> Self {
+        Self {
+            spacing: 8,
+            // 0.25 px per frame.
+            floor_q4: 4,
+        }
+    }
+}
+
+/// Scratch of [`person_speed`], reused from clip to clip.
+#[derive(Debug, Clone, Default)]
+pub struct SpeedScratch {
+    samples: Vec<(i32, i32, bool)>,
+    axis: Vec<i32>,
+}
+
+/// The person's speed per frame, Q4 px per frame summed over two frame
+/// pairs (`t − 1 → t` and `t → t + 1`), so that frame `t` is low only when
+/// the person rests on both sides of it: on a grid of samples, the mean
+/// excess over `p.floor_q4` of the flow relative to the camera (the per-axis
+/// median of all samples) over the samples on the person's foreground
+/// (all samples when the foreground has fewer than four). Whole-clip, after
+/// stop.
+pub fn person_speed<M: ClipMotion + ?Sized>(
+    clip: &M,
+    p: &SpeedParams,
+    scratch: &mut SpeedScratch,
+    out: &mut Vec<u32>,
+) {
+    let frames = clip.frames();
+    let (w, h) = clip.size();
+    let step = p.spacing.max(1);
+    out.clear();
+    out.resize(frames, 0);
+    let q4 = |v: usize| {
+        i32::try_from(v)
+            .unwrap_or(i32::MAX / 16)
+            .saturating_mul(COORD_ONE)
+    };
+    let mut previous = 0u32;
+    for (t, slot) in out.iter_mut().enumerate() {
+        let samples = &mut scratch.samples;
+        samples.clear();
+        for y in (step / 2..h).step_by(step) {
+            for x in (step / 2..w).step_by(step) {
+                let f = clip.flow(t, Pt::new(q4(x), q4(y)));
+                samples.push((f.x, f.y, clip.is_foreground(t, x, y)));
+            }
+        }
+        if samples.is_empty() {
+            return;
+        }
+        let median = |axis: &mut Vec<i32>, pick: fn(&(i32, i32, bool)) -> i32| -> i32 {
+            axis.clear();
+            axis.extend(samples.iter().map(pick));
+            let mid = axis.len() / 2;
+            *axis.select_nth_unstable(mid).1
+        };
+        let gx = median(&mut scratch.axis, |s| s.0);
+        let gy = median(&mut scratch.axis, |s| s.1);
+        let on_person = samples.iter().filter(|s| s.2).count();
+        let use_all = on_person < 4;
+        let (mut sum, mut count) = (0u64, 0u64);
+        for &(u, v, fg) in samples.iter() {
+            if fg || use_all {
+                let (du, dv) = (i64::from(u - gx), i64::from(v - gy));
+                let m = isqrt_u64(u64::try_from(du * du + dv * dv).unwrap_or(0));
+                sum += m.saturating_sub(u64::try_from(p.floor_q4.max(0)).unwrap_or(0));
+                count += 1;
+            }
+        }
+        let here = u32::try_from(sum / count.max(1)).unwrap_or(u32::MAX);
+        *slot = previous.saturating_add(here);
+        previous = here;
+    }
+}
+
+/// Moves each boundary to where the motion actually rests, and drops those
+/// in the middle of a motion. Every sub-action boundary is a speed minimum
+/// (a reversal, or the edge of a pause), but the curve's peaks lag or lead
+/// it by an amount that depends on how fast the motion grows from rest.
+/// Within `refine_radius` frames of a boundary, the frames whose `speed` is
+/// within `refine_percent` of the window's range above its minimum are at
+/// rest; the boundary moves to the one of them nearest to it (ties: the
+/// earlier). A boundary whose speed is then above `reject_percent` of the
+/// highest speed within `reject_radius` frames is dropped, and of two that
+/// land closer than `min_gap` frames the slower stays. Boundaries stay
+/// ascending and distinct; `speed` has one value per frame.
+pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut Vec<usize>) {
+    let frames = speed.len();
+    let r = p.refine_radius;
+    let mut floor = 0;
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if b >= frames {
+            continue;
+        }
+        let lo = b.saturating_sub(r).max(floor);
+        let hi = (b + r).min(frames - 1);
+        if lo > hi {
+            floor = b + 1;
+            continue;
+        }
+        let window = &speed[lo..=hi];
+        let emin = window.iter().copied().min().unwrap_or(0);
+        let emax = window.iter().copied().max().unwrap_or(0);
+        let limit = u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
+        let best = (lo..=hi)
+            .filter(|&t| u64::from(speed[t]) <= limit)
+            .min_by_key(|&t| (t.abs_diff(b), t));
+        let next = boundaries.get(i + 1).copied().unwrap_or(usize::MAX);
+        if let Some(t) = best.filter(|&t| t < next) {
+            boundaries[i] = t;
+        }
+        floor = boundaries[i] + 1;
+    }
+    if p.reject_percent < 100 {
+        boundaries.retain(|&b| {
+            let Some(&v) = speed.get(b) else {
+                return true;
+            };
+            let lo = b.saturating_sub(p.reject_radius);
+            let hi = (b + p.reject_radius).min(frames - 1);
+            let high = speed[lo..=hi].iter().copied().max().unwrap_or(0);
+            u64::from(v) * 100 <= u64::from(high) * u64::from(p.reject_percent)
+        });
+    }
+    // Of two boundaries closer than `min_gap`, the slower one stays.
+    let mut kept = 0;
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if kept > 0 && b - boundaries[kept - 1] < min_gap {
+            let a = boundaries[kept - 1];
+            if speed.get(b) < speed.get(a) {
+                boundaries[kept - 1] = b;
+            }
+            continue;
+        }
+        boundaries[kept] = b;
+        kept += 1;
+    }
+    boundaries.truncate(kept);
 }
 
 /// Point `k` (0..=L) of a streamline's shape; point 0 is the origin.
