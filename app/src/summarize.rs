@@ -7,8 +7,7 @@ use crate::pipeline::associate::{AssocParams, Associator};
 use crate::pipeline::parts::FrameTrack;
 use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
-    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
-    SpeedParams, SpeedScratch,
+    find_boundaries, refine, segments_from_boundaries, CurveParams, PeakParams,
 };
 use crate::pipeline::trajectory::{ClipPoints, TrajParams};
 use crate::recorder::Recorder;
@@ -64,12 +63,7 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
     let mut speed = Vec::with_capacity(frames);
-    person_speed(
-        rec.store(),
-        &SpeedParams::default(),
-        &mut SpeedScratch::default(),
-        &mut speed,
-    );
+    rec.streamlines().centre_energy(frames, &params, &mut speed);
     refine(&speed, &params, peaks.min_gap, &mut boundaries);
     let mut summary = Summary {
         frames,

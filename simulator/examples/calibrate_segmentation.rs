@@ -1,10 +1,15 @@
 //! Calibrates the streamline segmentation (§2.1) on synthetic clips, as the
-//! module doc of `pipeline::segment` describes: records every exercise once
-//! per stillness floor (default options and `--noise 4 --shake 2`), then
-//! scores each census window, onset/offset shift and peak threshold by the
-//! mean boundary F1 at 0.1 s. It calibrates on clips of seed 1, so that
-//! `bench/segmentation.sh` (seed 0) measures on clips it has not seen.
-//! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`.
+//! module doc of `pipeline::segment` describes: records every exercise
+//! (default options and `--noise 4 --shake 2`) of seeds 1 and 2 once, then
+//! searches, from the defaults and by coordinates, the boundary refinement
+//! (energy source, radius, rest level, mid-motion rejection) and then the
+//! curve (census window, onset/offset shifts, peak threshold) for the best
+//! mean boundary F1 at 0.1 s, and prints each clip's boundaries against the
+//! truth. `bench/segmentation.sh` measures on seed 0, which it never sees.
+//! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`;
+//! `... -- diagnose SEED [dump]` prints, with the defaults, each true
+//! boundary's offset to the nearest prediction, the extra predictions and
+//! (with `dump`) the curve and energy per frame.
 
 use kinogram::pipeline::segment::{
     find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
@@ -32,7 +37,8 @@ impl Default for Setting {
         Self {
             curve: CurveParams::default(),
             peaks_percent: PeakParams::for_fps(25_000).relative_percent,
-            floor_q4: SpeedParams::default().floor_q4,
+            // The tracker's mean centre speed (see `FLOORS`).
+            floor_q4: -1,
         }
     }
 }
@@ -45,7 +51,9 @@ struct Clip {
     speeds: Vec<(i32, Vec<u32>)>,
 }
 
-const FLOORS: [i32; 3] = [0, 4, 8];
+/// Noise floors of the person speed to try; −1 stands for the tracker's
+/// mean centre speed instead.
+const FLOORS: [i32; 4] = [-1, 0, 2, 4];
 
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
@@ -76,6 +84,14 @@ fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
                     .iter()
                     .map(|&f| {
                         let mut v = Vec::new();
+                        if f < 0 {
+                            rec.streamlines().centre_energy(
+                                rec.frames(),
+                                &CurveParams::default(),
+                                &mut v,
+                            );
+                            return (f, v);
+                        }
                         person_speed(
                             rec.store(),
                             &SpeedParams {
@@ -274,9 +290,7 @@ fn main() -> anyhow::Result<()> {
     }
     let clips = clips(&[1, 2], &sp)?;
     let best = calibrate(&clips)?;
-    for c in &clips {
-        println!("  {:36} F1 {:.3}", c.name, f1(c, &best)?);
-    }
+    diagnose(&clips, &best, false)?;
     println!("best: {best:?} mean F1 {:.3}", mean_f1(&clips, &best)?);
     Ok(())
 }

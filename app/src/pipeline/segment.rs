@@ -60,9 +60,22 @@
 //! - **Where a boundary sits.** Every sub-action boundary is a speed minimum
 //!   (a reversal, or the edge of a pause). After peak picking, each boundary
 //!   moves to the nearest frame within [`CurveParams::refine_radius`] whose
-//!   mean centre speed is near the window's low ([`StreamlineTracker::refine`]),
-//!   which removes most of the lag that depends on how fast a motion grows
-//!   from rest.
+//!   motion energy (the tracker's mean centre speed per frame,
+//!   [`StreamlineTracker::centre_energy`]) is near the window's low
+//!   ([`refine`]), which removes most of the lag that depends on how fast a
+//!   motion grows from rest.
+//! - **Peaks in the middle of a motion.** A foreshortened motion (a
+//!   front-view curl) turns its streamlines' direction part-way through a
+//!   move, which the shape term reports as a peak. A boundary whose energy
+//!   after refinement is above [`CurveParams::reject_percent`] of the
+//!   highest energy within [`CurveParams::reject_radius`] frames is not at a
+//!   rest or a reversal and is dropped; two that refine to within the peak
+//!   picker's minimum gap merge into the slower one.
+//! - **Which energy.** [`person_speed`] measures the person's speed from the
+//!   recorder's stored flow grid and foreground mask (relative to the
+//!   camera, above a noise floor); the calibration tries it beside the
+//!   tracker's energy and it loses (mean F1 0.708 against 0.742 on seeds 1
+//!   and 2), so [`crate::summarize`] refines on the tracker's energy.
 //!
 //! Calibrated on synthetic clips of seed 1
 //! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`),
@@ -182,7 +195,7 @@ impl Default for CurveParams {
             offset_shift: 3,
             refine_radius: 6,
             refine_percent: 10,
-            reject_percent: 100,
+            reject_percent: 80,
             reject_radius: 15,
         }
     }
@@ -1168,6 +1181,123 @@ mod tests {
     fn no_motion_no_boundaries() {
         assert!(run(130, false, false).is_empty());
         assert!(run(10, false, false).is_empty());
+    }
+
+    /// A clip whose person (the rectangle 40..80 × 30..60) moves right at
+    /// `speed(t)` Q4 px per frame while the whole image shifts by `shake`.
+    struct Walker {
+        frames: usize,
+        speed: fn(usize) -> i32,
+        shake: (i32, i32),
+    }
+
+    impl ClipMotion for Walker {
+        fn frames(&self) -> usize {
+            self.frames
+        }
+        fn size(&self) -> (usize, usize) {
+            (160, 120)
+        }
+        fn flow(&self, t: usize, p: Pt) -> Pt {
+            let (x, y) = (usize::try_from(p.x / 16), usize::try_from(p.y / 16));
+            let on = self.is_foreground(t, x.unwrap_or(0), y.unwrap_or(0));
+            let v = if on && t + 1 < self.frames {
+                (self.speed)(t)
+            } else {
+                0
+            };
+            Pt::new(v + self.shake.0, self.shake.1)
+        }
+        fn g_plane(&self, _t: usize, out: &mut [u16]) {
+            out.fill(0);
+        }
+        fn is_foreground(&self, _t: usize, x: usize, y: usize) -> bool {
+            (40..80).contains(&x) && (30..60).contains(&y)
+        }
+    }
+
+    /// Moves (16 Q4 px = 1 px per frame) over frames 10..20 and 30..40.
+    fn two_moves(t: usize) -> i32 {
+        if (10..20).contains(&t) || (30..40).contains(&t) {
+            16
+        } else {
+            0
+        }
+    }
+
+    #[test]
+    fn person_speed_is_relative_to_the_camera_and_above_the_floor() {
+        let mut out = Vec::new();
+        for shake in [(0, 0), (40, -24)] {
+            let clip = Walker {
+                frames: 50,
+                speed: two_moves,
+                shake,
+            };
+            person_speed(
+                &clip,
+                &SpeedParams::default(),
+                &mut SpeedScratch::default(),
+                &mut out,
+            );
+            assert_eq!(out.len(), 50);
+            // Frame t sums the pairs t − 1 → t and t → t + 1, each 16 − 4.
+            for (t, &v) in out.iter().enumerate() {
+                let want = 12
+                    * (u32::from(two_moves(t.wrapping_sub(1)) > 0) + u32::from(two_moves(t) > 0));
+                assert_eq!(v, want, "frame {t}, shake {shake:?}");
+            }
+        }
+        let empty = Walker {
+            frames: 0,
+            speed: two_moves,
+            shake: (0, 0),
+        };
+        person_speed(
+            &empty,
+            &SpeedParams::default(),
+            &mut SpeedScratch::default(),
+            &mut out,
+        );
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn refine_moves_to_the_rest_and_drops_mid_motion_boundaries() {
+        // Rest until 20, a ramp up to 40 at frame 30, down to rest at 40.
+        let speed: Vec<u32> = (0..60u32)
+            .map(|t| match t {
+                20..=30 => (t - 20) * 4,
+                31..=40 => (40 - t) * 4,
+                _ => 0,
+            })
+            .collect();
+        let p = CurveParams {
+            refine_radius: 3,
+            refine_percent: 10,
+            reject_percent: 50,
+            reject_radius: 15,
+            ..CurveParams::default()
+        };
+        // 24 (a late onset) moves back to 21, the last frame within 10 % of
+        // its window's range above the low; 30, at the peak, is dropped; 44,
+        // at rest, stays.
+        let mut b = vec![24, 30, 44];
+        refine(&speed, &p, 6, &mut b);
+        assert_eq!(b, [21, 44]);
+        // Nothing is dropped with reject_percent 100; two boundaries that
+        // land closer than min_gap merge into the slower one.
+        let keep = CurveParams {
+            reject_percent: 100,
+            ..p
+        };
+        let mut b = vec![17, 23];
+        refine(&speed, &keep, 6, &mut b);
+        assert_eq!(b, [17]);
+        let mut b = vec![100];
+        refine(&speed, &keep, 6, &mut b);
+        assert_eq!(b, [100]);
+        refine(&[], &keep, 6, &mut b);
     }
 
     #[test]
