@@ -77,15 +77,21 @@
 //!   tracker's energy and it loses (mean F1 0.708 against 0.742 on seeds 1
 //!   and 2), so [`crate::summarize`] refines on the tracker's energy.
 //!
-//! Calibrated on synthetic clips of seed 1
-//! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`),
-//! measured on seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s on the
-//! six exercises 0.50–0.96, mean 0.79 (arm-raise 0.96, bicep-curl 0.59,
-//! squat 0.50, jumping-jack 0.80, knee-raise 0.96, side-bend 0.92); with
-//! `--noise 4 --shake 2` mean 0.65; on the five shared real clips mean 0.43
-//! against an even-spacing chance level of 0.38. Front-view curls and squats
+//! Calibrated on synthetic clips of seeds 1 and 2
+//! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`,
+//! mean F1 0.742 there), measured on seed 0 (`bench/segmentation.sh`):
+//! boundary F1 at 0.1 s mean 0.84 (arm-raise 0.96, bicep-curl 0.64, squat
+//! 0.50, jumping-jack 1.00, knee-raise 1.00, side-bend 0.92); with
+//! `--noise 4 --shake 2` mean 0.68 (0.92, 0.40, 0.50, 0.92, 0.58, 0.75); on
+//! the five shared real clips mean 0.45 (bicep_curl 0.80, davis 0.00,
+//! jhmdb 0.00, jumping_jacks_a 0.94, taiji 0.49) against an even-spacing
+//! chance level of 0.38 and the float reference's 0.67. Seed 3
+//! (`bench/segmentation.sh 3`, or `... -- diagnose 3`): mean 0.90 clean
+//! (squat 0.50, the rest 0.92–1.00), 0.72 noisy. Front-view curls and squats
 //! are weakest: their motion foreshortens toward the camera, so the image
-//! motion starts later and slower than the movement itself.
+//! motion starts later and ends earlier than the movement itself (squat
+//! onsets +4/+5 frames, rest starts −5; a curl's hold at the top looks up to
+//! 7–9 frames wider), which no refinement on image speed recovers.
 
 use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
@@ -173,7 +179,7 @@ pub struct CurveParams {
     /// motion (calibrated on synthetic clips).
     pub offset_shift: i32,
     /// A boundary moves to the nearest frame within this many frames whose
-    /// motion energy is near the window's low (see [`StreamlineTracker::refine`]).
+    /// motion energy is near the window's low (see [`refine`]).
     pub refine_radius: usize,
     /// "Near the low": within this percentage of the window's range.
     pub refine_percent: u32,
