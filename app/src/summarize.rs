@@ -7,7 +7,7 @@ use crate::pipeline::associate::{AssocParams, Associator};
 use crate::pipeline::parts::FrameTrack;
 use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
-    find_boundaries, segments_from_boundaries, CurveParams, PeakParams,
+    find_boundaries, refine, segments_from_boundaries, CurveParams, PeakParams,
 };
 use crate::pipeline::trajectory::{ClipPoints, TrajParams};
 use crate::recorder::Recorder;
@@ -62,7 +62,9 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let mut boundaries = Vec::new();
     let peaks = PeakParams::for_fps(rec.input().fps.millis());
     find_boundaries(&curve, &peaks, &mut raw, &mut boundaries);
-    rec.streamlines().refine(frames, &params, &mut boundaries);
+    let mut speed = Vec::with_capacity(frames);
+    rec.streamlines().centre_energy(frames, &params, &mut speed);
+    refine(&speed, &params, peaks.min_gap, &mut boundaries);
     let mut summary = Summary {
         frames,
         scale: rec.scale(),

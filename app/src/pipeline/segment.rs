@@ -60,22 +60,43 @@
 //! - **Where a boundary sits.** Every sub-action boundary is a speed minimum
 //!   (a reversal, or the edge of a pause). After peak picking, each boundary
 //!   moves to the nearest frame within [`CurveParams::refine_radius`] whose
-//!   mean centre speed is near the window's low ([`StreamlineTracker::refine`]),
-//!   which removes most of the lag that depends on how fast a motion grows
-//!   from rest.
+//!   motion energy (the tracker's mean centre speed per frame,
+//!   [`StreamlineTracker::centre_energy`]) is near the window's low
+//!   ([`refine`]), which removes most of the lag that depends on how fast a
+//!   motion grows from rest.
+//! - **Peaks in the middle of a motion.** A foreshortened motion (a
+//!   front-view curl) turns its streamlines' direction part-way through a
+//!   move, which the shape term reports as a peak. A boundary whose energy
+//!   after refinement is above [`CurveParams::reject_percent`] of the
+//!   highest energy within [`CurveParams::reject_radius`] frames is not at a
+//!   rest or a reversal and is dropped; two that refine to within the peak
+//!   picker's minimum gap merge into the slower one.
+//! - **Which energy.** [`person_speed`] measures the person's speed from the
+//!   recorder's stored flow grid and foreground mask (relative to the
+//!   camera, above a noise floor); the calibration tries it beside the
+//!   tracker's energy and it loses (mean F1 0.708 against 0.742 on seeds 1
+//!   and 2), so [`crate::summarize`] refines on the tracker's energy.
 //!
-//! Calibrated on synthetic clips of seed 1
-//! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`),
-//! measured on seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s on the
-//! six exercises 0.50–0.96, mean 0.79 (arm-raise 0.96, bicep-curl 0.59,
-//! squat 0.50, jumping-jack 0.80, knee-raise 0.96, side-bend 0.92); with
-//! `--noise 4 --shake 2` mean 0.65; on the five shared real clips mean 0.43
-//! against an even-spacing chance level of 0.38. Front-view curls and squats
+//! Calibrated on synthetic clips of seeds 1 and 2
+//! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`,
+//! mean F1 0.742 there), measured on seed 0 (`bench/segmentation.sh`):
+//! boundary F1 at 0.1 s mean 0.84 (arm-raise 0.96, bicep-curl 0.64, squat
+//! 0.50, jumping-jack 1.00, knee-raise 1.00, side-bend 0.92); with
+//! `--noise 4 --shake 2` mean 0.68 (0.92, 0.40, 0.50, 0.92, 0.58, 0.75); on
+//! the five shared real clips mean 0.45 (bicep_curl 0.80, davis 0.00,
+//! jhmdb 0.00, jumping_jacks_a 0.94, taiji 0.49) against an even-spacing
+//! chance level of 0.38 and the float reference's 0.67. Seed 3
+//! (`bench/segmentation.sh 3`, or `... -- diagnose 3`): mean 0.90 clean
+//! (squat 0.50, the rest 0.92–1.00), 0.72 noisy. Front-view curls and squats
 //! are weakest: their motion foreshortens toward the camera, so the image
-//! motion starts later and slower than the movement itself.
+//! motion starts later and ends earlier than the movement itself (squat
+//! onsets +4/+5 frames, rest starts −5; a curl's hold at the top looks up to
+//! 7–9 frames wider), which no refinement on image speed recovers.
 
+use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
 use crate::pipeline::fx::Px;
+use crate::pipeline::parts::{Pt, COORD_ONE};
 use crate::summarize::Segment;
 
 /// Q12 radians: 4096 = 1 rad.
@@ -158,10 +179,17 @@ pub struct CurveParams {
     /// motion (calibrated on synthetic clips).
     pub offset_shift: i32,
     /// A boundary moves to the nearest frame within this many frames whose
-    /// motion energy is near the window's low (see [`StreamlineTracker::refine`]).
+    /// motion energy is near the window's low (see [`refine`]).
     pub refine_radius: usize,
     /// "Near the low": within this percentage of the window's range.
     pub refine_percent: u32,
+    /// A refined boundary whose person speed is above this percentage of
+    /// the highest speed within [`Self::reject_radius`] frames sits in the
+    /// middle of a motion, not at a rest or a reversal, and is dropped
+    /// (100 keeps every boundary).
+    pub reject_percent: u32,
+    /// Half-width of the window of [`Self::reject_percent`], frames.
+    pub reject_radius: usize,
 }
 
 impl Default for CurveParams {
@@ -173,6 +201,8 @@ impl Default for CurveParams {
             offset_shift: 3,
             refine_radius: 6,
             refine_percent: 10,
+            reject_percent: 80,
+            reject_radius: 15,
         }
     }
 }
@@ -592,49 +622,176 @@ impl StreamlineTracker {
 }
 
 impl StreamlineTracker {
-    /// Moves each boundary to where the motion actually rests. Every sub-action
-    /// boundary is a speed minimum (a reversal, or the edge of a pause), but
-    /// the curve's peaks lag or lead it by an amount that depends on how fast
-    /// the motion grows from rest. Within `refine_radius` frames of a
-    /// boundary, the frames whose mean centre speed is within
-    /// `refine_percent` of the window's range above its minimum are at rest;
-    /// the boundary moves to the one of them nearest to it (ties: the
-    /// earlier). Boundaries stay ascending and distinct.
-    pub fn refine(&self, frames: usize, p: &CurveParams, boundaries: &mut [usize]) {
+    /// The mean centre speed of the set whose centre is frame `t`, Q8 px per
+    /// frame, one value per frame of a clip of `frames` frames (0 where no
+    /// set is centred): the motion energy of the whole frame, which
+    /// [`refine`] takes when no per-frame person speed is at hand.
+    pub fn centre_energy(&self, frames: usize, p: &CurveParams, out: &mut Vec<u32>) {
         let centre = i64::try_from(self.params.length / 2).unwrap_or(0) + i64::from(p.align);
-        let energy = |t: usize| -> Option<u32> {
-            let s = usize::try_from(i64::try_from(t).ok()? - centre).ok()?;
-            self.raw.get(s).filter(|_| s >= 1).map(|v| v[2])
-        };
-        let r = p.refine_radius;
-        let mut floor = 0;
-        for i in 0..boundaries.len() {
-            let b = boundaries[i];
-            let lo = b.saturating_sub(r).max(floor);
-            let hi = (b + r).min(frames.saturating_sub(1));
-            let (mut emin, mut emax) = (u32::MAX, 0);
-            for t in lo..=hi {
-                if let Some(e) = energy(t) {
-                    emin = emin.min(e);
-                    emax = emax.max(e);
-                }
+        out.clear();
+        out.resize(frames, 0);
+        for (s, v) in self.raw.iter().enumerate().skip(1) {
+            let t = i64::try_from(s).unwrap_or(i64::MAX).saturating_add(centre);
+            if let Some(o) = usize::try_from(t).ok().and_then(|t| out.get_mut(t)) {
+                *o = v[2];
             }
-            if emin > emax {
-                floor = b + 1;
-                continue;
-            }
-            let limit =
-                u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
-            let best = (lo..=hi)
-                .filter(|&t| energy(t).is_some_and(|e| u64::from(e) <= limit))
-                .min_by_key(|&t| (t.abs_diff(b), t));
-            let next = boundaries.get(i + 1).copied().unwrap_or(usize::MAX);
-            if let Some(t) = best.filter(|&t| t < next) {
-                boundaries[i] = t;
-            }
-            floor = boundaries[i] + 1;
         }
     }
+}
+
+/// Parameters of [`person_speed`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SpeedParams {
+    /// Spacing of the sample grid, working pixels.
+    pub spacing: usize,
+    /// Speed below which a sample counts as still (flow noise), Q4 px per
+    /// frame.
+    pub floor_q4: i32,
+}
+
+impl Default for SpeedParams {
+    fn default() -> Self {
+        Self {
+            spacing: 8,
+            // 0.25 px per frame.
+            floor_q4: 4,
+        }
+    }
+}
+
+/// Scratch of [`person_speed`], reused from clip to clip.
+#[derive(Debug, Clone, Default)]
+pub struct SpeedScratch {
+    samples: Vec<(i32, i32, bool)>,
+    axis: Vec<i32>,
+}
+
+/// The person's speed per frame, Q4 px per frame summed over two frame
+/// pairs (`t − 1 → t` and `t → t + 1`), so that frame `t` is low only when
+/// the person rests on both sides of it: on a grid of samples, the mean
+/// excess over `p.floor_q4` of the flow relative to the camera (the per-axis
+/// median of all samples) over the samples on the person's foreground
+/// (all samples when the foreground has fewer than four). Whole-clip, after
+/// stop.
+pub fn person_speed<M: ClipMotion + ?Sized>(
+    clip: &M,
+    p: &SpeedParams,
+    scratch: &mut SpeedScratch,
+    out: &mut Vec<u32>,
+) {
+    let frames = clip.frames();
+    let (w, h) = clip.size();
+    let step = p.spacing.max(1);
+    out.clear();
+    out.resize(frames, 0);
+    let q4 = |v: usize| {
+        i32::try_from(v)
+            .unwrap_or(i32::MAX / 16)
+            .saturating_mul(COORD_ONE)
+    };
+    let mut previous = 0u32;
+    for (t, slot) in out.iter_mut().enumerate() {
+        let samples = &mut scratch.samples;
+        samples.clear();
+        for y in (step / 2..h).step_by(step) {
+            for x in (step / 2..w).step_by(step) {
+                let f = clip.flow(t, Pt::new(q4(x), q4(y)));
+                samples.push((f.x, f.y, clip.is_foreground(t, x, y)));
+            }
+        }
+        if samples.is_empty() {
+            return;
+        }
+        let median = |axis: &mut Vec<i32>, pick: fn(&(i32, i32, bool)) -> i32| -> i32 {
+            axis.clear();
+            axis.extend(samples.iter().map(pick));
+            let mid = axis.len() / 2;
+            *axis.select_nth_unstable(mid).1
+        };
+        let gx = median(&mut scratch.axis, |s| s.0);
+        let gy = median(&mut scratch.axis, |s| s.1);
+        let on_person = samples.iter().filter(|s| s.2).count();
+        let use_all = on_person < 4;
+        let (mut sum, mut count) = (0u64, 0u64);
+        for &(u, v, fg) in samples.iter() {
+            if fg || use_all {
+                let (du, dv) = (i64::from(u - gx), i64::from(v - gy));
+                let m = isqrt_u64(u64::try_from(du * du + dv * dv).unwrap_or(0));
+                sum += m.saturating_sub(u64::try_from(p.floor_q4.max(0)).unwrap_or(0));
+                count += 1;
+            }
+        }
+        let here = u32::try_from(sum / count.max(1)).unwrap_or(u32::MAX);
+        *slot = previous.saturating_add(here);
+        previous = here;
+    }
+}
+
+/// Moves each boundary to where the motion actually rests, and drops those
+/// in the middle of a motion. Every sub-action boundary is a speed minimum
+/// (a reversal, or the edge of a pause), but the curve's peaks lag or lead
+/// it by an amount that depends on how fast the motion grows from rest.
+/// Within `refine_radius` frames of a boundary, the frames whose `speed` is
+/// within `refine_percent` of the window's range above its minimum are at
+/// rest; the boundary moves to the one of them nearest to it (ties: the
+/// earlier). A boundary whose speed is then above `reject_percent` of the
+/// highest speed within `reject_radius` frames is dropped, and of two that
+/// land closer than `min_gap` frames the slower stays. Boundaries stay
+/// ascending and distinct; `speed` has one value per frame.
+pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut Vec<usize>) {
+    let frames = speed.len();
+    let r = p.refine_radius;
+    let mut floor = 0;
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if b >= frames {
+            continue;
+        }
+        let lo = b.saturating_sub(r).max(floor);
+        let hi = (b + r).min(frames - 1);
+        if lo > hi {
+            floor = b + 1;
+            continue;
+        }
+        let window = &speed[lo..=hi];
+        let emin = window.iter().copied().min().unwrap_or(0);
+        let emax = window.iter().copied().max().unwrap_or(0);
+        let limit = u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
+        let best = (lo..=hi)
+            .filter(|&t| u64::from(speed[t]) <= limit)
+            .min_by_key(|&t| (t.abs_diff(b), t));
+        let next = boundaries.get(i + 1).copied().unwrap_or(usize::MAX);
+        if let Some(t) = best.filter(|&t| t < next) {
+            boundaries[i] = t;
+        }
+        floor = boundaries[i] + 1;
+    }
+    if p.reject_percent < 100 {
+        boundaries.retain(|&b| {
+            let Some(&v) = speed.get(b) else {
+                return true;
+            };
+            let lo = b.saturating_sub(p.reject_radius);
+            let hi = (b + p.reject_radius).min(frames - 1);
+            let high = speed[lo..=hi].iter().copied().max().unwrap_or(0);
+            u64::from(v) * 100 <= u64::from(high) * u64::from(p.reject_percent)
+        });
+    }
+    // Of two boundaries closer than `min_gap`, the slower one stays.
+    let mut kept = 0;
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if kept > 0 && b - boundaries[kept - 1] < min_gap {
+            let a = boundaries[kept - 1];
+            if speed.get(b) < speed.get(a) {
+                boundaries[kept - 1] = b;
+            }
+            continue;
+        }
+        boundaries[kept] = b;
+        kept += 1;
+    }
+    boundaries.truncate(kept);
 }
 
 /// Point `k` (0..=L) of a streamline's shape; point 0 is the origin.
@@ -1030,6 +1187,123 @@ mod tests {
     fn no_motion_no_boundaries() {
         assert!(run(130, false, false).is_empty());
         assert!(run(10, false, false).is_empty());
+    }
+
+    /// A clip whose person (the rectangle 40..80 × 30..60) moves right at
+    /// `speed(t)` Q4 px per frame while the whole image shifts by `shake`.
+    struct Walker {
+        frames: usize,
+        speed: fn(usize) -> i32,
+        shake: (i32, i32),
+    }
+
+    impl ClipMotion for Walker {
+        fn frames(&self) -> usize {
+            self.frames
+        }
+        fn size(&self) -> (usize, usize) {
+            (160, 120)
+        }
+        fn flow(&self, t: usize, p: Pt) -> Pt {
+            let (x, y) = (usize::try_from(p.x / 16), usize::try_from(p.y / 16));
+            let on = self.is_foreground(t, x.unwrap_or(0), y.unwrap_or(0));
+            let v = if on && t + 1 < self.frames {
+                (self.speed)(t)
+            } else {
+                0
+            };
+            Pt::new(v + self.shake.0, self.shake.1)
+        }
+        fn g_plane(&self, _t: usize, out: &mut [u16]) {
+            out.fill(0);
+        }
+        fn is_foreground(&self, _t: usize, x: usize, y: usize) -> bool {
+            (40..80).contains(&x) && (30..60).contains(&y)
+        }
+    }
+
+    /// Moves (16 Q4 px = 1 px per frame) over frames 10..20 and 30..40.
+    fn two_moves(t: usize) -> i32 {
+        if (10..20).contains(&t) || (30..40).contains(&t) {
+            16
+        } else {
+            0
+        }
+    }
+
+    #[test]
+    fn person_speed_is_relative_to_the_camera_and_above_the_floor() {
+        let mut out = Vec::new();
+        for shake in [(0, 0), (40, -24)] {
+            let clip = Walker {
+                frames: 50,
+                speed: two_moves,
+                shake,
+            };
+            person_speed(
+                &clip,
+                &SpeedParams::default(),
+                &mut SpeedScratch::default(),
+                &mut out,
+            );
+            assert_eq!(out.len(), 50);
+            // Frame t sums the pairs t − 1 → t and t → t + 1, each 16 − 4.
+            for (t, &v) in out.iter().enumerate() {
+                let want = 12
+                    * (u32::from(two_moves(t.wrapping_sub(1)) > 0) + u32::from(two_moves(t) > 0));
+                assert_eq!(v, want, "frame {t}, shake {shake:?}");
+            }
+        }
+        let empty = Walker {
+            frames: 0,
+            speed: two_moves,
+            shake: (0, 0),
+        };
+        person_speed(
+            &empty,
+            &SpeedParams::default(),
+            &mut SpeedScratch::default(),
+            &mut out,
+        );
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn refine_moves_to_the_rest_and_drops_mid_motion_boundaries() {
+        // Rest until 20, a ramp up to 40 at frame 30, down to rest at 40.
+        let speed: Vec<u32> = (0..60u32)
+            .map(|t| match t {
+                20..=30 => (t - 20) * 4,
+                31..=40 => (40 - t) * 4,
+                _ => 0,
+            })
+            .collect();
+        let p = CurveParams {
+            refine_radius: 3,
+            refine_percent: 10,
+            reject_percent: 50,
+            reject_radius: 15,
+            ..CurveParams::default()
+        };
+        // 24 (a late onset) moves back to 21, the last frame within 10 % of
+        // its window's range above the low; 30, at the peak, is dropped; 44,
+        // at rest, stays.
+        let mut b = vec![24, 30, 44];
+        refine(&speed, &p, 6, &mut b);
+        assert_eq!(b, [21, 44]);
+        // Nothing is dropped with reject_percent 100; two boundaries that
+        // land closer than min_gap merge into the slower one.
+        let keep = CurveParams {
+            reject_percent: 100,
+            ..p
+        };
+        let mut b = vec![17, 23];
+        refine(&speed, &keep, 6, &mut b);
+        assert_eq!(b, [17]);
+        let mut b = vec![100];
+        refine(&speed, &keep, 6, &mut b);
+        assert_eq!(b, [100]);
+        refine(&[], &keep, 6, &mut b);
     }
 
     #[test]
