@@ -40,7 +40,7 @@ use kinogram::pipeline::parts::{
     Candidate, DetectorInput, FrameParts, FrameTrack, Part, PartDetector, PartType, Pt, SideHint,
 };
 use kinogram::pipeline::segment::SegmentParams;
-use kinogram::pipeline::trajectory::{refine_parts, TrajParams};
+use kinogram::pipeline::trajectory::{end_point_seeds, noise_levels, refine_parts, TrajParams};
 use kinogram::recorder::{BoxedDetector, Recorder};
 use kinogram::report::{parts_json, InputInfo, MemoryJson, Report};
 use kinogram_hal::{Fps, FrameBuf, FrameSource};
@@ -116,6 +116,7 @@ fn traj_params(set: &str) -> TrajParams {
             "lambda2" => p.energy.lambda2 = v,
             "lambda3" => p.energy.lambda3 = v,
             "lambda4" => p.energy.lambda4 = v,
+            "adaptive" => p.adaptive = v != 0,
             other => panic!("unknown TrajParams field {other}"),
         }
     }
@@ -360,6 +361,28 @@ fn picks_text(a: &Association, parts: &[FrameParts], m: usize) -> String {
     s
 }
 
+/// The flow of frame `m` at each candidate's ends, px.
+fn store_flow<M: kinogram::pipeline::clip::ClipMotion + ?Sized>(
+    motion: &M,
+    m: usize,
+    cands: &[Candidate],
+) -> String {
+    cands
+        .iter()
+        .map(|c| {
+            let f = [c.proximal, c.distal].map(|p| motion.flow(m, p));
+            format!(
+                "({:.1},{:.1})/({:.1},{:.1})",
+                f64::from(f[0].x) / 16.0,
+                f64::from(f[0].y) / 16.0,
+                f64::from(f[1].x) / 16.0,
+                f64::from(f[1].y) / 16.0
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 struct Row {
     name: String,
     raw: Evaluation,
@@ -382,6 +405,7 @@ fn swap(e: &Evaluation) -> String {
 struct Opts {
     joints: bool,
     frames: bool,
+    dump: Option<(usize, usize)>,
     assoc: AssocParams,
     traj: TrajParams,
 }
@@ -393,6 +417,14 @@ fn score_clip(name: &str, rec: &Recorder, truth: &Truth, o: &Opts) -> Row {
     let raw = raw_tracks(parts);
     let a = Associator::new(o.assoc, parts.len()).run(parts, store);
     let refined = refine_parts(&a.tracks, store, o.traj);
+    let noise = noise_levels(&end_point_seeds(), &a.tracks, store);
+    println!(
+        "    noise: detection σ_d {:.2} px, flow σ_f {:.2} px (rms of both axes); prediction cost {:.1} px, λ3 {:.2}",
+        (noise.detection as f64).sqrt() / 16.0,
+        (noise.flow as f64).sqrt() / 16.0,
+        noise.prediction_cost() as f64 / 16.0,
+        noise.prior_weight(o.traj.energy.lambda3) as f64 / 256.0
+    );
     let ev = |t: &[FrameTrack]| evaluate(&report_of(t, scale, truth), truth).unwrap();
     let row = Row {
         name: name.to_string(),
@@ -413,6 +445,34 @@ fn score_clip(name: &str, rec: &Recorder, truth: &Truth, o: &Opts) -> Row {
                 .map(|(j, p)| format!("{j} {}", p.pck.map_or("-".into(), |v| format!("{v:.2}"))))
                 .collect();
             println!("    {label:5} {}", per.join(", "));
+        }
+    }
+    if let Some((from, to)) = o.dump {
+        for m in from..=to.min(parts.len().saturating_sub(1)) {
+            for t in PartType::ALL {
+                let c: Vec<String> = parts[m]
+                    .of(t)
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| {
+                        let slot = a.picks[m][t.index()]
+                            .iter()
+                            .position(|&p| p == u8::try_from(i).ok());
+                        format!(
+                            "{:?}{} s{:.2} ({:.1},{:.1})-({:.1},{:.1})",
+                            c.side,
+                            slot.map_or("->-".into(), |s| format!("->{}", s + 1)),
+                            f64::from(c.score) / 32768.0,
+                            f64::from(c.proximal.x) / 16.0,
+                            f64::from(c.proximal.y) / 16.0,
+                            f64::from(c.distal.x) / 16.0,
+                            f64::from(c.distal.y) / 16.0
+                        )
+                    })
+                    .collect();
+                let f = store_flow(store, m, parts[m].of(t));
+                println!("    {m:4} {t:?}: {}  flow {f}", c.join("  "));
+            }
         }
     }
     if o.frames {
@@ -473,6 +533,10 @@ fn main() {
     let o = Opts {
         joints: has("--joints"),
         frames: has("--frames"),
+        dump: arg(&args, "--dump").map(|d| {
+            let (a, b) = d.split_once('-').expect("FROM-TO");
+            (a.parse().unwrap(), b.parse().unwrap())
+        }),
         assoc: assoc_params(&arg(&args, "--set").unwrap_or_default()),
         traj: traj_params(&arg(&args, "--traj").unwrap_or_default()),
     };

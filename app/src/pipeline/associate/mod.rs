@@ -414,7 +414,13 @@ impl Associator {
             };
             d.u[0][0] = p.miss;
             d.u[1][0] = if t.is_paired() { p.miss } else { 0 };
-            if t.is_paired() {
+            if !t.is_paired() {
+                // The head's or torso's best candidate is the evidence.
+                let s = cands.first().map_or(0, |c| c.score);
+                let extra = (i64::from(p.w_present) * i64::from(s)) >> 15;
+                let extra = i32::try_from(extra).unwrap_or(INF);
+                d.u[0][0] = p.miss.saturating_add(extra).min(INF);
+            } else {
                 for (limb, side) in [SideHint::Left, SideHint::Right].into_iter().enumerate() {
                     let named = cands.iter().take(k).filter(|c| c.side == side);
                     let s = named.map(|c| c.score).max().unwrap_or(0);
@@ -458,7 +464,19 @@ impl Associator {
     #[inline]
     fn pair(&self, m: usize, i: usize, j: usize) -> i32 {
         if i == 0 || j == 0 {
-            return if i == j { 0 } else { self.params.gap };
+            // A track that ends (j = 0) beside a frame with candidates of
+            // the type chose to end; one that ends because frame m + 1 has
+            // none had no choice, and pays nothing (likewise for a start).
+            let other = if j == 0 {
+                &self.data[m + 1]
+            } else {
+                &self.data[m]
+            };
+            return if i == j || other.na <= 1 {
+                0
+            } else {
+                self.params.gap
+            };
         }
         let p = &self.params;
         let (a, b) = (&self.data[m].ends[i - 1], &self.data[m + 1].ends[j - 1]);

@@ -70,6 +70,12 @@ pub struct TrajParams {
     pub sweeps: usize,
     /// Weights of the refinement energy.
     pub energy: refine::RefineParams,
+    /// Weigh the flow against the detections by the clip's own noise
+    /// levels ([`NoiseLevels`]) in [`track_points`]: a prediction-node
+    /// cost in the DP and a larger λ3 where the flow is the worse of the
+    /// two. Off: the DP is the plain shortest path and λ3 is
+    /// `energy.lambda3`.
+    pub adaptive: bool,
 }
 
 impl Default for TrajParams {
@@ -78,6 +84,7 @@ impl Default for TrajParams {
             steps: 3,
             sweeps: 3,
             energy: refine::RefineParams::default(),
+            adaptive: true,
         }
     }
 }
@@ -225,10 +232,107 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
     out
 }
 
+/// Residual components are clamped to this (Q4, 48 px), so one wild
+/// detection cannot dominate the noise estimate.
+const RESIDUAL_CAP: i64 = 48 * 16;
+/// Smallest detection-noise variance (Q8 = Q4², per point and both axes:
+/// 0.5 px per axis).
+const MIN_DET_VAR: i64 = 2 * 8 * 8;
+/// Prediction-node cost per step, in units of the flow's error σ_f.
+const PRED_SIGMAS: i64 = 3;
+/// Largest prediction-node cost per step (Q4, 64 px).
+const MAX_PRED_COST: i64 = 64 * 16;
+/// Largest adaptive λ3 (Q8, 16.0: the banded solve's weights stay below
+/// 2^14).
+const MAX_LAMBDA3: i64 = 16 * 256;
+
+/// A clip's detection and flow noise, estimated from the detections
+/// themselves (see [`noise_levels`]). Variances in Q8 (Q4 pixels squared),
+/// summed over both axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct NoiseLevels {
+    /// Variance of a detection around the true position, `σ_d²`.
+    pub detection: i64,
+    /// Variance of one frame's flow error, `σ_f²`.
+    pub flow: i64,
+}
+
+impl NoiseLevels {
+    /// Cost of one prediction step in the DP (Q4 px): `3 σ_f`, at most
+    /// 64 px. A detection is bypassed when the detour it forces is longer
+    /// than what the flow's own error explains.
+    pub fn prediction_cost(&self) -> i64 {
+        (PRED_SIGMAS * isqrt(self.flow)).min(MAX_PRED_COST)
+    }
+
+    /// λ3 (Q8) for the refinement: the flow term has weight 1, so the
+    /// prior's weight is `σ_f² / σ_d²` (the MAP weights of a random walk
+    /// driven by the flow and observed by the detections), at least
+    /// `floor`, at most 16.
+    pub fn prior_weight(&self, floor: i64) -> i64 {
+        let r = (256 * i128::from(self.flow)) / i128::from(self.detection.max(1));
+        i64::try_from(r.min(i128::from(MAX_LAMBDA3)))
+            .unwrap_or(MAX_LAMBDA3)
+            .max(floor)
+    }
+}
+
+/// Estimates [`NoiseLevels`] from the flow residuals of `seeds` placed on
+/// `tracks`: `r_n = d_{n+1} − d_n − f_n(d_n)` for the detections `d` of
+/// consecutive frames. With detections `d_n = x_n + v_n` (noise `σ_d`)
+/// and true motion `x_{n+1} = x_n + f_n + w_n` (flow error `σ_f`),
+/// `E[r_n²] = 2σ_d² + σ_f²` and `E[r_n · r_{n+1}] = −σ_d²` (the shared
+/// `v_{n+1}`), so `σ_d² = −mean(r_n · r_{n+1})` (at least 0.5 px per
+/// axis) and `σ_f² = mean(r²) − 2σ_d²` (at least 0). A flow that lags a
+/// fast limb gives residuals of one sign for several frames: `σ_d²` falls
+/// to its floor and `σ_f²` is large. Integer only; linear in frames.
+pub fn noise_levels<M: ClipMotion + ?Sized>(
+    seeds: &[PointSeed],
+    tracks: &[FrameTrack],
+    motion: &M,
+) -> NoiseLevels {
+    let (mut v, mut nv, mut c, mut nc) = (0i64, 0i64, 0i64, 0i64);
+    for seed in seeds {
+        let mut prev: Option<[i64; 2]> = None;
+        for m in 0..tracks.len().saturating_sub(1) {
+            let at = |k: usize| tracks[k][seed.part.index()].map(|(a, b)| place(seed, a, b));
+            let (Some(d0), Some(d1)) = (at(m), at(m + 1)) else {
+                prev = None;
+                continue;
+            };
+            let f = motion.flow(m, d0);
+            let r = [
+                i64::from(d1.x) - i64::from(d0.x) - i64::from(f.x),
+                i64::from(d1.y) - i64::from(d0.y) - i64::from(f.y),
+            ]
+            .map(|x| x.clamp(-RESIDUAL_CAP, RESIDUAL_CAP));
+            v += r[0] * r[0] + r[1] * r[1];
+            nv += 1;
+            if let Some(p) = prev {
+                c += p[0] * r[0] + p[1] * r[1];
+                nc += 1;
+            }
+            prev = Some(r);
+        }
+    }
+    if nv == 0 {
+        return NoiseLevels {
+            detection: MIN_DET_VAR,
+            flow: 0,
+        };
+    }
+    let detection = if nc == 0 { 0 } else { -c / nc }.max(MIN_DET_VAR);
+    let flow = (v / nv - 2 * detection).max(0);
+    NoiseLevels { detection, flow }
+}
+
 /// The DP of Fig. 4 for many points; buffers are sized once and reused.
 #[derive(Debug, Clone)]
 pub struct TrajectoryDp {
     params: TrajParams,
+    /// Cost of each prediction step of a candidate (Q4 px; 0: the plain
+    /// shortest path).
+    pred_cost: i64,
     /// Per frame, the `S + 1` candidates.
     cands: Vec<[Option<Pt>; MAX_STEPS + 1]>,
     /// Per frame, the best predecessor slot of each slot.
@@ -241,9 +345,18 @@ impl TrajectoryDp {
         let steps = params.steps.clamp(1, MAX_STEPS);
         Self {
             params: TrajParams { steps, ..params },
+            pred_cost: 0,
             cands: Vec::with_capacity(frames),
             bp: Vec::with_capacity(frames),
         }
+    }
+
+    /// The same DP where a candidate predicted `s` frames by the flow
+    /// costs `s · cost` (Q4 px) on top of the path length
+    /// ([`NoiseLevels::prediction_cost`]).
+    pub fn with_prediction_cost(mut self, cost: i64) -> Self {
+        self.pred_cost = cost.max(0);
+        self
     }
 
     /// The initial trajectory of `seed` over the clip.
@@ -297,9 +410,10 @@ impl TrajectoryDp {
         self.bp.clear();
         self.bp.resize(end - start, [0; MAX_STEPS + 1]);
         let mut cost = [UNREACHED; MAX_STEPS + 1];
-        for (c, cand) in cost.iter_mut().zip(&self.cands[start]).take(ns) {
+        let node = |j: usize| self.pred_cost * i64::try_from(j).unwrap_or(0);
+        for (j, (c, cand)) in cost.iter_mut().zip(&self.cands[start]).take(ns).enumerate() {
             if cand.is_some() {
-                *c = 0;
+                *c = node(j);
             }
         }
         for m in start + 1..end {
@@ -312,7 +426,7 @@ impl TrajectoryDp {
                     if cost[i] >= UNREACHED {
                         continue;
                     }
-                    let c = cost[i] + isqrt(p.dist2(q));
+                    let c = cost[i] + isqrt(p.dist2(q)) + node(j);
                     if c < next[j] {
                         next[j] = c;
                         self.bp[m - start][j] = u8::try_from(i).unwrap_or(0);
@@ -370,7 +484,13 @@ pub fn track_points<M: ClipMotion + ?Sized>(
     motion: &M,
     params: TrajParams,
 ) -> Vec<Trajectory> {
+    let mut energy = params.energy;
     let mut dp = TrajectoryDp::new(params, tracks.len());
+    if params.adaptive {
+        let noise = noise_levels(seeds, tracks, motion);
+        dp = dp.with_prediction_cost(noise.prediction_cost());
+        energy.lambda3 = noise.prior_weight(energy.lambda3);
+    }
     let trajs: Vec<Trajectory> = seeds.iter().map(|s| dp.run(s, tracks, motion)).collect();
     if params.sweeps == 0 || trajs.is_empty() {
         return trajs;
@@ -378,7 +498,7 @@ pub fn track_points<M: ClipMotion + ?Sized>(
     let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) else {
         return trajs;
     };
-    let r = refine::Refinement::new(&trajs, motion, first, params.energy);
+    let r = refine::Refinement::new(&trajs, motion, first, energy);
     let mut x = r.initial();
     r.gauss_seidel(&mut x, params.sweeps);
     r.to_trajectories(&x, &trajs)
