@@ -130,8 +130,35 @@ fn bench(c: &mut Criterion) {
         let parts = clip(four);
         let mut a = Associator::new(AssocParams::default(), FRAMES);
         g.bench_function(name, |b| b.iter(|| a.run(&parts, &motion).cost));
+        // CPU time of single runs on this thread, which a busy machine
+        // inflates less than wall-clock time.
+        let mut cpu: Vec<u64> = (0..7)
+            .filter_map(|_| {
+                let t0 = thread_cpu_ns()?;
+                std::hint::black_box(a.run(&parts, &motion).cost);
+                Some(thread_cpu_ns()? - t0)
+            })
+            .collect();
+        cpu.sort_unstable();
+        if let Some(m) = cpu.get(cpu.len() / 2) {
+            eprintln!(
+                "associate_10000_frames/{name}: CPU time median {:.1} ms over {} runs",
+                *m as f64 / 1e6,
+                cpu.len()
+            );
+        }
     }
     g.finish();
+}
+
+/// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`).
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 criterion_group!(benches, bench);

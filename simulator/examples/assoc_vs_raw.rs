@@ -448,6 +448,7 @@ fn score_clip(name: &str, rec: &Recorder, truth: &Truth, o: &Opts) -> Row {
         }
     }
     if let Some((from, to)) = o.dump {
+        #[allow(clippy::needless_range_loop)] // m indexes parts, picks and the flow
         for m in from..=to.min(parts.len().saturating_sub(1)) {
             for t in PartType::ALL {
                 let c: Vec<String> = parts[m]

@@ -32,18 +32,25 @@
 //!   + Σ_m Σ_limbs  P_m(c_m, c_{m+1})                          first order + flow
 //!   + Σ_m Σ_limbs  A_m(c_{m−1}, c_m, c_{m+1})                 second order
 //!
-//! U_m(l, c)   = miss + w_present · score(hint_m(l))     if c is missing
+//! U_m(l, c)   = miss + w_present · score(evid_m(l))     if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //!               + w_hint · [side(c) is the other limb's side]
 //!               + w_side · min(lateral_m(l, c), cap)        (root limbs, no hint)
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
-//! P_m(i, ∅) = P_m(∅, j) = gap,   P_m(∅, ∅) = 0
+//! P_m(i, ∅)   = gap if frame m + 1 has a candidate of the type, else 0
+//! P_m(∅, j)   = gap if frame m has a candidate of the type, else 0
+//! P_m(∅, ∅)   = 0
 //! A_m(h,i,j)  = Σ_{e ∈ {p,d}} w_acc · N(e_h − 2 e_i + e_j),   0 if one is missing
 //! ```
 //!
-//! A track that ends or starts pays `gap` once (so a person who leaves and
-//! comes back is picked up again at a fixed price), and every frame a limb
-//! stays missing pays `miss`. Without `gap` the DP would drop a limb every
+//! A track that ends or starts beside a frame where the detector offered
+//! a candidate pays `gap` once, and every frame a limb stays missing pays
+//! `miss`. A track that ends because the next frame has no candidate of
+//! the type at all (the person left, the detector found nobody) had no
+//! choice and pays nothing, likewise one that starts after such a frame:
+//! otherwise a detection run of one or two frames between empty frames
+//! (jhmdb_catch_goalkeeping's frames 7–10) cost two `gap`s to keep and
+//! was dropped, which a missing part always loses against under PCK. Without `gap` the DP would drop a limb every
 //! other frame on noisy detections, because a missing frame erases two
 //! first-order and three second-order terms. `w_pos · N(e_i − e_j)` is eq.
 //! (1)'s first term and `w_acc · N(2 e_i − e_j − e_h)` its second; the flow
@@ -63,10 +70,15 @@
 //! (a side view, a turn) is overruled by the smoothness terms, while over a
 //! clip it decides the index that the symmetric objective left to chance.
 //!
-//! A hint is also evidence that the limb is there. `hint_m(l)` is the
+//! A hint is also evidence that the limb is there. `evid_m(l)` is the
 //! best-scored candidate of frame `m` that the detector names for limb
-//! `l`'s side (none: the term is 0), and leaving `l` missing beside it
-//! costs `w_present · score` more. Without it the DP dropped a trained
+//! `l`'s side (none: the term is 0) — for the head and the torso, which
+//! have one limb, simply the best candidate — and leaving `l` missing
+//! beside it costs `w_present · score` more. For the head and torso this
+//! keeps a confident detection through a jump (davis_dance-twirl's frame
+//! 57, where a score-1.00 torso moved 22 px while the dancer turned, was
+//! dropped for one frame before, because a missing frame erases the jump's
+//! motion terms). Without it the DP dropped a trained
 //! network's fast limbs: in a jumping jack the wrist moves 15–35 px per
 //! frame at 320×240 while the coarse flow sees 3–5 px of it, so the
 //! position, flow and speed terms of keeping a visibility-0.98 wrist
@@ -138,6 +150,31 @@
 //!
 //! # Numbers
 //!
+//! The pipeline (landmark detector, recorder flow), raw detections against
+//! the association from the same run (`cargo run --release -p
+//! kinogram-sim --example assoc_vs_raw -- --real`), PCK@0.2:
+//!
+//! | clip | raw | associated | + end-point trajectories |
+//! |---|---|---|---|
+//! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
+//! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
+//! | bicep_curl | 0.981 | 0.981 | 0.983 |
+//! | jhmdb_catch_goalkeeping | 0.352 | 0.335 | 0.348 |
+//! | davis_dance-twirl | 0.255 | 0.250 | 0.266 |
+//!
+//! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248.)
+//! What is left on jhmdb is side choice: where the network's two
+//! shoulders overlap (a side view) the smoothness terms outweigh the
+//! 1600-per-limb hint and the DP hands the arms over against the hints
+//! for several frames; on davis it is two-frame runs of detections 120 px
+//! from their neighbours, dropped as a person leaving and returning would
+//! be. On synthetic clips (seed 1, every exercise, front and side) the
+//! association is at or above the raw detections on the front views and
+//! up to 0.007 below on four side views, where it drops the far arm's
+//! visibility-0.01 detections that jump 25–30 px a frame.
+//!
+//! Generated candidates:
+//!
 //! Synthetic clips (`cargo test --release -p kinogram-tests --test
 //! associate -- --nocapture`): candidates from the generator's truth with
 //! σ = 2.5 px noise per end point, 10 % dropped, 30 % false positives per
@@ -148,8 +185,8 @@
 //! | | PCK@0.2 (clip mapping) | side-swap rate |
 //! |---|---|---|
 //! | raw best-per-frame candidates | 0.500 – 0.546 | — |
-//! | association | 0.779 – 0.813 (mean 0.797) | 0 % on 8 clips, ≤ 1.24 % on 4 |
-//! | + end-point trajectories (DP + refinement) | 0.754 – 0.935 (mean 0.899) | — |
+//! | association | mean 0.829 | 0 % on 9 clips, ≤ 0.93 % on 3 |
+//! | + end-point trajectories (DP + refinement) | mean 0.943 | — |
 //!
 //! Before the torso-side term, one clip (seed 3 jumping-jack) swapped the
 //! legs in 21.9 % of its frames: the right leg was missing for 18 frames,
@@ -159,9 +196,14 @@
 //! [`Associator::objective`]). With it that clip has 0 % and no other clip
 //! changed (seed 1: mean PCK 0.803, worst swap 1.1 %, with and without).
 //!
-//! Time (`cargo bench -p kinogram --bench associate`, 10,000 frames, all
-//! six part types; this 2-core machine ran at load 10–13 during every
-//! measurement, so criterion's wall-clock medians are inflated): typical
+//! Time (`taskset -c 1 cargo bench -p kinogram --bench associate`, 10,000
+//! frames, all six part types), last measured at load 6.4–6.9 with the
+//! yardstick `bench/flow_vs_opencv.sh 200 3` at 5.76 ms before and 2.74 ms
+//! after (2.92 ms on a quieter moment): typical mix criterion median
+//! 94.6 ms, CPU time median 58.4 ms (the bench prints it); four
+//! candidates 702 ms, CPU 439 ms. The yardstick ran 2× slow just before,
+//! so the 50 ms gate is not shown met on this machine. Earlier, at load
+//! 10–13: typical
 //! mix (≈ 2.1 candidates per limb type) criterion median 54–76 ms over
 //! runs, CPU time of one run (`/proc/thread-self/schedstat`) median 32–38
 //! ms; four candidates on every limb type: criterion 224–700 ms, CPU time
@@ -216,8 +258,9 @@ pub struct AssocParams {
     /// without a side hint, up to [`AssocParams::norm_cap`].
     pub w_side: i32,
     /// Extra cost of leaving a limb missing while the detector names a
-    /// candidate for its side (a hint), times that candidate's score
-    /// (cost units at score 1; 0 without hints).
+    /// candidate for its side (a hint), or of leaving the head or torso
+    /// missing beside any candidate, times that candidate's score (cost
+    /// units at score 1; 0 for unhinted limbs).
     pub w_present: i32,
 }
 

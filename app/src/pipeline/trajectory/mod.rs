@@ -28,6 +28,27 @@
 //! part missing for more than `S` frames) ends the path, and a new one
 //! starts at the next detection (the person left and came back).
 //!
+//! # Weighing the flow against the detections (choice)
+//!
+//! The paper's shortest path and its energy trust the flow: a path that
+//! follows the flow is short, and the flow-fit term outweighs the prior
+//! (λ3 = 1/8). That is right where the flow is exact and the detections
+//! noisy, and wrong where a trained network localises a wrist to a pixel
+//! while the stored 8-px flow sees a fifth of its motion: the shortest
+//! path then cuts every turn of a fast limb short through the lagging
+//! predictions, and the refinement pulls it further (jumping_jacks_a's
+//! wrists fell from 0.93/0.99 to 0.45/0.56 PCK). [`track_points`] therefore
+//! first estimates the clip's detection noise `σ_d` and flow error `σ_f`
+//! from the detections' own flow residuals ([`noise_levels`]: a random
+//! walk driven by the flow, observed with noise, gives residuals whose
+//! lag-1 covariance is `−σ_d²`), then makes each prediction step cost
+//! `3 σ_f` in the DP (a detection is bypassed only when the detour it
+//! forces is longer than the flow's own error explains) and sets λ3 to
+//! `σ_f² / σ_d²` (the MAP weight of that model; never below the pinned
+//! λ3, at most 16). With an exact flow `σ_f ≈ 0` and the paper's
+//! behaviour is unchanged ([`TrajParams::adaptive`] off gives it
+//! exactly).
+//!
 //! The energy refinement of §2.2.2 (flow fit, λ1 smoothness, λ2 Delaunay
 //! rigidity, λ3 prior, λ4 `g`) is in [`refine`], which pins the discrete
 //! energy and its weights.
@@ -39,9 +60,17 @@
 //! where the part was missing but a prediction bridges the gap get a
 //! segment too. On the synthetic clips of `tests/tests/associate.rs`
 //! (seeds 2–3, noisy candidates, exact skeleton flow) the mean PCK@0.2 goes
-//! from 0.785 (association) to 0.898 (DP trajectories) and 0.899 (refined);
-//! with the exact flow of those tests this is an upper bound of what a real
-//! flow field gives.
+//! from 0.829 (association) to 0.942 (DP trajectories) and 0.943
+//! (refined). Through the whole pipeline (landmark detector, recorder
+//! flow; `cargo run --release -p kinogram-sim --example assoc_vs_raw`),
+//! raw → associated → refined: jumping_jacks_a 0.996 / 0.996 / 0.996
+//! (0.948 refined before the noise weighting), taiji_hybrik 0.989 / 0.989
+//! / 0.991 (0.953), bicep_curl 0.981 / 0.981 / 0.983 (0.998),
+//! jhmdb_catch_goalkeeping 0.352 / 0.335 / 0.348 (0.285),
+//! davis_dance-twirl 0.255 / 0.250 / 0.266 (0.223); synthetic seed 1,
+//! six exercises × front/side: mean 0.895 / 0.900 / 0.909, refined at or
+//! above raw on all twelve (before: mean 0.923 but two below raw). The
+//! estimates on the real clips: `σ_d` 0.7–2.6 px, `σ_f` 3.2–5.5 px.
 //!
 //! Integer only; each DP is linear in frames, `O(N · (S + 1)²)`.
 
