@@ -11,18 +11,20 @@
 //!
 //! `cargo test --release -p kinogram-tests --test depict_pipeline --
 //! --ignored --nocapture` scores every exercise, both views, seeds 2–3
-//! (24 clips; about 10 minutes on an idle core). Measured:
+//! (24 clips; about 4 minutes on an idle core). A part is still when
+//! neither of its end joints moved 5 % of the torso. Measured:
 //!
 //! | arrows from | arrows | within 30° | on still parts | moving parts without |
 //! |---|---|---|---|---|
-//! | point trajectories (§2.2.2) | 420 | 357 (85.0 %) | 67 | 149 |
-//! | stand-in samples on the segments | 459 | 397 (86.5 %) | 119 | 100 |
+//! | point trajectories (§2.2.2) | 372 | 340 (91.4 %) | 14 | 210 |
+//! | stand-in samples on the segments | 401 | 361 (90.0 %) | 19 | 176 |
 //!
-//! The trajectories halve the arrows drawn for parts that did not move
-//! (detector jitter that the flow does not confirm) but also shorten some
-//! true ones below the clutter threshold: the coarse flow under-reports a
-//! thin limb's motion. Neither meets the 90 % through the pipeline;
-//! on truth tracks (`depict.rs`) it is 96 %. The quick test runs three
+//! Both with the flow check of `depict.rs` (an arrow the image motion does
+//! not confirm is dropped; without it: 420 arrows, 91.4 %, 31 on still
+//! parts). 13 of the 14 arrows on still parts are on the legs of side
+//! views, where the legs overlap in the image. Many short true motions get
+//! no arrow: the clutter threshold is a fifth of the torso, and the coarse
+//! flow under-reports a thin limb's motion. The quick test runs three
 //! clips.
 
 #![allow(clippy::unwrap_used, clippy::float_arithmetic)]
@@ -178,8 +180,8 @@ fn pipeline_arrows_follow_the_true_motion() {
         ("jumping-jack", 3, View::Front),
     ]);
     assert!(traj.arrows >= 6, "{traj:?}");
-    // A floor against regressions, below the 90 % (met on truth
-    // tracks in `depict.rs`, not yet through the pipeline: 84.6 % here).
+    // A floor against regressions, below the 90 % (met on the 24
+    // clips of the ignored test; 84.1 % on these three).
     let frac = traj.within_30 as f64 / traj.arrows as f64;
     assert!(frac >= 0.8, "{frac:.3} of arrows within 30°: {traj:?}");
     assert!(

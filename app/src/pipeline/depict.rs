@@ -47,11 +47,25 @@
 //! sub-action's frames gets no arrow. The points are §2.2.2's trajectories
 //! when the caller has them ([`crate::pipeline::trajectory::ClipPoints`],
 //! what `summarize` hands over); without them [`SegmentSamples`] stands in:
-//! points sampled evenly along each part's tracked segment. Through the
-//! whole pipeline (landmark detector, 24 synthetic clips) the trajectories
-//! draw 67 arrows on parts that did not move against the stand-in's 119,
-//! at 85.0 % against 86.5 % of arrows within 30° (`cargo test --release -p
-//! kinogram-tests --test depict_pipeline -- --ignored --nocapture`).
+//! points sampled evenly along each part's tracked segment.
+//!
+//! An arrow must also be confirmed by the image motion when the clip's
+//! motion is at hand ([`DepictInput::motion`]): the part's points at the
+//! sub-action's start, carried by the optical flow alone, must get
+//! [`DepictParams::flow_confirm_permille`] of the torso (half the arrow
+//! threshold) from where they started. A detector that drifts or jitters
+//! on a still limb (the thighs under a side bend, the hips a network
+//! places with the trunk) moves the tracks but not the pixels.
+//!
+//! Through the whole pipeline (landmark detector, 24 synthetic clips,
+//! seeds 2–3, both views; `cargo test --release -p kinogram-tests --test
+//! depict_pipeline -- --ignored --nocapture`), with a part counted as still
+//! when neither of its end joints moved 5 % of the torso: 340 of 372
+//! arrows (91.4 %) within 30° of their distal joint's true displacement,
+//! and 14 arrows on still parts — 13 of them on the legs of side views,
+//! where the two legs overlap in the image and the flow of the raised leg
+//! carries the standing leg's points. Without the flow check: 384 of 420
+//! (91.4 %) and 31 on still parts.
 //!
 //! Everything is integer: coordinates are Q4 working pixels
 //! ([`super::parts::COORD_ONE`]), speeds Q4 working pixels per second, so
@@ -99,6 +113,11 @@ pub struct DepictParams {
     pub particle_min_permille: u32,
     /// Frames per sub-action at which particles are placed.
     pub particle_steps: usize,
+    /// An arrow needs the image motion to confirm it: the part's points at
+    /// the sub-action's start, carried by the optical flow alone, must get
+    /// at least this far (‰ of the torso) from where they started, when
+    /// the clip's motion is known ([`DepictInput::motion`]).
+    pub flow_confirm_permille: u32,
     /// Points sampled along a segment by [`SegmentSamples`].
     pub samples_per_part: usize,
     /// Where [`SegmentSamples`]' span starts along the segment, ‰ from the
@@ -123,6 +142,9 @@ impl Default for DepictParams {
             min_arrow_permille: 200,
             particle_min_permille: 50,
             particle_steps: 8,
+            // Half the arrow threshold: the coarse flow under-reports a thin
+            // limb's motion, so it only has to show that the part moved.
+            flow_confirm_permille: 100,
             samples_per_part: 5,
             samples_from_permille: 500,
             contour_step: 2,
@@ -805,6 +827,37 @@ fn hash(a: usize, b: usize, c: usize) -> u32 {
     u32::try_from(h >> 32).unwrap_or(0)
 }
 
+/// How far (Q4 px) the mean of `part`'s points at frame `s` gets from
+/// where it started when each point is carried by the clip's optical flow
+/// alone through frames `s..e`; `None` without points at `s`.
+fn flow_excursion(
+    motion: &dyn ClipMotion,
+    points: &dyn PartPoints,
+    part: Part,
+    s: usize,
+    e: usize,
+) -> Option<u32> {
+    let mut pts: Vec<Pt> = (0..points.count(part))
+        .filter_map(|k| points.point(part, k, s))
+        .collect();
+    let n = i64::try_from(pts.len()).ok().filter(|&n| n > 0)?;
+    let mut far = 0u32;
+    // Sum of the displacements from the start, Q4.
+    let (mut dx, mut dy) = (0i64, 0i64);
+    for t in s..e.saturating_sub(1) {
+        for p in &mut pts {
+            let d = motion.flow(t, *p);
+            *p = Pt::new(p.x.saturating_add(d.x), p.y.saturating_add(d.y));
+            dx += i64::from(d.x);
+            dy += i64::from(d.y);
+        }
+        let (mx, my) = (dx / n, dy / n);
+        let r = isqrt_u64(u64::try_from(mx * mx + my * my).unwrap_or(u64::MAX));
+        far = far.max(u32::try_from(r).unwrap_or(u32::MAX));
+    }
+    Some(far)
+}
+
 fn names(parts: &[Part], sides: Sides) -> String {
     let v: Vec<String> = parts.iter().map(|p| part_label(*p, sides)).collect();
     v.join(", ")
@@ -916,7 +969,12 @@ fn card(
         } else {
             thr(params.min_arrow_permille)
         };
-        if u64::from(length) >= arrow_thr {
+        let confirmed = || match input.motion {
+            Some(m) => flow_excursion(m, points, part, s, e)
+                .is_none_or(|x| u64::from(x) >= thr(params.flow_confirm_permille)),
+            None => true,
+        };
+        if u64::from(length) >= arrow_thr && confirmed() {
             arrows.push(Arrow {
                 part,
                 points: pts,
@@ -970,7 +1028,10 @@ fn card(
         notes.push("Hardly any movement here: no part moved far enough for an arrow.".to_string());
     }
     if !left.is_empty() {
-        notes.push(format!("Left the picture for a while: {}.", names(&left, sides)));
+        notes.push(format!(
+            "Left the picture for a while: {}.",
+            names(&left, sides)
+        ));
     }
     if !unseen.is_empty() {
         notes.push(format!(
@@ -1398,13 +1459,57 @@ mod tests {
 
     #[test]
     fn paired_parts_are_named_by_the_patient_side_or_a_and_b() {
-        assert_eq!(part_label(Part::LowerArm1, Sides::OneIsLeft), "left forearm");
-        assert_eq!(part_label(Part::LowerArm1, Sides::OneIsRight), "right forearm");
+        assert_eq!(
+            part_label(Part::LowerArm1, Sides::OneIsLeft),
+            "left forearm"
+        );
+        assert_eq!(
+            part_label(Part::LowerArm1, Sides::OneIsRight),
+            "right forearm"
+        );
         assert_eq!(part_label(Part::UpperLeg2, Sides::OneIsLeft), "right thigh");
         assert_eq!(part_label(Part::LowerLeg2, Sides::Unknown), "lower leg B");
         assert_eq!(part_label(Part::UpperArm1, Sides::Unknown), "upper arm A");
         assert_eq!(part_label(Part::Torso, Sides::OneIsLeft), "trunk");
         assert_eq!(part_label(Part::Head, Sides::Unknown), "head");
+    }
+
+    /// A clip whose image does not move: the flow is zero everywhere.
+    struct Frozen(usize);
+
+    impl ClipMotion for Frozen {
+        fn frames(&self) -> usize {
+            self.0
+        }
+        fn size(&self) -> (usize, usize) {
+            (320, 240)
+        }
+        fn flow(&self, _: usize, _: Pt) -> Pt {
+            Pt::new(0, 0)
+        }
+        fn g_plane(&self, _: usize, out: &mut [u16]) {
+            out.fill(0);
+        }
+        fn is_foreground(&self, _: usize, _: usize, _: usize) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn an_arrow_the_flow_does_not_confirm_is_dropped() {
+        let tracks = swing(50);
+        let segs = [Segment { start: 0, end: 50 }];
+        let frozen = Frozen(50);
+        let mut inp = input(&segs, &tracks);
+        inp.motion = Some(&frozen);
+        let cards = depict(&inp, &DepictParams::default());
+        assert!(cards[0].arrows.is_empty(), "{:?}", cards[0].legend);
+        // The gate off: the tracked swing has its arrow again.
+        let off = DepictParams {
+            flow_confirm_permille: 0,
+            ..DepictParams::default()
+        };
+        assert_eq!(depict(&inp, &off)[0].legend, vec![Part::LowerArm1]);
     }
 
     #[test]

@@ -19,7 +19,8 @@
 //! figures, since the module takes no bitmap.
 
 use crate::pipeline::depict::{
-    part_label, part_style, Arrow, Card, Ghost, GhostRole, Overview, StatusKind, StatusScreen, BRIGHT_MAX,
+    part_label, part_style, Arrow, Card, Ghost, GhostRole, Overview, StatusKind, StatusScreen,
+    BRIGHT_MAX,
 };
 use crate::pipeline::parts::{Part, Pt, COORD_ONE};
 use crate::pipeline::session::{tenths, SessionSummary};
