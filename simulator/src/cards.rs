@@ -281,6 +281,10 @@ impl ClipMotion for MaskMotion {
         Pt::default()
     }
 
+    fn has_flow(&self) -> bool {
+        false
+    }
+
     fn g_plane(&self, t: usize, out: &mut [u16]) {
         // Only what the depiction needs is modelled: 0 on the person,
         // the largest value elsewhere.

@@ -19,6 +19,13 @@ pub trait ClipMotion {
     /// last frame and outside the clip.
     fn flow(&self, t: usize, p: Pt) -> Pt;
 
+    /// Whether [`Self::flow`] measures the image motion. A clip known only
+    /// by its masks (its flow all zero) says no, and the depiction then
+    /// does not ask the flow to confirm an arrow.
+    fn has_flow(&self) -> bool {
+        true
+    }
+
     /// Writes §2.2.2's `g` of frame `t` into `out` (`width × height`,
     /// row-major): the Gaussian-filtered chamfer 3-4 distance to the nearest
     /// foreground pixel (3 per pixel step, 0 inside), as
@@ -73,6 +80,10 @@ impl<M: ClipMotion + ?Sized> ClipMotion for ClipWindow<'_, M> {
             return Pt::new(0, 0);
         }
         self.clip.flow(self.start + t, p)
+    }
+
+    fn has_flow(&self) -> bool {
+        self.clip.has_flow()
     }
 
     fn g_plane(&self, t: usize, out: &mut [u16]) {

@@ -50,7 +50,8 @@
 //! points sampled evenly along each part's tracked segment.
 //!
 //! An arrow must also be confirmed by the image motion when the clip's
-//! motion is at hand ([`DepictInput::motion`]): the part's points at the
+//! motion is at hand ([`DepictInput::motion`] with
+//! [`ClipMotion::has_flow`]): the part's points at the
 //! sub-action's start, carried by the optical flow alone, must get
 //! [`DepictParams::flow_confirm_permille`] of the torso (half the arrow
 //! threshold) from where they started. A detector that drifts or jitters
@@ -970,9 +971,9 @@ fn card(
             thr(params.min_arrow_permille)
         };
         let confirmed = || match input.motion {
-            Some(m) => flow_excursion(m, points, part, s, e)
+            Some(m) if m.has_flow() => flow_excursion(m, points, part, s, e)
                 .is_none_or(|x| u64::from(x) >= thr(params.flow_confirm_permille)),
-            None => true,
+            _ => true,
         };
         if u64::from(length) >= arrow_thr && confirmed() {
             arrows.push(Arrow {
