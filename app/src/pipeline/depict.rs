@@ -828,6 +828,18 @@ fn hash(a: usize, b: usize, c: usize) -> u32 {
     u32::try_from(h >> 32).unwrap_or(0)
 }
 
+/// Whether `p` (Q4) lies inside a `working` frame.
+fn inside(p: Pt, working: (usize, usize)) -> bool {
+    clamp_to(p, working) == p
+}
+
+/// `p` (Q4) moved to the nearest point of a `working` frame.
+fn clamp_to(p: Pt, working: (usize, usize)) -> Pt {
+    let w = i32::try_from(working.0).unwrap_or(i32::MAX / COORD_ONE) * COORD_ONE;
+    let h = i32::try_from(working.1).unwrap_or(i32::MAX / COORD_ONE) * COORD_ONE;
+    Pt::new(p.x.clamp(0, w.max(1) - 1), p.y.clamp(0, h.max(1) - 1))
+}
+
 /// How far (Q4 px) the mean of `part`'s points at frame `s` gets from
 /// where it started when each point is carried by the clip's optical flow
 /// alone through frames `s..e`; `None` without points at `s`.
@@ -952,7 +964,9 @@ fn card(
         let mut speed = Vec::with_capacity(ARROW_VERTICES);
         for k in 0..ARROW_VERTICES {
             let num = b0 * den + (b1 - b0) * i128::try_from(k).unwrap_or(0);
-            pts.push(q.at(num, den));
+            // The fitted curve may overshoot the picture where the part
+            // left it; the arrow stops at the border.
+            pts.push(clamp_to(q.at(num, den), input.working));
             speed.push(q.speed(num, den, scale_num, scale_den));
         }
         let length: u32 = pts.windows(2).map(|w| dist(w[0], w[1])).sum();
@@ -996,11 +1010,10 @@ fn card(
                         let h = hash(part.index(), k, t);
                         let jx = i32::try_from(h % 33).unwrap_or(16) - 16;
                         let jy = i32::try_from((h >> 8) % 33).unwrap_or(16) - 16;
-                        particles.push(Particle {
-                            part,
-                            at: Pt::new(p.x + jx, p.y + jy),
-                            age,
-                        });
+                        let at = Pt::new(p.x + jx, p.y + jy);
+                        if inside(at, input.working) {
+                            particles.push(Particle { part, at, age });
+                        }
                     }
                 }
             }
@@ -1511,6 +1524,32 @@ mod tests {
             ..DepictParams::default()
         };
         assert_eq!(depict(&inp, &off)[0].legend, vec![Part::LowerArm1]);
+    }
+
+    #[test]
+    fn arrows_and_particles_stay_inside_the_picture() {
+        // The forearm's end sweeps down past the bottom edge (y 240).
+        let tracks: Vec<FrameTrack> = (0..50)
+            .map(|t| {
+                let mut f: FrameTrack = [None; 10];
+                f[Part::Torso.index()] = Some((Pt::px(160, 80), Pt::px(160, 160)));
+                let k = t * 3;
+                f[Part::LowerArm1.index()] = Some((Pt::px(130, 150 + k), Pt::px(130, 190 + k)));
+                f
+            })
+            .collect();
+        let segs = [Segment { start: 0, end: 50 }];
+        let c = &depict(&input(&segs, &tracks), &DepictParams::default())[0];
+        assert_eq!(c.legend, vec![Part::LowerArm1]);
+        let (w, h) = (320 * COORD_ONE, 240 * COORD_ONE);
+        let ok = |p: &Pt| (0..w).contains(&p.x) && (0..h).contains(&p.y);
+        assert!(
+            c.arrows[0].points.iter().all(ok),
+            "{:?}",
+            c.arrows[0].points
+        );
+        assert!(c.particles.iter().all(|q| ok(&q.at)));
+        assert!(!c.particles.is_empty());
     }
 
     #[test]

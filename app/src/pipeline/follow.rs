@@ -31,8 +31,9 @@
 //! - A second person was seen when a slot other than the target, at least
 //!   half the target's height and person-sized by the same rule as the
 //!   target ([`FollowParams::min_height_permille`] of the frame: a goal post
-//!   or a watermark that a shaking camera makes "move" is no person), not
-//!   stacked above or below it (less than half of its width over the
+//!   or a watermark that a shaking camera makes "move" is no person) and
+//!   standing (its box no wider than tall: a panning camera turns a row of
+//!   spectators into one wide moving band), not stacked above or below it (less than half of its width over the
 //!   target's columns), moved in at least [`FollowParams::second_frames`]
 //!   frames (`second_min_moving` pixels or more each).
 //!
@@ -296,6 +297,7 @@ impl Follower {
                 && sl.live
                 && 2 * h >= th
                 && u64::from(h) >= tall
+                && w <= h
                 && 2 * cols < w
                 && sl.moving_frames >= self.p.second_frames
         });
@@ -408,6 +410,17 @@ mod tests {
             f.choose(&c, 10, 240, |_| true);
         }
         assert!(!f.second_person_seen());
+        // A band as tall as a person but twice as wide (a row of people the
+        // camera pans over) is no second person either.
+        let mut g = Follower::new(FollowParams::default());
+        for t in 0..100 {
+            let c = [
+                comp(250, 20, 300, 220, 300),
+                comp(t % 2, 60, 240 + t % 2, 180, 40),
+            ];
+            g.choose(&c, 10, 240, |_| true);
+        }
+        assert!(!g.second_person_seen());
     }
 
     #[test]
