@@ -48,7 +48,7 @@ use kinogram_sim::error::SimError;
 use kinogram_sim::eval::{evaluate, Evaluation, Mapping};
 use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::run::{sim_board, DetectorChoice};
-use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
+use kinogram_sim::synth::{parse_exercises, Exercise, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::{Truth, JOINT_NAMES};
 
 const REAL: [(&str, &str); 5] = [
@@ -58,15 +58,6 @@ const REAL: [(&str, &str); 5] = [
     ("jhmdb_catch_goalkeeping", "30"),
     ("davis_dance-twirl", "24"),
 ];
-const EXERCISES: [&str; 6] = [
-    "arm-raise",
-    "bicep-curl",
-    "squat",
-    "jumping-jack",
-    "knee-raise",
-    "side-bend",
-];
-
 fn arg(args: &[String], name: &str) -> Option<String> {
     args.iter()
         .position(|a| a == name)
@@ -438,13 +429,7 @@ fn score_clip(name: &str, rec: &Recorder, truth: &Truth, o: &Opts) -> Row {
             ("assoc", &row.assoc),
             ("traj", &row.traj),
         ] {
-            let per: Vec<String> = e
-                .pose
-                .per_joint
-                .iter()
-                .map(|(j, p)| format!("{j} {}", p.pck.map_or("-".into(), |v| format!("{v:.2}"))))
-                .collect();
-            println!("    {label:5} {}", per.join(", "));
+            println!("    {label:5} {}", e.pose.per_joint_text());
         }
     }
     if let Some((from, to)) = o.dump {
@@ -558,7 +543,7 @@ fn main() {
         }
     }
     if synth {
-        for ex in EXERCISES {
+        for ex in Exercise::ALL.map(Exercise::name) {
             for &view in &views {
                 for &seed in &seeds {
                     let name = format!("{ex}-{view:?}-s{seed}").to_lowercase();

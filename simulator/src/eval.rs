@@ -230,6 +230,19 @@ pub struct PoseEval {
     pub per_joint: BTreeMap<String, JointPck>,
 }
 
+impl PoseEval {
+    /// The per-joint PCK as one line: `"ankle_l 0.93, ankle_r -, ..."`
+    /// (`-` where the joint never counted).
+    pub fn per_joint_text(&self) -> String {
+        let per: Vec<String> = self
+            .per_joint
+            .iter()
+            .map(|(j, p)| format!("{j} {}", p.pck.map_or("-".into(), |v| format!("{v:.2}"))))
+            .collect();
+        per.join(", ")
+    }
+}
+
 /// Reads a `report.json`; errors name the file.
 pub fn load_report(path: &Path) -> Result<Report, SimError> {
     let name = path.display();

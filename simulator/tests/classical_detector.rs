@@ -144,14 +144,6 @@ fn score(frames: &[FrameParts], truth: &Truth) -> PoseEval {
     evaluate(&report, truth).expect("evaluate").pose
 }
 
-fn per_joint(p: &PoseEval) -> String {
-    p.per_joint
-        .iter()
-        .map(|(k, v)| format!("{k} {:.2}", v.pck.unwrap_or(0.0)))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 fn synth_pose(ex: Exercise, view: View, seed: u64, people: u32) -> PoseEval {
     let opts = SynthOptions {
         exercises: vec![ex],
@@ -193,7 +185,7 @@ fn synthetic_pck_per_frame_mapping() {
                 "seed {seed} {:>12} {view:>5}: pck/frame-map {v:.3}, pck/clip-map {:.3} | {}",
                 ex.name(),
                 p.pck.unwrap_or(0.0),
-                per_joint(&p)
+                p.per_joint_text()
             );
             worst = worst.min(v);
             sum += v;
@@ -295,7 +287,7 @@ fn real_clips_pck_clip_mapping() {
             "{name:>24}: pck/clip-map {:.3}, pck/frame-map {:.3} | {}",
             p.pck.unwrap_or(0.0),
             p.pck_per_frame_mapping.unwrap_or(0.0),
-            per_joint(&p)
+            p.per_joint_text()
         );
         if ["jumping_jacks_a", "taiji_hybrik", "bicep_curl"].contains(&name.as_str()) {
             // Measured 0.06 / 0.16 / 0.11; the gate of the issue is 0.45.

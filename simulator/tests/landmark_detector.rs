@@ -79,13 +79,7 @@ fn detector_pck_on_the_shared_clips() {
             frames.len(),
             det.inferences()
         );
-        let per: Vec<String> = e
-            .pose
-            .per_joint
-            .iter()
-            .map(|(j, p)| format!("{j} {}", p.pck.map_or("-".into(), |v| format!("{v:.2}"))))
-            .collect();
-        println!("  per joint: {}", per.join(", "));
+        println!("  per joint: {}", e.pose.per_joint_text());
         if let Some(&(_, t)) = TARGETS.iter().find(|(n, _)| *n == name) {
             if pck < t {
                 misses.push(format!("{name}: {pck:.3} < {t}"));

@@ -26,17 +26,8 @@ use kinogram::pipeline::depict::{depict, DepictInput, DepictParams};
 use kinogram::pipeline::parts::FrameTrack;
 use kinogram::summarize::Segment;
 use kinogram_sim::cards::{tracks_from_truth, truth_segments, MaskMotion};
-use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
+use kinogram_sim::synth::{parse_exercises, Exercise, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
-
-const EXERCISES: [&str; 6] = [
-    "arm-raise",
-    "bicep-curl",
-    "squat",
-    "jumping-jack",
-    "knee-raise",
-    "side-bend",
-];
 
 fn scene(ex: &str, seed: u64, view: View) -> SyntheticScene {
     let opts = SynthOptions {
@@ -81,7 +72,7 @@ fn run_seeds(seeds: &[u64]) -> Tally {
 
 fn run_seeds_inner(seeds: &[u64]) -> Tally {
     let mut tally = Tally::default();
-    for ex in EXERCISES {
+    for ex in Exercise::ALL.map(Exercise::name) {
         for view in [View::Front, View::Side] {
             for &seed in seeds {
                 let sc = scene(ex, seed, view);
@@ -127,7 +118,7 @@ fn arrows_follow_the_true_motion() {
 fn cards_of_synthetic_clips_render_everywhere() {
     let keep = std::env::var_os("KINOGRAM_CARDS_OUT").map(std::path::PathBuf::from);
     let tmp = tempfile::tempdir().unwrap();
-    for ex in EXERCISES {
+    for ex in Exercise::ALL.map(Exercise::name) {
         let sc = scene(ex, 2, View::Front);
         let dir = keep
             .as_ref()

@@ -12,17 +12,8 @@
 use kinogram::pipeline::parts::{FrameTrack, Part, Pt};
 use kinogram::pipeline::physio::{analyse, clip_angles, Joint, PhysioParams, Sides};
 use kinogram::summarize::Segment;
-use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
+use kinogram_sim::synth::{parse_exercises, Exercise, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
-
-const EXERCISES: [&str; 6] = [
-    "arm-raise",
-    "bicep-curl",
-    "squat",
-    "jumping-jack",
-    "knee-raise",
-    "side-bend",
-];
 
 /// Truth joints as associated tracks, index 1 = the patient's left.
 pub fn tracks_of(t: &Truth) -> Vec<FrameTrack> {
@@ -69,7 +60,7 @@ fn segments_of(t: &Truth) -> Vec<Segment> {
 #[test]
 fn repetitions_are_counted_exactly_on_true_joints() {
     let p = PhysioParams::default();
-    for ex in EXERCISES {
+    for ex in Exercise::ALL.map(Exercise::name) {
         for reps in [2, 3, 5, 10] {
             for view in [View::Front, View::Side] {
                 let scene = SyntheticScene::new(&SynthOptions {
@@ -147,7 +138,7 @@ fn two_exercises_are_two_movements() {
 #[test]
 fn repetition_extremes_are_the_true_angles_on_true_joints() {
     let p = PhysioParams::default();
-    for ex in EXERCISES {
+    for ex in Exercise::ALL.map(Exercise::name) {
         for reps in [3, 7] {
             let scene = SyntheticScene::new(&SynthOptions {
                 exercises: parse_exercises(ex).unwrap(),

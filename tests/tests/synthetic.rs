@@ -8,17 +8,8 @@ use kinogram::report::Report;
 use kinogram_hal::FrameSource;
 use kinogram_sim::eval::evaluate;
 use kinogram_sim::run::{run_source, sim_board};
-use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
+use kinogram_sim::synth::{parse_exercises, Exercise, SynthOptions, SyntheticScene};
 use kinogram_sim::truth::Truth;
-
-const EXERCISES: [&str; 6] = [
-    "arm-raise",
-    "bicep-curl",
-    "squat",
-    "jumping-jack",
-    "knee-raise",
-    "side-bend",
-];
 
 fn run(opts: &SynthOptions) -> (Report, Truth) {
     let mut scene = SyntheticScene::new(opts).unwrap();
@@ -41,7 +32,7 @@ fn options(exercise: &str) -> SynthOptions {
 #[test]
 fn every_exercise_runs_and_scores() {
     let (mut sum_f1, mut sum_chance) = (0.0, 0.0);
-    for ex in EXERCISES {
+    for ex in Exercise::ALL.map(Exercise::name) {
         let (report, truth) = run(&options(ex));
         assert_eq!(report.input.frames, truth.frames, "{ex}");
         let e = evaluate(&report, &truth).unwrap();
@@ -59,7 +50,7 @@ fn every_exercise_runs_and_scores() {
     // Segmentation (§2.1) must beat evenly spaced boundaries clearly on
     // average; the gate (F1 ≥ 0.9 on each) is measured by
     // bench/segmentation.sh and not met yet (front-view curls are weak).
-    let n = EXERCISES.len() as f64;
+    let n = Exercise::ALL.len() as f64;
     let (f1, chance) = (sum_f1 / n, sum_chance / n);
     assert!(f1 >= chance + 0.25, "mean F1 {f1:.3} vs chance {chance:.3}");
 }

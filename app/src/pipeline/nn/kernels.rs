@@ -2714,6 +2714,33 @@ mod tests {
         }
     }
 
+    /// The output stage of `case` for outputs of type `O`.
+    fn case_stage<O: QuantValue>(case: &ConvCase) -> OutputStage {
+        if O::WIDE {
+            OutputStage::from_activation::<i16>(case.act, case.s_out, case.zp_out).unwrap()
+        } else {
+            OutputStage::from_activation::<i8>(case.act, case.s_out, case.zp_out).unwrap()
+        }
+    }
+
+    /// The per-channel requantisation of `case`, with one shared shift
+    /// when `shared`.
+    fn case_requants(case: &ConvCase, shared: bool) -> Vec<Requant> {
+        let reals: Vec<f64> = case
+            .s_w
+            .iter()
+            .map(|&sw| case.s_in * sw / case.s_out)
+            .collect();
+        if shared {
+            quantize_multipliers_shared(&reals).unwrap()
+        } else {
+            reals
+                .iter()
+                .map(|&r| quantize_multiplier(r).unwrap())
+                .collect()
+        }
+    }
+
     fn run_conv<I: QuantValue + TryFrom<i32>, O: QuantValue>(
         case: &ConvCase,
         depthwise: bool,
@@ -2731,25 +2758,9 @@ mod tests {
                 padding: case.padding,
             },
             input_zero_point: case.zp_in,
-            output: if O::WIDE {
-                OutputStage::from_activation::<i16>(case.act, case.s_out, case.zp_out).unwrap()
-            } else {
-                OutputStage::from_activation::<i8>(case.act, case.s_out, case.zp_out).unwrap()
-            },
+            output: case_stage::<O>(case),
         };
-        let reals: Vec<f64> = case
-            .s_w
-            .iter()
-            .map(|&sw| case.s_in * sw / case.s_out)
-            .collect();
-        let rq: Vec<Requant> = if shared {
-            quantize_multipliers_shared(&reals).unwrap()
-        } else {
-            reals
-                .iter()
-                .map(|&r| quantize_multiplier(r).unwrap())
-                .collect()
-        };
+        let rq = case_requants(case, shared);
         let in_shape = Shape::new(case.h, case.w, case.cin);
         if depthwise {
             let f = if case.weights16.is_empty() {
@@ -2781,25 +2792,9 @@ mod tests {
     /// [`run_conv`] derives.
     #[allow(clippy::needless_range_loop)] // indexes mirror the formula
     fn exact_conv<O: QuantValue>(case: &ConvCase, depthwise: bool, shared: bool) -> Vec<i32> {
-        let stage = if O::WIDE {
-            OutputStage::from_activation::<i16>(case.act, case.s_out, case.zp_out).unwrap()
-        } else {
-            OutputStage::from_activation::<i8>(case.act, case.s_out, case.zp_out).unwrap()
-        };
+        let stage = case_stage::<O>(case);
         let (lo, hi) = stage.range::<O>("exact").unwrap();
-        let reals: Vec<f64> = case
-            .s_w
-            .iter()
-            .map(|&sw| case.s_in * sw / case.s_out)
-            .collect();
-        let rq: Vec<Requant> = if shared {
-            quantize_multipliers_shared(&reals).unwrap()
-        } else {
-            reals
-                .iter()
-                .map(|&r| quantize_multiplier(r).unwrap())
-                .collect()
-        };
+        let rq = case_requants(case, shared);
         let window = Window {
             stride_h: case.stride,
             stride_w: case.stride,
