@@ -227,9 +227,7 @@ impl Follower {
         let choosing = frame < self.p.choose_frames;
         if choosing || self.target.is_none() {
             // Only people seen in this frame can become the target.
-            let tall = u64::try_from(height).unwrap_or(u64::MAX)
-                * u64::from(self.p.min_height_permille)
-                / 1000;
+            let tall = self.person_height(height);
             let key = |s: usize| {
                 let sl = &self.slots[s];
                 let m = if choosing { sl.total } else { sl.recent };
@@ -268,6 +266,15 @@ impl Follower {
         main
     }
 
+    /// The least height of a person in a frame `height` pixels tall
+    /// ([`FollowParams::min_height_permille`]).
+    fn person_height(&self, height: usize) -> u64 {
+        u64::try_from(height)
+            .unwrap_or(u64::MAX)
+            .saturating_mul(u64::from(self.p.min_height_permille))
+            / 1000
+    }
+
     /// A free slot, or the longest-unmatched one that is not the target.
     fn free_slot(&self, frame: u32) -> Option<usize> {
         if let Some(s) = (0..SLOTS).find(|&s| !self.slots[s].live) {
@@ -284,9 +291,7 @@ impl Follower {
         }
         let tb = self.slots[t].bbox;
         let th = u32::from(tb.3.saturating_sub(tb.1));
-        let tall = u64::try_from(height).unwrap_or(u64::MAX)
-            * u64::from(self.p.min_height_permille)
-            / 1000;
+        let tall = self.person_height(height);
         self.second = (0..SLOTS).any(|s| {
             let sl = &self.slots[s];
             let b = sl.bbox;
