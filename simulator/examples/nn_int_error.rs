@@ -22,21 +22,12 @@ use std::path::PathBuf;
 
 use kinogram::nnref::quantise::{quantise_mapped, Calibration, WEIGHT_MAX, WIDE_BELOW_ROWS};
 use kinogram::nnref::FloatNet;
-use kinogram::pipeline::image::Downscaler;
-use kinogram::pipeline::nn::crop::{Crop, CROP};
+use kinogram::pipeline::nn::crop::CROP;
 use kinogram::pipeline::nn::engine::Engine;
 use kinogram::pipeline::nn::tflite::OpKind;
 use kinogram::pipeline::nn::LITE_TFLITE;
-use kinogram_hal::{Fps, FrameBuf, FrameSource};
-use kinogram_sim::imagedir::ImageDirSource;
 
-const CLIPS: [&str; 5] = [
-    "jumping_jacks_a",
-    "taiji_hybrik",
-    "bicep_curl",
-    "jhmdb_catch_goalkeeping",
-    "davis_dance-twirl",
-];
+mod nnlab;
 
 fn px(a: &[f32], b: &[f32]) -> f64 {
     (0..33)
@@ -89,21 +80,7 @@ fn weights_rounded_with(base: &FloatNet, choose: &Choose) -> FloatNet {
             continue;
         }
         let w = net.consts[op.inputs[1]].as_mut().expect("weights");
-        let per = w.len() / oc;
-        for o in 0..oc {
-            let idx: Vec<usize> = if dw {
-                (0..per).map(|t| t * oc + o).collect()
-            } else {
-                (o * per..(o + 1) * per).collect()
-            };
-            let m = idx.iter().fold(0.0f32, |a, &j| a.max(w[j].abs()));
-            if m > 0.0 {
-                let s = m / qmax;
-                for j in idx {
-                    w[j] = (w[j] / s).round() * s;
-                }
-            }
-        }
+        nnlab::round_per_channel(w, oc, dw, qmax);
     }
     net
 }
@@ -111,31 +88,15 @@ fn weights_rounded_with(base: &FloatNet, choose: &Choose) -> FloatNet {
 /// Float-only sweep: the landmark shift of weight roundings.
 fn sweep(step: usize) -> anyhow::Result<()> {
     let mut net = FloatNet::new("pose_landmark_lite.tflite", LITE_TFLITE)?;
-    let real = kinogram_sim::shared_dir().join("data/real");
     let mut crops = Vec::new();
-    for clip in CLIPS {
-        let dir = real.join(clip).join("frames");
-        if !dir.is_dir() {
-            continue;
-        }
-        let mut src = ImageDirSource::open(&dir, Fps::new(30, 1).expect("fps"))?;
-        let fmt = src.format();
-        let (w, h) = (fmt.width as usize, fmt.height as usize);
-        let down = Downscaler::new(w, h, w, h);
-        let mut fb = FrameBuf::new(fmt);
-        let mut work = down.new_frame(true);
-        let crop = Crop::letterbox(w, h);
-        let mut i = 0;
-        while src.read_frame(&mut fb)?.is_some() {
-            i += 1;
-            if (i - 1) % step == 0 {
-                down.downscale_mut(&fb, &mut work);
-                let mut buf = vec![0u8; CROP * CROP * 3];
-                crop.sample_mut(work.rgb.as_ref().expect("rgb"), &mut buf);
-                let (raw, _) = net.run(&buf);
-                crops.push((clip, buf, raw));
-            }
-        }
+    for (clip, dir) in nnlab::clip_dirs() {
+        nnlab::each_frame(&dir, step, 0, usize::MAX, |_, work| {
+            let mut buf = vec![0u8; CROP * CROP * 3];
+            nnlab::letterboxed(work, &mut buf);
+            let (raw, _) = net.run(&buf);
+            crops.push((clip, buf, raw));
+            Ok(())
+        })?;
     }
     let score = |n: &FloatNet| -> f64 {
         let mut n = n.clone();
@@ -255,31 +216,12 @@ fn main() -> anyhow::Result<()> {
     let mut sat = vec![0usize; n_ops];
     let mut hyb = vec![0.0f64; n_ops];
     let mut hyb_n = vec![0usize; n_ops];
-    let real = kinogram_sim::shared_dir().join("data/real");
     let mut buf = vec![0u8; CROP * CROP * 3];
     let (mut all_i, mut all_w, mut all_n) = (0.0, 0.0, 0usize);
-    for clip in CLIPS {
-        let dir = real.join(clip).join("frames");
-        if !dir.is_dir() {
-            eprintln!("{clip}: no frames, skipped");
-            continue;
-        }
-        let mut src = ImageDirSource::open(&dir, Fps::new(30, 1).expect("fps"))?;
-        let fmt = src.format();
-        let (w, h) = (fmt.width as usize, fmt.height as usize);
-        let down = Downscaler::new(w, h, w, h);
-        let mut fb = FrameBuf::new(fmt);
-        let mut work = down.new_frame(true);
-        let crop = Crop::letterbox(w, h);
+    for (clip, dir) in nnlab::clip_dirs() {
         let (mut ci, mut cw, mut cn) = (0.0, 0.0, 0usize);
-        let mut i = 0;
-        while src.read_frame(&mut fb)?.is_some() {
-            i += 1;
-            if (i - 1) % step != 0 {
-                continue;
-            }
-            down.downscale_mut(&fb, &mut work);
-            crop.sample_mut(work.rgb.as_ref().expect("rgb"), &mut buf);
+        nnlab::each_frame(&dir, step, 0, usize::MAX, |_, work| {
+            nnlab::letterboxed(work, &mut buf);
             let (raw, _) = net.run(&buf);
             let fvals = net.values.clone();
             let (wraw, _) = wnet.run(&buf);
@@ -328,7 +270,8 @@ fn main() -> anyhow::Result<()> {
                     hyb_n[k] += 1;
                 }
             }
-        }
+            Ok(())
+        })?;
         println!(
             "{clip}: {cn} frames, int vs float {:.3} px, weights-only {:.3} px",
             ci / cn.max(1) as f64,

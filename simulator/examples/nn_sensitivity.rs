@@ -6,12 +6,11 @@
 //! `cargo run --release -p kinogram-sim --example nn_sensitivity`
 
 use kinogram::nnref::FloatNet;
-use kinogram::pipeline::image::Downscaler;
-use kinogram::pipeline::nn::crop::{Crop, CROP};
+use kinogram::pipeline::nn::crop::CROP;
 use kinogram::pipeline::nn::tflite::OpKind;
 use kinogram::pipeline::nn::LITE_TFLITE;
-use kinogram_hal::{Fps, FrameBuf, FrameSource};
-use kinogram_sim::imagedir::ImageDirSource;
+
+mod nnlab;
 
 /// Which layers to fake-quantise: (op index, kind, taps, output rows).
 type Pick = dyn Fn(usize, &OpKind, usize, usize) -> bool;
@@ -29,44 +28,20 @@ fn fake_quant(net: &mut FloatNet, pick: &Pick) {
         }
         let oc = net.hwc(op.output).2;
         let w = net.consts[op.inputs[1]].as_mut().expect("w");
-        let per = w.len() / oc;
-        for o in 0..oc {
-            let idx: Vec<usize> = if dw {
-                (0..per).map(|t| t * oc + o).collect()
-            } else {
-                (o * per..(o + 1) * per).collect()
-            };
-            let m = idx.iter().fold(0.0f32, |a, &j| a.max(w[j].abs()));
-            if m > 0.0 {
-                let s = m / 127.0;
-                for j in idx {
-                    w[j] = (w[j] / s).round() * s;
-                }
-            }
-        }
+        nnlab::round_per_channel(w, oc, dw, 127.0);
     }
 }
 
 fn main() -> anyhow::Result<()> {
     let base = FloatNet::new("lite", LITE_TFLITE)?;
     let dir = kinogram_sim::shared_dir().join("data/real/jumping_jacks_a/frames");
-    let mut src = ImageDirSource::open(&dir, Fps::new(30, 1).expect("fps"))?;
-    let fmt = src.format();
-    let (w, h) = (fmt.width as usize, fmt.height as usize);
-    let down = Downscaler::new(w, h, w, h);
-    let mut fb = FrameBuf::new(fmt);
-    let mut work = down.new_frame(true);
     let mut crops = Vec::new();
-    let mut i = 0;
-    while src.read_frame(&mut fb)?.is_some() && i < 80 {
-        if i % 10 == 5 {
-            down.downscale_mut(&fb, &mut work);
-            let mut buf = vec![0u8; CROP * CROP * 3];
-            Crop::letterbox(w, h).sample_mut(work.rgb.as_ref().expect("rgb"), &mut buf);
-            crops.push(buf);
-        }
-        i += 1;
-    }
+    nnlab::each_frame(&dir, 10, 5, 80, |_, work| {
+        let mut buf = vec![0u8; CROP * CROP * 3];
+        nnlab::letterboxed(work, &mut buf);
+        crops.push(buf);
+        Ok(())
+    })?;
     let mut b = base.clone();
     let refs: Vec<Vec<f32>> = crops.iter().map(|c| b.run(c).0).collect();
     let n_ops = base.ops.len();

@@ -18,17 +18,17 @@ use kinogram::nnref::quantise::{quantise, Calibration};
 use kinogram::nnref::{landmarks_of, FloatNet};
 use kinogram::pipeline::image::{Downscaler, WorkingFrame};
 use kinogram::pipeline::landmark::crop_from_landmarks;
-use kinogram::pipeline::nn::crop::{Crop, CROP};
+use kinogram::pipeline::nn::crop::CROP;
 use kinogram::pipeline::nn::engine::Engine;
 use kinogram::pipeline::nn::LITE_TFLITE;
-use kinogram_hal::{Fps, FrameBuf, FrameSource};
-use kinogram_sim::imagedir::ImageDirSource;
+use kinogram_hal::{FrameBuf, FrameSource};
+
+mod nnlab;
 use kinogram_sim::synth::{Exercise, SynthOptions, SyntheticScene, View};
 
 fn observe(net: &mut FloatNet, cal: &mut Calibration, f: &WorkingFrame, buf: &mut [u8]) {
     let Some(rgb) = f.rgb.as_ref() else { return };
-    let crop = Crop::letterbox(rgb.width(), rgb.height());
-    crop.sample_mut(rgb, buf);
+    let crop = nnlab::letterboxed(f, buf);
     let (raw, flag) = cal.observe(net, buf);
     if flag > 0.5 {
         let tight = crop_from_landmarks(&landmarks_of(&crop, &raw, flag));
@@ -55,36 +55,11 @@ fn main() -> anyhow::Result<()> {
         cal.max_abs = serde_json::from_str(&std::fs::read_to_string(c)?)?;
         cal.frames = 1;
     } else {
-        for clip in [
-            "jumping_jacks_a",
-            "taiji_hybrik",
-            "bicep_curl",
-            "jhmdb_catch_goalkeeping",
-            "davis_dance-twirl",
-        ] {
-            let dir = real.join(clip).join("frames");
-            if !dir.is_dir() {
-                eprintln!("{clip}: no frames, skipped");
-                continue;
-            }
-            let mut src = ImageDirSource::open(&dir, Fps::new(30, 1).expect("fps"))?;
-            let fmt = src.format();
-            let down = Downscaler::new(
-                fmt.width as usize,
-                fmt.height as usize,
-                fmt.width as usize,
-                fmt.height as usize,
-            );
-            let mut fb = FrameBuf::new(fmt);
-            let mut work = down.new_frame(true);
-            let mut i = 0;
-            while src.read_frame(&mut fb)?.is_some() {
-                if i % 10 == 0 {
-                    down.downscale_mut(&fb, &mut work);
-                    observe(&mut net, &mut cal, &work, &mut buf);
-                }
-                i += 1;
-            }
+        for (clip, dir) in nnlab::clip_dirs() {
+            nnlab::each_frame(&dir, 10, 0, usize::MAX, |_, work| {
+                observe(&mut net, &mut cal, work, &mut buf);
+                Ok(())
+            })?;
             eprintln!("{clip}: {} crops so far", cal.frames);
         }
         let synth = [
@@ -136,30 +111,20 @@ fn main() -> anyhow::Result<()> {
     // A quick held-out check: frames 5, 15, 25, ... of jumping_jacks_a.
     let dir = real.join("jumping_jacks_a/frames");
     if dir.is_dir() {
-        let mut src = ImageDirSource::open(&dir, Fps::new(30, 1).expect("fps"))?;
-        let fmt = src.format();
-        let (w, h) = (fmt.width as usize, fmt.height as usize);
-        let down = Downscaler::new(w, h, w, h);
-        let mut fb = FrameBuf::new(fmt);
-        let mut work = down.new_frame(true);
-        let (mut i, mut d, mut n) = (0, 0.0f64, 0);
-        while src.read_frame(&mut fb)?.is_some() && i < 80 {
-            if i % 10 == 5 {
-                down.downscale_mut(&fb, &mut work);
-                let crop = Crop::letterbox(w, h);
-                crop.sample_mut(work.rgb.as_ref().expect("rgb"), &mut buf);
-                let (raw, _) = net.run(&buf);
-                engine.run(&buf);
-                let q = engine.landmarks();
-                for k in 0..33 {
-                    let dx = f64::from(q[5 * k]) / 256.0 - f64::from(raw[5 * k]);
-                    let dy = f64::from(q[5 * k + 1]) / 256.0 - f64::from(raw[5 * k + 1]);
-                    d += (dx * dx + dy * dy).sqrt();
-                    n += 1;
-                }
+        let (mut d, mut n) = (0.0f64, 0u32);
+        nnlab::each_frame(&dir, 10, 5, 80, |_, work| {
+            nnlab::letterboxed(work, &mut buf);
+            let (raw, _) = net.run(&buf);
+            engine.run(&buf);
+            let q = engine.landmarks();
+            for k in 0..33 {
+                let dx = f64::from(q[5 * k]) / 256.0 - f64::from(raw[5 * k]);
+                let dy = f64::from(q[5 * k + 1]) / 256.0 - f64::from(raw[5 * k + 1]);
+                d += (dx * dx + dy * dy).sqrt();
+                n += 1;
             }
-            i += 1;
-        }
+            Ok(())
+        })?;
         eprintln!(
             "held-out check: int vs float {:.3} px mean over {} landmarks",
             d / f64::from(n.max(1)),

@@ -21,12 +21,15 @@
 //! Floats are allowed here (rendering is not part of the bit-exact
 //! pipeline; `report.json` carries only the integer card model).
 //!
-//! Measured (`cargo bench -p kinogram --bench render`, this 2-core machine
-//! shared with other jobs, medians of one run): one 800×600 card with two
-//! thumbnail ghosts, layout + raster 82 ms; the e-ink error diffusion of an
-//! 800×600 raster to 4 greys 51 ms. PNG encoding depends on the content:
-//! the bench's noise-textured ghosts take 0.78 s, while `kinogram-sim demo`
-//! writes its 19 flat cards (no ghosts yet) in 1.23 s in all, 65 ms each.
+//! Measured (`taskset -c 1 cargo bench -p kinogram --bench render`, one
+//! core of the shared 2-core machine, between two runs of
+//! `bench/flow_vs_opencv.sh 200 3`, whose OpenCV DIS-FAST took 5.6 ms and
+//! 1.9 ms on its pair, against 1.3–2.5 ms on a quiet machine): one 800×600
+//! card with two thumbnail ghosts, layout + raster **21.4 ms** (median);
+//! with PNG encoding 143 ms (the bench's noise-textured ghosts compress
+//! poorly); the e-ink error diffusion of an 800×600 raster to 4 greys
+//! **7.8 ms**.
+//!
 
 pub mod dither;
 pub mod layout;
