@@ -1220,7 +1220,10 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, sh, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, sw, g.pad_l, kw, in_shape.w);
-        let direct = in_place.map(|x| &x[(iy0 * in_shape.w + ix0) * c..][..c]);
+        // An output pixel over padding alone has no tap to read in place.
+        let direct = in_place
+            .filter(|_| ky1 > ky0 && kx1 > kx0)
+            .map(|x| &x[(iy0 * in_shape.w + ix0) * c..][..c]);
         if direct.is_none() {
             let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
             if partial {
