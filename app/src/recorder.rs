@@ -30,6 +30,7 @@ use crate::config::{BoardConfig, Orientation};
 use crate::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use crate::pipeline::budget::{self, BudgetError, Capacity};
 use crate::pipeline::flow::{FlowEstimator, FlowField, FlowParams};
+use crate::pipeline::follow::BesideWatch;
 use crate::pipeline::framing::{
     advise, combine, extent_of_box, extent_of_parts, Advice, FramingParams,
 };
@@ -70,8 +71,8 @@ pub struct Recorder {
     detect_stride: usize,
     front: bool,
     capacity: Capacity,
-    /// The detector found a person beside the followed one.
-    beside_seen: bool,
+    /// Whether the detector found a person beside the followed one.
+    beside: BesideWatch,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -176,7 +177,7 @@ impl Recorder {
             detect_stride: usize::try_from(board.landmark.stride.max(1)).unwrap_or(1),
             front: board.orientation == Orientation::Front,
             capacity,
-            beside_seen: false,
+            beside: BesideWatch::new(),
         })
     }
 
@@ -248,7 +249,7 @@ impl Recorder {
         self.thumbs.clear();
         self.streamlines.reset();
         self.foreground.reset_follow();
-        self.beside_seen = false;
+        self.beside = BesideWatch::new();
         if let Some(d) = self.detector.as_mut() {
             d.reset();
         }
@@ -308,18 +309,17 @@ impl Recorder {
             } else {
                 carry_by_flow(&mut self.parts, &self.field);
             }
-            // Half a second, 1.5 s and 2.5 s in: anyone beside the patient?
+            // Anyone beside the patient ([`BesideWatch`])?
             let fps_milli = usize::try_from(self.input.fps.millis()).unwrap_or(25_000);
-            let second = (fps_milli / 1000).max(1);
-            let look = index < BESIDE_LOOKS * second && index % second == second / 2;
-            if look && !self.beside_seen {
+            let suspected = self.foreground.second_person_seen();
+            if self.beside.due(index, fps_milli / 1000, suspected) {
                 if let Some(b) = self.fg_frame.bbox {
                     let input = DetectorInput {
                         frame: &self.current,
                         foreground: &self.fg_frame,
                         index,
                     };
-                    self.beside_seen = d.person_beside(&input, b);
+                    self.beside.answer(d.person_beside(&input, b));
                 }
             }
         }
@@ -338,7 +338,8 @@ impl Recorder {
     /// Whether a second person was seen beside the followed one in this
     /// recording ([`crate::pipeline::follow`]); the cards say so.
     pub fn second_person_seen(&self) -> bool {
-        self.beside_seen || self.foreground.second_person_seen()
+        self.beside
+            .second_person(self.foreground.second_person_seen())
     }
 
     /// The framing rule's settings for this board.
@@ -378,10 +379,6 @@ impl Recorder {
         self.framing()
     }
 }
-
-/// Seconds at the start of a recording in which the detector looks, once
-/// a second, for a person beside the followed one.
-pub const BESIDE_LOOKS: usize = 3;
 
 /// Heap bytes of the thumbnail ring (ghost poses): about 65 thumbnails
 /// of 80×60 RGB.

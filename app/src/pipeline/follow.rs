@@ -37,6 +37,16 @@
 //!   target's columns), moved in at least [`FollowParams::second_frames`]
 //!   frames (`second_min_moving` pixels or more each).
 //!
+//! A board with the landmark network has a better witness than frame
+//! differences: [`BesideWatch`] asks the network, at 0.5, 1.5 and 2.5 s,
+//! and at up to [`BESIDE_LOOKS`] more whole-second marks once the rule
+//! above suspects someone, whether a whole body stands beside the followed
+//! person. Once the network has answered, only its confirmation counts:
+//! frame differences also come from a hand-held camera's shake, and in the
+//! shaken JHMDB clip a patch of the goal passed the rule above, while on
+//! the `synth --people 2` clips it is the network that finds the
+//! therapist. A detector that cannot tell leaves the rule above to decide.
+//!
 //! Choices where the issue is vague: "the first seconds" is 3 s (the
 //! foreground's own boot phase); motion is frame differences rather than
 //! flow, because the foreground runs before the flow in the recorder and
@@ -51,6 +61,69 @@ use super::background::Component;
 
 /// People tracked at once.
 pub const SLOTS: usize = 6;
+
+/// Looks for a person beside the followed one at the start of a
+/// recording (one a second), and again at most this many once the
+/// follower suspects a second person.
+pub const BESIDE_LOOKS: usize = 3;
+
+/// When the detector is asked whether a person stands beside the followed
+/// one, and whether the cards say a second person was seen (see the
+/// module doc). Time is the recorded frame index; nothing here reads a
+/// clock.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BesideWatch {
+    /// The detector found a person beside the followed one.
+    seen: bool,
+    /// The detector answered at least once (it can tell).
+    answered: bool,
+    /// Looks made after the first [`BESIDE_LOOKS`] seconds.
+    extra: usize,
+}
+
+impl BesideWatch {
+    /// Nothing seen, nothing asked.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether to ask the detector in frame `index` of a recording at
+    /// `per_second` frames a second (half a second past each whole
+    /// second), while the follower does (`suspected`) or does not suspect
+    /// a second person. Counts the look.
+    pub fn due(&mut self, index: usize, per_second: usize, suspected: bool) -> bool {
+        let per_second = per_second.max(1);
+        if self.seen || index % per_second != per_second / 2 {
+            return false;
+        }
+        if index < BESIDE_LOOKS * per_second {
+            return true;
+        }
+        if suspected && self.extra < BESIDE_LOOKS {
+            self.extra += 1;
+            return true;
+        }
+        false
+    }
+
+    /// Takes the detector's answer to a look (`None`: it cannot tell).
+    pub fn answer(&mut self, found: Option<bool>) {
+        if let Some(found) = found {
+            self.answered = true;
+            self.seen |= found;
+        }
+    }
+
+    /// Whether a second person was seen, given the follower's motion rule:
+    /// the detector's word when it gave one, else the rule's.
+    pub fn second_person(&self, follower: bool) -> bool {
+        if self.answered {
+            self.seen
+        } else {
+            follower
+        }
+    }
+}
 
 /// Tuning of the [`Follower`]; frames are recorded frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -329,6 +402,32 @@ mod tests {
             comp(10, 20, 60, 200, 1),
             comp(150 + t % 3, 40, 190 + t % 3, 190, moving_small),
         ]
+    }
+
+    #[test]
+    fn the_detector_is_asked_at_the_start_and_again_when_the_follower_suspects() {
+        let mut w = BesideWatch::new();
+        let looks: Vec<usize> = (0..250).filter(|&t| w.due(t, 25, false)).collect();
+        assert_eq!(looks, [12, 37, 62]);
+        let mut w = BesideWatch::new();
+        let looks: Vec<usize> = (0..250).filter(|&t| w.due(t, 25, t >= 100)).collect();
+        assert_eq!(looks, [12, 37, 62, 112, 137, 162]);
+        // Once seen, no more looks.
+        let mut w = BesideWatch::new();
+        w.answer(Some(true));
+        assert!(!(0..250).any(|t| w.due(t, 25, true)));
+    }
+
+    #[test]
+    fn the_detectors_word_overrides_the_motion_rule_when_it_can_tell() {
+        let mut w = BesideWatch::new();
+        assert!(w.second_person(true), "no answer yet: the rule decides");
+        w.answer(None);
+        assert!(w.second_person(true) && !w.second_person(false));
+        w.answer(Some(false));
+        assert!(!w.second_person(true), "the network saw nobody beside");
+        w.answer(Some(true));
+        assert!(w.second_person(false));
     }
 
     #[test]

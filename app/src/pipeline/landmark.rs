@@ -344,11 +344,10 @@ impl PartDetector for LandmarkDetector {
     /// A second person is a pose there with its hip centre outside
     /// `followed` and a whole body: shoulders and hips, and a knee and an
     /// ankle, each visible at ½ or more (the network also "finds" a torso
-    /// in a poster, but not its legs).
-    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
-        let Some(rgb) = input.frame.rgb.as_ref() else {
-            return false;
-        };
+    /// in a poster, but not its legs). Without colour the network cannot
+    /// look (`None`); with no room beside `followed`, nobody is there.
+    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> Option<bool> {
+        let rgb = input.frame.rgb.as_ref()?;
         let (w, h) = (input.foreground.width, input.foreground.height);
         let q = |v: usize| i32::try_from(v).unwrap_or(i32::MAX / 64) * COORD_ONE;
         let (wq, hq) = (q(w), q(h));
@@ -383,9 +382,9 @@ impl PartDetector for LandmarkDetector {
                 && !(bx0..=bx1).contains(&l.pts[33].x)
                 && whole_body(&l)
             {
-                return true;
+                return Some(true);
             }
         }
-        false
+        Some(false)
     }
 }

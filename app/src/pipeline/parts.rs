@@ -357,9 +357,10 @@ pub trait PartDetector {
     /// Whether a person other than the followed one is in `input`'s frame,
     /// outside the box `followed` (working pixels): asked a few times per
     /// recording, so the cards can say a second person was seen
-    /// ([`super::follow`]). Detectors that cannot tell answer `false`.
-    fn person_beside(&mut self, _input: &DetectorInput<'_>, _followed: BBox) -> bool {
-        false
+    /// ([`super::follow`]). Detectors that cannot tell answer `None`, and
+    /// the follower's motion rule decides alone.
+    fn person_beside(&mut self, _input: &DetectorInput<'_>, _followed: BBox) -> Option<bool> {
+        None
     }
 }
 
@@ -380,7 +381,7 @@ impl<T: PartDetector + ?Sized> PartDetector for &mut T {
         T::reset(self);
     }
 
-    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
+    fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> Option<bool> {
         T::person_beside(self, input, followed)
     }
 }

@@ -327,9 +327,8 @@ impl DetectorStage {
 
     /// [`PartDetector::person_beside`] of the detector, on the calling
     /// thread (after a running frame).
-    pub fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> bool {
-        self.with(|d| d.person_beside(input, followed))
-            .unwrap_or(false)
+    pub fn person_beside(&mut self, input: &DetectorInput<'_>, followed: BBox) -> Option<bool> {
+        self.with(|d| d.person_beside(input, followed)).flatten()
     }
 
     /// [`PartDetector::reset`] of the detector.
