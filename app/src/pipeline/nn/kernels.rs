@@ -154,6 +154,8 @@
 //! rest on one baseline x86-64 core under this load.
 
 use thiserror::Error;
+use wide::bytemuck::cast;
+use wide::{i16x8, i32x4};
 
 /// Largest conv patch (`kh · kw · in_channels`, rounded up to 16) that
 /// [`ConvFilter`] accepts; it bounds the `i32` lane accumulators (see the
@@ -981,6 +983,13 @@ pub struct ConvFilter {
     in_ch: usize,
     row: usize,
     weights: Vec<i16>,
+    /// The same weights for [`conv_block`]: per block of [`OUT_BLOCK`]
+    /// output channels, per pair of patch entries `(2p, 2p + 1)`, two
+    /// vectors `[w[o][2p], w[o][2p + 1]]` for `o = 8b..8b + 4` and
+    /// `8b + 4..8b + 8` (zero beyond the patch and the channels).
+    pairs: Vec<[[i16; 8]; 2]>,
+    /// Pairs per block: `ceil(kh · kw · in_ch / 2)`.
+    n_pairs: usize,
     /// `max_o Σ |w[o]|`: bounds the dot products.
     max_abs_sum: i64,
 }
@@ -1051,6 +1060,19 @@ impl ConvFilter {
             }
             max_abs_sum = max_abs_sum.max(lanes.iter().sum());
         }
+        let n_pairs = patch.div_ceil(2);
+        let mut pairs = vec![[[0i16; 8]; 2]; out_ch.div_ceil(OUT_BLOCK) * n_pairs];
+        for (b, block) in pairs.chunks_exact_mut(n_pairs).enumerate() {
+            for (p, v) in block.iter_mut().enumerate() {
+                for (o, w) in (b * OUT_BLOCK..out_ch.min((b + 1) * OUT_BLOCK)).zip(0..) {
+                    for t in 0..2 {
+                        if 2 * p + t < patch {
+                            v[w / 4][2 * (w % 4) + t] = weights[o * row + 2 * p + t];
+                        }
+                    }
+                }
+            }
+        }
         Ok(Self {
             out_ch,
             kh,
@@ -1058,6 +1080,8 @@ impl ConvFilter {
             in_ch,
             row,
             weights,
+            pairs,
+            n_pairs,
             max_abs_sum,
         })
     }
@@ -1077,10 +1101,46 @@ impl ConvFilter {
         (self.kh, self.kw)
     }
 
-    /// Bytes held by the packed weights.
+    /// Bytes held by the packed weights (both layouts).
     pub fn packed_bytes(&self) -> usize {
-        self.weights.len() * 2
+        self.weights.len() * 2 + self.pairs.len() * 32
     }
+}
+
+/// Output channels per block of [`conv_block`]: two `i32x4` accumulators.
+const OUT_BLOCK: usize = 8;
+
+/// Output pixels per pass of [`conv_block`] over a weight block: 4 pixels
+/// × 2 accumulators + 2 weight vectors + 1 broadcast fill 11 of the 16
+/// SSE2 / 32 NEON vector registers.
+const PIX_BLOCK: usize = 4;
+
+/// Accumulators of one [`conv_block`] call: per pixel, 8 output channels.
+type BlockAcc = [[i32; OUT_BLOCK]; PIX_BLOCK];
+
+/// Dot products of [`PIX_BLOCK`] patches with one block of [`OUT_BLOCK`]
+/// filter rows: `xs[p][j]` holds entries `2p, 2p + 1` of pixel `j`'s patch
+/// as two `i16`s in one `i32`; it is broadcast to all four lanes and
+/// multiplied with `w[p]` by `i16x8::dot` (`pmaddwd` on SSE2, `smull` +
+/// `addp` on NEON, a scalar loop elsewhere: the same bits), which adds
+/// the two products of a pair into the lane of its output channel.
+///
+/// Exact in wrapping `i32` when every dot product and every partial sum
+/// is at most `2^31` in magnitude — the caller's `narrow` bound
+/// (`max|q − zp| · max_o Σ|w[o]| ≤ 2^30`) covers both, since each partial
+/// sum is a sum over a subset of one output's terms.
+#[inline(always)]
+fn conv_block(xs: &[[i32; PIX_BLOCK]], w: &[[[i16; 8]; 2]]) -> BlockAcc {
+    let mut acc = [[i32x4::ZERO; 2]; PIX_BLOCK];
+    for (x, w) in xs.iter().zip(w) {
+        let (w0, w1) = (i16x8::new(w[0]), i16x8::new(w[1]));
+        for (a, &xj) in acc.iter_mut().zip(x) {
+            let xv: i16x8 = cast(i32x4::splat(xj));
+            a[0] += xv.dot(w0);
+            a[1] += xv.dot(w1);
+        }
+    }
+    acc.map(cast::<[i32x4; 2], [i32; OUT_BLOCK]>)
 }
 
 /// Parameters of [`conv2d`] and [`depthwise_conv2d`].
@@ -1117,13 +1177,6 @@ fn dot_wide(a: &[i16], b: &[i16]) -> i64 {
     dot_lanes(a, b).iter().map(|&v| i64::from(v)).sum()
 }
 
-/// The dot product of a patch with one filter row in `i32`, for when it is
-/// known to be at most 2^30 in magnitude (always for `i8` activations:
-/// `MAX_PATCH · 255 · 128 < 2^28`; for `i16` when `2^15 · Σ|w| ≤ 2^30`).
-#[inline(always)]
-fn dot_narrow(a: &[i16], b: &[i16]) -> i32 {
-    dot_lanes(a, b).iter().fold(0i32, |s, &v| s.wrapping_add(v))
-}
 
 /// Output shape of [`conv2d`] for `input`.
 pub fn conv2d_output_shape(
@@ -1202,59 +1255,107 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
     };
     let narrow = amax.saturating_mul(filter.max_abs_sum) <= 1 << 30;
     let full_window = g.pad_t == 0 && g.pad_l == 0 && p.window.padding == Padding::Valid;
-    // Narrow dot products (|acc| ≤ 2^30) are requantised in the lane form.
-    let mut lanes = LaneRequant::new();
-    let use_lanes = narrow && lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
-    let mut acc_buf = [0i32; MAX_LANE_CHANNELS];
-    // A 1×1 window over unpadded `i16` pixels whose channel count is a
-    // multiple of the lanes is its own patch: no copy.
-    let in_place =
-        if filter.kh == 1 && kw == 1 && g.pad_t == 0 && g.pad_l == 0 && row == c && zp_in == 0 {
-            I::as_i16(input)
-        } else {
-            None
-        };
-
-    let out_px = output.chunks_exact_mut(filter.out_ch);
-    for (idx, dst) in out_px.enumerate() {
+    // A 1×1 window over unpadded `i16` pixels is its own patch: no copy.
+    let in_place = if filter.kh == 1 && kw == 1 && g.pad_t == 0 && g.pad_l == 0 && zp_in == 0 {
+        I::as_i16(input)
+    } else {
+        None
+    };
+    // The patch of output pixel `idx`: the input pixel itself, or `patch`
+    // filled from the window (zero at padded taps).
+    let gather = |idx: usize, patch: &mut [i16], direct_ok: bool| -> Option<usize> {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, sh, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, sw, g.pad_l, kw, in_shape.w);
-        let direct = in_place.map(|x| &x[(iy0 * in_shape.w + ix0) * c..][..c]);
-        if direct.is_none() {
-            let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
-            if partial {
-                patch[..pixel_taps * c].fill(0);
+        // (A 1×1 tap beyond an explicit bottom/right pad is all padding.)
+        if direct_ok && ky1 > ky0 && kx1 > kx0 {
+            return Some((iy0 * in_shape.w + ix0) * c);
+        }
+        let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
+        if partial {
+            patch[..pixel_taps * c].fill(0);
+        }
+        let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
+        for (ky, iy) in rows.zip(iy0..) {
+            let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
+            let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
+            for (d, &s) in dst_row.iter_mut().zip(src_row) {
+                *d = centre(s, zp_in);
             }
-            let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
-            for (ky, iy) in rows.zip(iy0..) {
-                let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
-                let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
-                for (d, &s) in dst_row.iter_mut().zip(src_row) {
-                    *d = centre(s, zp_in);
+        }
+        None
+    };
+
+    if !narrow {
+        for (idx, dst) in output.chunks_exact_mut(filter.out_ch).enumerate() {
+            // dot_wide reads whole 16-lane chunks: in place only when the
+            // pixel is a whole number of them.
+            let direct = gather(idx, patch, in_place.is_some() && row == c);
+            let patch: &[i16] = match (direct, in_place) {
+                (Some(at), Some(x)) => &x[at..][..c],
+                _ => patch,
+            };
+            for (((o, wrow), &b), &rq) in dst
+                .iter_mut()
+                .zip(filter.weights.chunks_exact(row))
+                .zip(bias)
+                .zip(requant)
+            {
+                *o = finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi);
+            }
+        }
+        return Ok(());
+    }
+
+    // Narrow dot products (|acc| ≤ 2^30): blocks of PIX_BLOCK pixels ×
+    // OUT_BLOCK channels in `conv_block`, requantised in the lane form.
+    let mut lanes = LaneRequant::new();
+    let use_lanes = lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
+    let np = filter.n_pairs;
+    let mut xs_buf = [[0i32; PIX_BLOCK]; MAX_PATCH / 2];
+    let xs = &mut xs_buf[..np];
+    let n_px = out_shape.h * out_shape.w;
+    let oc = filter.out_ch;
+    for idx0 in (0..n_px).step_by(PIX_BLOCK) {
+        let n = PIX_BLOCK.min(n_px - idx0);
+        for j in 0..PIX_BLOCK {
+            if j >= n {
+                for x in xs.iter_mut() {
+                    x[j] = 0;
+                }
+                continue;
+            }
+            let direct = gather(idx0 + j, patch, in_place.is_some());
+            let src: &[i16] = match (direct, in_place) {
+                (Some(at), Some(x)) => &x[at..][..c],
+                _ => patch,
+            };
+            let (src_pairs, odd) = src.as_chunks::<2>();
+            for (x, &pair) in xs.iter_mut().zip(src_pairs) {
+                x[j] = cast::<[i16; 2], i32>(pair);
+            }
+            // An odd-length pixel read in place: its last entry pairs with 0.
+            if let (Some(&last), Some(x)) = (odd.first(), xs.get_mut(src_pairs.len())) {
+                x[j] = cast::<[i16; 2], i32>([last, 0]);
+            }
+        }
+        let dst = &mut output[idx0 * oc..(idx0 + n) * oc];
+        for (b, wblock) in filter.pairs.chunks_exact(np).enumerate() {
+            let acc = conv_block(xs, wblock);
+            let c0 = b * OUT_BLOCK;
+            let width = OUT_BLOCK.min(oc - c0);
+            for (acc, d) in acc.iter().zip(dst.chunks_exact_mut(oc)) {
+                let (acc, d) = (&acc[..width], &mut d[c0..c0 + width]);
+                if use_lanes {
+                    lanes.apply(c0, acc, d);
+                } else {
+                    for (((o, &a), &b), &rq) in
+                        d.iter_mut().zip(acc).zip(&bias[c0..]).zip(&requant[c0..])
+                    {
+                        *o = finish_biased(a, b, rq, zp_out, lo, hi);
+                    }
                 }
             }
-        }
-        let patch = direct.unwrap_or(&*patch);
-        if use_lanes {
-            let acc = &mut acc_buf[..filter.out_ch];
-            for (a, wrow) in acc.iter_mut().zip(filter.weights.chunks_exact(row)) {
-                *a = dot_narrow(patch, wrow);
-            }
-            lanes.apply(0, acc, dst);
-            continue;
-        }
-        for (((o, wrow), &b), &rq) in dst
-            .iter_mut()
-            .zip(filter.weights.chunks_exact(row))
-            .zip(bias)
-            .zip(requant)
-        {
-            *o = if narrow {
-                finish_biased(dot_narrow(patch, wrow), b, rq, zp_out, lo, hi)
-            } else {
-                finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi)
-            };
         }
     }
     Ok(())
