@@ -97,7 +97,9 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut frame = Plane::new(320, 240, 3);
-    frame.data_mut().copy_from_slice(&rgb[..320 * 240 * 3]);
+    for (d, &v) in frame.data_mut().iter_mut().zip(rgb.iter().cycle()) {
+        *d = v;
+    }
     let crop = Crop::letterbox(320, 240);
     let mut out = vec![0u8; CROP * CROP * 3];
     c.bench_function("landmark_crop_256", |b| {

@@ -2778,10 +2778,22 @@ mod tests {
     /// `WEIGHT_MAX`), whose lane sums stay within [`MAX_LANE_ABS_SUM`] for
     /// these sizes (at most 32 weights a lane).
     fn conv_case_w(wide: bool, depthwise: bool, w16: bool) -> impl Strategy<Value = ConvCase> {
+        conv_case_in(wide, depthwise, w16, 1..9, (1usize..21).boxed())
+    }
+
+    /// [`conv_case_w`] with a width range and input-channel strategy (the
+    /// block paths need 4 interior pixels a row and channels in eights).
+    fn conv_case_in(
+        wide: bool,
+        depthwise: bool,
+        w16: bool,
+        width: std::ops::Range<usize>,
+        cin: BoxedStrategy<usize>,
+    ) -> impl Strategy<Value = ConvCase> {
         (
             1usize..9,
-            1usize..9,
-            1usize..21,
+            width,
+            cin,
             1usize..21,
             prop_oneof![Just(1usize), Just(3), Just(5)],
             1usize..3,
@@ -3163,6 +3175,8 @@ mod tests {
             small in conv_case_w(true, false, true),
             small_dw in conv_case_w(true, true, true),
             shift in 3u32..13,
+            block_dw in conv_case_in(true, true, true, 4..14, (1usize..4).prop_map(|k| 8 * k).boxed()),
+            block_dw8 in conv_case_in(false, true, false, 4..14, (1usize..4).prop_map(|k| 8 * k).boxed()),
         ) {
             // i16 activations of at most 2^(15 − shift): the larger shifts
             // take the narrow (i32) paths, the smaller ones the i64 ones.
@@ -3171,6 +3185,10 @@ mod tests {
                 ..c.clone()
             };
             let (small, small_dw) = (quiet(&small), quiet(&small_dw));
+            // Depthwise rows with 4-pixel interior blocks and 8k channels.
+            let block_dw = quiet(&block_dw);
+            prop_assert_eq!(run_conv::<i16, i16>(&block_dw, true, false).1, exact_conv::<i16>(&block_dw, true, false));
+            prop_assert_eq!(run_conv::<i8, i8>(&block_dw8, true, false).1, exact_conv::<i8>(&block_dw8, true, false));
             prop_assert_eq!(run_conv::<i16, i16>(&small, false, false).1, exact_conv::<i16>(&small, false, false));
             prop_assert_eq!(run_conv::<i16, i16>(&small_dw, true, false).1, exact_conv::<i16>(&small_dw, true, false));
             prop_assert_eq!(run_conv::<i16, i16>(&case, false, false).1, exact_conv::<i16>(&case, false, false));
