@@ -155,7 +155,7 @@
 
 use thiserror::Error;
 use wide::bytemuck::cast;
-use wide::{i16x8, i32x4, i32x8, u32x4, u64x4};
+use wide::{i16x8, i32x4};
 
 /// Largest conv patch (`kh · kw · in_channels`, rounded up to 16) that
 /// [`ConvFilter`] accepts; it bounds the `i32` lane accumulators (see the
@@ -295,9 +295,6 @@ pub trait QuantValue: Copy + Default + Ord + sealed::Sealed + 'static {
     /// The slice itself when `Self` is `i16` (a conv patch can then be read
     /// in place), else `None`.
     fn as_i16(s: &[Self]) -> Option<&[i16]>;
-    /// `q − zp` of eight values as an `i16x8` (exact by [`QuantValue`]'s
-    /// rule), zero when `s` is not eight long.
-    fn centred8(s: &[Self], zp: i16) -> i16x8;
 }
 
 impl QuantValue for i8 {
@@ -328,12 +325,6 @@ impl QuantValue for i8 {
     fn as_i16(_: &[Self]) -> Option<&[i16]> {
         None
     }
-    #[inline(always)]
-    fn centred8(s: &[Self], zp: i16) -> i16x8 {
-        <&[i8; 8]>::try_from(s).map_or(i16x8::ZERO, |a| {
-            i16x8::new(a.map(i16::from)) - i16x8::splat(zp)
-        })
-    }
 }
 
 impl QuantValue for i16 {
@@ -362,10 +353,6 @@ impl QuantValue for i16 {
     #[inline(always)]
     fn as_i16(s: &[Self]) -> Option<&[i16]> {
         Some(s)
-    }
-    #[inline(always)]
-    fn centred8(s: &[Self], zp: i16) -> i16x8 {
-        <&[i16; 8]>::try_from(s).map_or(i16x8::ZERO, |a| i16x8::new(*a) - i16x8::splat(zp))
     }
 }
 
@@ -811,57 +798,6 @@ impl LaneRequant {
         }
     }
 
-    /// Requantises the [`BlockAcc`] of channels `c0..c0 + 8` into the first
-    /// `n` pixels of `dst` (pixel `j`'s channel `c0` at `j · stride + c0`).
-    /// The block is transposed so that each vector holds one channel's four
-    /// pixels: its multiplier, constant and shift are then one value for the
-    /// whole vector (`pmuludq`, `paddq` and a single-count `psrlq` on SSE2;
-    /// `umull`, `add`, `ushl` on NEON), instead of one shift per lane as in
-    /// [`Self::apply`]. The arithmetic is [`Self::lane`]'s, lane for lane.
-    #[inline(always)]
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    fn apply_block<O: QuantValue>(
-        &self,
-        c0: usize,
-        acc: &BlockAcc,
-        n: usize,
-        dst: &mut [O],
-        stride: usize,
-    ) {
-        let (Some(m), Some(s), Some(c), Some(k)) = (
-            self.m.get(c0..c0 + OUT_BLOCK),
-            self.s.get(c0..c0 + OUT_BLOCK),
-            self.c.get(c0..c0 + OUT_BLOCK),
-            self.k.get(c0..c0 + OUT_BLOCK),
-        ) else {
-            return;
-        };
-        // a[2j] = pixel j, channels 0..4; a[2j + 1] = channels 4..8.
-        let a: [u32x4; 2 * PIX_BLOCK] = cast(*acc);
-        let lo = u32x4::transpose([a[0], a[2], a[4], a[6]]);
-        let hi = u32x4::transpose([a[1], a[3], a[5], a[7]]);
-        let flip = u32x4::splat(0x8000_0000);
-        let mut r = [u32x4::ZERO; OUT_BLOCK];
-        for (o, r) in r.iter_mut().enumerate() {
-            let v = if o < 4 { lo[o] } else { hi[o - 4] };
-            let p = (v ^ flip).widening_mul(u32x4::splat(m[o])) + u64x4::splat(c[o]);
-            let q: [u32; 8] = cast(p >> (s[o] as u32));
-            *r = u32x4::new([q[0], q[2], q[4], q[6]]) + u32x4::splat(k[o] as u32);
-        }
-        let lo = u32x4::transpose([r[0], r[1], r[2], r[3]]);
-        let hi = u32x4::transpose([r[4], r[5], r[6], r[7]]);
-        let (lo16, hi16) = (i16x8::splat(self.lo), i16x8::splat(self.hi));
-        for ((lo, hi), d) in lo.iter().zip(&hi).zip(dst.chunks_mut(stride)).take(n) {
-            let v: i32x8 = cast([*lo, *hi]);
-            let v = i16x8::from_i32x8_saturate(v).max(lo16).min(hi16).to_array();
-            if let Some(d) = d.get_mut(c0..c0 + OUT_BLOCK) {
-                for (d, &x) in d.iter_mut().zip(&v) {
-                    *d = O::narrow(i32::from(x));
-                }
-            }
-        }
-    }
-
     /// One lane: see the type's doc.
     #[inline(always)]
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -1241,7 +1177,6 @@ fn dot_wide(a: &[i16], b: &[i16]) -> i64 {
     dot_lanes(a, b).iter().map(|&v| i64::from(v)).sum()
 }
 
-
 /// Output shape of [`conv2d`] for `input`.
 pub fn conv2d_output_shape(
     p: &ConvParams,
@@ -1408,10 +1343,6 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
             let acc = conv_block(xs, wblock);
             let c0 = b * OUT_BLOCK;
             let width = OUT_BLOCK.min(oc - c0);
-            if use_lanes && width == OUT_BLOCK {
-                lanes.apply_block(c0, &acc, n, dst, oc);
-                continue;
-            }
             for (acc, d) in acc.iter().zip(dst.chunks_exact_mut(oc)) {
                 let (acc, d) = (&acc[..width], &mut d[c0..c0 + width]);
                 if use_lanes {
@@ -1565,61 +1496,6 @@ fn depthwise_block<I: QuantValue, O: QuantValue, const N: usize, const G: usize>
     }
 }
 
-/// `[a0, b0, a1, b1, a2, b2, a3, b3]` and `[a4, b4, …, a7, b7]`
-/// (`punpcklwd` / `punpckhwd`, `zip1` / `zip2`).
-#[inline(always)]
-fn zip16(a: i16x8, b: i16x8) -> (i16x8, i16x8) {
-    let (a, b) = (a.to_array(), b.to_array());
-    (
-        i16x8::new([a[0], b[0], a[1], b[1], a[2], b[2], a[3], b[3]]),
-        i16x8::new([a[4], b[4], a[5], b[5], a[6], b[6], a[7], b[7]]),
-    )
-}
-
-/// Depthwise accumulators of channels `c0..c0 + 8` of [`PIX_BLOCK`]
-/// output pixels of one row whose windows lie inside the input: pixel
-/// `j`'s tap `t` reads `input[taps[t].0 + j · step + c0..]`. Two taps are
-/// interleaved per channel and summed by one `i16x8::dot` (`pmaddwd`,
-/// `smull` + `addp`); exact because each channel's terms, and so every
-/// partial sum, are bounded by `max|q − zp| · Σ|w| < 2^31` (packing
-/// checked `Σ|w|` against [`MAX_LANE_ABS_SUM`]).
-#[inline(always)]
-fn depthwise_block4<I: QuantValue>(
-    input: &[I],
-    weights: &[i16],
-    c0: usize,
-    taps: &[(usize, usize)],
-    step: usize,
-    zp: i16,
-) -> BlockAcc {
-    let load_w = |wo: usize| {
-        weights
-            .get(wo + c0..wo + c0 + 8)
-            .and_then(|w| <&[i16; 8]>::try_from(w).ok())
-            .map_or(i16x8::ZERO, |w| i16x8::new(*w))
-    };
-    let load_x = |io: usize| I::centred8(input.get(io + c0..io + c0 + 8).unwrap_or(&[]), zp);
-    let mut acc = [[i32x4::ZERO; 2]; PIX_BLOCK];
-    let (pairs, rest) = taps.as_chunks::<2>();
-    for &[(io0, wo0), (io1, wo1)] in pairs {
-        let (wl, wh) = zip16(load_w(wo0), load_w(wo1));
-        for (j, a) in acc.iter_mut().enumerate() {
-            let (xl, xh) = zip16(load_x(io0 + j * step), load_x(io1 + j * step));
-            a[0] += xl.dot(wl);
-            a[1] += xh.dot(wh);
-        }
-    }
-    if let Some(&(io, wo)) = rest.first() {
-        let (wl, wh) = zip16(load_w(wo), i16x8::ZERO);
-        for (j, a) in acc.iter_mut().enumerate() {
-            let (xl, xh) = zip16(load_x(io + j * step), i16x8::ZERO);
-            a[0] += xl.dot(wl);
-            a[1] += xh.dot(wh);
-        }
-    }
-    acc.map(cast::<[i32x4; 2], [i32; OUT_BLOCK]>)
-}
-
 /// DEPTHWISE_CONV_2D with depth multiplier 1: `output[y][x][c] =
 /// clamp(rq[c](Σ_taps (in[..][c] − zp) · w[ky][kx][c] + bias[c]) + out_zp)`,
 /// padded with the real value 0. `bias` and `requant` have one entry per
@@ -1677,13 +1553,7 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
             qmax.saturating_mul(filter.abs_sums.get(o).copied().unwrap_or(i64::MAX))
         })
         .then_some(&lane_rq);
-    let n_px = out_shape.h * out_shape.w;
-    let full_x = |ox: usize| {
-        let (kx0, kx1, _) = tap_range(ox, p.window.stride_w, g.pad_l, filter.kw, in_shape.w);
-        kx0 == 0 && kx1 == filter.kw
-    };
-    let mut idx = 0;
-    while idx < n_px {
+    for (idx, dst) in output.chunks_exact_mut(c).enumerate() {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, p.window.stride_h, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, p.window.stride_w, g.pad_l, filter.kw, in_shape.w);
@@ -1699,28 +1569,6 @@ pub fn depthwise_conv2d<I: QuantValue, O: QuantValue>(
             }
         }
         let taps = &offsets[..n];
-        // PIX_BLOCK pixels of this row whose windows are all inside.
-        if let Some(lanes) = lanes.filter(|_| {
-            c % OUT_BLOCK == 0
-                && ky0 == 0
-                && ky1 == filter.kh
-                && ox + PIX_BLOCK <= out_shape.w
-                && full_x(ox)
-                && full_x(ox + PIX_BLOCK - 1)
-        }) {
-            #[allow(clippy::cast_possible_truncation)] // fits: check_zero_point
-            let zp = zp_in as i16;
-            let step = p.window.stride_w * c;
-            let dst = &mut output[idx * c..(idx + PIX_BLOCK) * c];
-            for c0 in (0..c).step_by(OUT_BLOCK) {
-                let acc = depthwise_block4(input, &filter.weights, c0, taps, step, zp);
-                lanes.apply_block(c0, &acc, PIX_BLOCK, dst, c);
-            }
-            idx += PIX_BLOCK;
-            continue;
-        }
-        let dst = &mut output[idx * c..(idx + 1) * c];
-        idx += 1;
         let mut c0 = 0;
         while c0 + 8 <= c {
             depthwise_block::<I, O, 8, 1>(
@@ -2781,8 +2629,7 @@ mod tests {
         conv_case_in(wide, depthwise, w16, 1..9, (1usize..21).boxed())
     }
 
-    /// [`conv_case_w`] with a width range and input-channel strategy (the
-    /// block paths need 4 interior pixels a row and channels in eights).
+    /// [`conv_case_w`] with a width range and input-channel strategy.
     fn conv_case_in(
         wide: bool,
         depthwise: bool,
@@ -3185,7 +3032,8 @@ mod tests {
                 ..c.clone()
             };
             let (small, small_dw) = (quiet(&small), quiet(&small_dw));
-            // Depthwise rows with 4-pixel interior blocks and 8k channels.
+            // Depthwise layers of 8k channels and rows of 4+ pixels (the
+            // engine's shapes).
             let block_dw = quiet(&block_dw);
             prop_assert_eq!(run_conv::<i16, i16>(&block_dw, true, false).1, exact_conv::<i16>(&block_dw, true, false));
             prop_assert_eq!(run_conv::<i8, i8>(&block_dw8, true, false).1, exact_conv::<i8>(&block_dw8, true, false));
