@@ -65,12 +65,21 @@
 //!   padding of SAME convolutions exact at the borders, where the weight sum
 //!   would have to be taken over the taps that are inside, and it yields the
 //!   `i16 × i16` products that compilers turn into `pmaddwd`/`smlal`.
-//! * Conv dot products run over 16 `i32` lanes (`as_chunks::<16>`) on
-//!   zero-padded rows of a multiple of 16 ([`ConvFilter`] packs the weights
-//!   so at load time, widened to `i16`). Measured on this machine (2-core
-//!   Xeon; the build targets baseline x86-64, SSE2): 16 lanes beat 8 lanes,
-//!   a plain iterator sum, and blocks of 2 pixels or 2–4 output channels by
-//!   1.3–5×, because only the 16-lane form is reliably turned into `pmaddwd`.
+//! * Conv dot products whose sum fits `i32` (the *narrow* case below; every
+//!   conv of the engine's model) run in `conv_block`: 4 output pixels × 8
+//!   output channels at a time, the patch entries taken in pairs. A pair
+//!   `(x[2p], x[2p+1])` of a pixel is broadcast to the four `i32` lanes of a
+//!   vector and multiplied with `[w[o][2p], w[o][2p+1]]` of four output
+//!   channels by `wide`'s `i16x8::dot`, which is `pmaddwd` on SSE2,
+//!   `smull` + `addp` on NEON and a scalar loop elsewhere (integer: the same
+//!   bits on each; no `unsafe` or `std::arch` here). [`ConvFilter`] packs
+//!   the weights in that pair order at load time. This outer-product form
+//!   needs no horizontal reduction per output, which made the old 16-lane
+//!   reduction slow for few input channels (8 → 32 at 128×128: 1.76 → 0.87
+//!   ms); it is what LLVM would not form from plain Rust (see below).
+//!   Loading the 4 pixels' pairs as one vector and shuffling, instead of 4
+//!   scalar broadcasts, made no difference (measured as below). Dot products that may exceed `i32` keep the 16-lane form
+//!   (`dot_lanes`, summed in `i64`) on zero-padded rows of a multiple of 16.
 //!   Depthwise convs accumulate 8 channels at a time over the taps (16 or
 //!   2×8 channels were vectorised lane by lane and ran 2× slower).
 //! * Requantisation: the scalar `(acc + bias)·m + 2^(s−1) >> s`, clamp,
@@ -86,14 +95,25 @@
 //!   harness outside the repository). Tried and dropped: clamping the
 //!   accumulator first (`i32` min/max cost 4 SSE2 instructions each) and
 //!   making the shift uniform by scaling (the multiplier has no spare bit).
-//!   A 1×1 conv over `i16` pixels with a multiple of 16 channels reads the
-//!   input pixel in place instead of copying it into the patch.
-//! * Tried and dropped for the 1×1 convs (same bits, slower): an
-//!   outer-product kernel across output channels (LLVM forms `pmaddwd`
+//!   A 1×1 conv over unpadded `i16` pixels (zero point 0) reads the input
+//!   pixel in place instead of copying it into a patch (in the `i64` path
+//!   only when its channels are a multiple of 16).
+//! * Tried and dropped for the 1×1 convs before `wide` (same bits,
+//!   slower): an outer-product kernel in plain Rust (LLVM forms `pmaddwd`
 //!   only from full reductions, so every 4 products cost 2 `pmaddwd` and
 //!   shuffles; 1.2–4× slower except at 8 input channels), 2 pixels per
 //!   weight row, 2 outputs per step and rows of a constant length (each
 //!   1.1–3× slower: the compiler stopped using `pmaddwd` or spilled).
+//! * Tried and dropped with `wide` (same bits; per-operator bests of the
+//!   `landmark` bench, variants switched at run time in one process,
+//!   3 interleaved rounds): requantising a 4-pixel × 8-channel block
+//!   transposed, one channel's 4 pixels per vector so that its shift is a
+//!   single `psrlq` count (1×1 convs 8.4 → 9.6 ms: the per-channel splats
+//!   and two transposes cost more than the per-lane shifts they save), and
+//!   a depthwise kernel over 4 pixels × 8 channels with two taps
+//!   interleaved per `dot` (depthwise 6.4 → 6.5–6.6 ms alone, 7.1 ms with
+//!   the block requantisation: its time is the requantisation and the
+//!   loads, not the multiplies).
 //! * Padding: SAME as TFLite (`out = ceil(in / stride)`, the total pad
 //!   `max((out − 1)·stride + k − in, 0)` split with the smaller half at the
 //!   top/left), VALID, or [`Padding::Explicit`] rows and columns on each
