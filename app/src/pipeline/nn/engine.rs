@@ -10,8 +10,8 @@
 //!
 //! Construction also packs every layer whose weights fit the kernels'
 //! `i32` lanes ([`kernels::MAX_LANE_ABS_SUM`]: the `i8` and 12-bit ones) for [`kernels`] (the `nnk`
-//! kernels: [`kernels::conv2d`] for CONV_2D — its 16-lane `pmaddwd` /
-//! `smlal` dot products —, [`kernels::depthwise_conv2d`] and
+//! kernels: [`kernels::conv2d`] for CONV_2D — its 4-pixel × 8-channel
+//! blocks through `wide`'s `i16x8::dot` (`pmaddwd` / `smull`) —, [`kernels::depthwise_conv2d`] and
 //! [`kernels::add`]), with the model's multipliers, shifts and clamps
 //! taken over unchanged: the same single-rounding requantisation as the
 //! loops of this file (an output hash is pinned by a test in [`super`]). The 16-bit-weight layers of the 4×4 and
@@ -22,27 +22,37 @@
 //! Per-op profile (`LM_CRITERION=1 bench/mediapipe_landmark.sh 30 5`,
 //! which runs `cargo bench -p kinogram --bench landmark` on one core; sum
 //! of per-operator bests of 15 runs; this 2-core machine at load average
-//! ≈ 7, so absolute times are inflated), before → after the lane-form
-//! requantisation of [`kernels`] (same output bits):
+//! 4–7, so absolute times are inflated). Columns: the 16-lane kernels
+//! before the lane-form requantisation, after it, and after the `wide`
+//! conv kernel of [`kernels`] (4 pixels × 8 channels per block through
+//! `i16x8::dot`); the last two were two runs 45 minutes apart at load
+//! ≈ 4 and ≈ 5.5, not side by side (for that see the ratios below). Same
+//! output bits throughout.
 //!
-//! | kind | ops | MACs | before ms | after ms |
-//! |---|---|---|---|---|
-//! | 1×1 conv | 31 | 116 M | 22.85 | 15.71 |
-//! | 1×1 conv, 16-bit weights | 7 | 2.4 M | 1.35 | 1.19 |
-//! | first 3×3 conv | 1 | 10.6 M | 4.22 | 2.18 |
-//! | depthwise | 17 | 25.6 M | 11.74 | 7.93 |
-//! | depthwise, 16-bit weights | 7 | 0.1 M | 0.12 | 0.11 |
-//! | ADD | 16 | 0.17 M elements | 0.44 | 0.40 |
-//! | heads, MAX_POOL | 4 | 0.15 M | 0.10 | 0.10 |
-//! | total | | | 40.83 | 27.62 |
+//! | kind | ops | MACs | 16-lane ms | lane-form ms | `wide` ms |
+//! |---|---|---|---|---|---|
+//! | 1×1 conv | 31 | 116 M | 22.85 | 12.94 | 8.17 |
+//! | 1×1 conv, 16-bit weights | 7 | 2.4 M | 1.35 | 1.01 | 0.91 |
+//! | first 3×3 conv | 1 | 10.6 M | 4.22 | 1.88 | 1.23 |
+//! | depthwise | 17 | 25.6 M | 11.74 | 6.51 | 5.88 |
+//! | depthwise, 16-bit weights | 7 | 0.1 M | 0.12 | 0.09 | 0.08 |
+//! | ADD | 16 | 0.17 M elements | 0.44 | 0.34 | 0.31 |
+//! | heads, MAX_POOL | 4 | 0.15 M | 0.10 | 0.07 | 0.07 |
+//! | total | | | 40.83 | 22.85 | 16.65 |
 //!
-//! The slowest 1×1 convs per MAC are the expansions from few channels
-//! (8 → 32 at 128×128, 16 → 96 at 64×64), where each output's 16-lane
-//! reduction outweighs its 8–16 MACs. Tried and dropped (slower, same
-//! bits): an outer-product 1×1 kernel across output channels (2–3×
-//! slower: the compiler forms `pmaddwd` only from full reductions), four
-//! output channels per pass over the patch (bounds checks defeated the
-//! vectoriser), and the further 1×1 variants listed in [`kernels`].
+//! (The lane-form column is a re-run of that build; the session that
+//! wrote it measured 27.62 ms total at load ≈ 7.) Side by side in one run
+//! (`LM_BASE=<the lane-form build's landmark_time> LM_CRITERION=1
+//! bench/mediapipe_landmark.sh 30 5`, load ≈ 5.5, medians of 5 rounds of
+//! 30): this engine 41.5 ms, MediaPipe lite 31.1 ms, ratio 1.33; the
+//! lane-form build 57.2 ms (1.84), a 1.38× speed-up. The gate (≤ 1.5×)
+//! is met in that run; rounds on this shared machine vary by ±30 %.
+//!
+//! The slowest 1×1 convs per MAC are still the expansions from few
+//! channels (8 → 32 at 128×128: 0.87 ms for 4.2 M MACs, against 0.32 ms
+//! for 7.1 M MACs of 576 → 192 at 8×8), now because each output's
+//! requantisation outweighs its 8–16 MACs; the depthwise convs are bound
+//! the same way. What was tried and dropped is listed in [`kernels`].
 
 use super::kernels::{
     self, AddParams, ConvFilter, ConvParams, DepthwiseFilter, OutputStage, Padding, Requant, Shape,
