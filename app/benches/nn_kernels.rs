@@ -7,7 +7,9 @@
 //! Measured (load average 6–11 on 2 cores, criterion medians): conv 4.3 ms
 //! (`i8`) / 5.3 ms (`i16`) for 18.9 M MACs, depthwise 4.4 / 3.9 ms for
 //! 3.5 M MACs; best of 200 calls in one process 1.73 / 1.76 / 1.57 /
-//! 1.36 ms (10.9, 10.7, 2.3, 2.6 GMAC/s). See the table in
+//! 1.36 ms (10.9, 10.7, 2.3, 2.6 GMAC/s). With the `wide` 4-pixel ×
+//! 8-channel conv kernel (load average ≈ 5.5, not side by side with the
+//! above): conv 3.24 ms (`i8`) / 3.53 ms (`i16`). See the table in
 //! `pipeline/nn/kernels.rs`.
 
 use std::hint::black_box;

@@ -147,7 +147,11 @@
 //! closer to an idle core), measured before the lane-form requantisation
 //! (for its effect see the side-by-side figures in the `engine` and `nn`
 //! module docs; a run after it at load average ≈ 7, not side by side, gave
-//! medians of 7.3 / 6.3 / 4.6 / 4.9 ms):
+//! medians of 7.3 / 6.3 / 4.6 / 4.9 ms; with the `wide` conv kernel, at
+//! load average ≈ 5.5, `cargo bench -p kinogram --bench nn_kernels --
+//! conv1x1` gave medians of 3.24 ms (`i8`) and 3.53 ms (`i16`) for the two
+//! 1×1 convs; the side-by-side speed-up of the whole model is in the
+//! `engine` doc):
 //!
 //! | kernel | MACs | median | (best) | GMAC/s at best |
 //! |---|---|---|---|---|
