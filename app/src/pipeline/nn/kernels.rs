@@ -1006,14 +1006,16 @@ pub struct ConvFilter {
     kw: usize,
     in_ch: usize,
     row: usize,
-    weights: Vec<i16>,
-    /// The same weights for [`conv_block`]: per block of [`OUT_BLOCK`]
+    /// The weights for [`conv_block`]: per block of [`OUT_BLOCK`]
     /// output channels, per pair of patch entries `(2p, 2p + 1)`, two
     /// vectors `[w[o][2p], w[o][2p + 1]]` for `o = 8b..8b + 4` and
     /// `8b + 4..8b + 8` (zero beyond the patch and the channels).
     pairs: Vec<[[i16; 8]; 2]>,
     /// Pairs per block: `ceil(kh · kw · in_ch / 2)`.
     n_pairs: usize,
+    /// Pair ranges over which every output's `Σ |w|` is at most
+    /// [`MAX_LANE_ABS_SUM`]: the `i32` partial sums of the `i64` path.
+    chunks: Vec<(usize, usize)>,
     /// `max_o Σ |w[o]|`: bounds the dot products.
     max_abs_sum: i64,
 }
@@ -1097,15 +1099,35 @@ impl ConvFilter {
                 }
             }
         }
+        // Greedy chunks; one pair alone sums at most 2 · 2^15 − 2 per
+        // output, within the bound.
+        let mut chunks = Vec::new();
+        let mut sums = vec![0i64; out_ch];
+        let mut start = 0;
+        for p in 0..n_pairs {
+            let pair_sum = |o: usize| {
+                let w = |k: usize| weights.get(o * row + k).map_or(0, |&w| i64::from(w).abs());
+                w(2 * p) + w(2 * p + 1)
+            };
+            if (0..out_ch).any(|o| sums[o] + pair_sum(o) > MAX_LANE_ABS_SUM) {
+                chunks.push((start, p));
+                start = p;
+                sums.fill(0);
+            }
+            for (o, s) in sums.iter_mut().enumerate() {
+                *s += pair_sum(o);
+            }
+        }
+        chunks.push((start, n_pairs));
         Ok(Self {
             out_ch,
             kh,
             kw,
             in_ch,
             row,
-            weights,
             pairs,
             n_pairs,
+            chunks,
             max_abs_sum,
         })
     }
@@ -1125,9 +1147,9 @@ impl ConvFilter {
         (self.kh, self.kw)
     }
 
-    /// Bytes held by the packed weights (both layouts).
+    /// Bytes held by the packed weights.
     pub fn packed_bytes(&self) -> usize {
-        self.weights.len() * 2 + self.pairs.len() * 32
+        self.pairs.len() * 32 + self.chunks.len() * 16
     }
 }
 
@@ -1176,29 +1198,6 @@ pub struct ConvParams {
     pub input_zero_point: i32,
     /// Output zero point and fused-activation clamp.
     pub output: OutputStage,
-}
-
-/// Per-channel dot product of two zero-padded rows over 16 lanes.
-#[inline(always)]
-#[allow(clippy::needless_range_loop)] // indexing fixed-size arrays: no bounds checks, vectorises
-fn dot_lanes(a: &[i16], b: &[i16]) -> [i32; LANES] {
-    let mut acc = [0i32; LANES];
-    let (a, _) = a.as_chunks::<LANES>();
-    let (b, _) = b.as_chunks::<LANES>();
-    for (x, y) in a.iter().zip(b) {
-        for l in 0..LANES {
-            // |x| ≤ 2^15 and this lane's Σ|y| ≤ MAX_LANE_ABS_SUM (checked
-            // at packing): the lane stays below 2^31.
-            acc[l] += i32::from(x[l]) * i32::from(y[l]);
-        }
-    }
-    acc
-}
-
-/// The dot product of a patch with one filter row for `i16` activations.
-#[inline(always)]
-fn dot_wide(a: &[i16], b: &[i16]) -> i64 {
-    dot_lanes(a, b).iter().map(|&v| i64::from(v)).sum()
 }
 
 /// Output shape of [`conv2d`] for `input`.
@@ -1309,31 +1308,12 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
         None
     };
 
-    if !narrow {
-        for (idx, dst) in output.chunks_exact_mut(filter.out_ch).enumerate() {
-            // dot_wide reads whole 16-lane chunks: in place only when the
-            // pixel is a whole number of them.
-            let direct = gather(idx, patch, in_place.is_some() && row == c);
-            let patch: &[i16] = match (direct, in_place) {
-                (Some(at), Some(x)) => &x[at..][..c],
-                _ => patch,
-            };
-            for (((o, wrow), &b), &rq) in dst
-                .iter_mut()
-                .zip(filter.weights.chunks_exact(row))
-                .zip(bias)
-                .zip(requant)
-            {
-                *o = finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi);
-            }
-        }
-        return Ok(());
-    }
-
-    // Narrow dot products (|acc| ≤ 2^30): blocks of PIX_BLOCK pixels ×
-    // OUT_BLOCK channels in `conv_block`, requantised in the lane form.
+    // Blocks of PIX_BLOCK pixels × OUT_BLOCK channels in `conv_block`.
+    // Narrow dot products (|acc| ≤ 2^30) are summed whole in i32 and
+    // requantised in the lane form; the others in i32 over each of the
+    // filter's chunks, then in i64.
     let mut lanes = LaneRequant::new();
-    let use_lanes = lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
+    let use_lanes = narrow && lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
     let np = filter.n_pairs;
     let mut xs_buf = [[0i32; PIX_BLOCK]; MAX_PATCH / 2];
     let xs = &mut xs_buf[..np];
@@ -1364,9 +1344,33 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
         }
         let dst = &mut output[idx0 * oc..(idx0 + n) * oc];
         for (b, wblock) in filter.pairs.chunks_exact(np).enumerate() {
-            let acc = conv_block(xs, wblock);
             let c0 = b * OUT_BLOCK;
             let width = OUT_BLOCK.min(oc - c0);
+            if !narrow {
+                let mut wide = [[0i64; OUT_BLOCK]; PIX_BLOCK];
+                for &(p0, p1) in &filter.chunks {
+                    let (Some(x), Some(w)) = (xs.get(p0..p1), wblock.get(p0..p1)) else {
+                        continue;
+                    };
+                    for (s, a) in wide.iter_mut().zip(conv_block(x, w)) {
+                        for (s, a) in s.iter_mut().zip(a) {
+                            *s += i64::from(a);
+                        }
+                    }
+                }
+                for (acc, d) in wide.iter().zip(dst.chunks_exact_mut(oc)) {
+                    for (((o, &a), &b), &rq) in d[c0..c0 + width]
+                        .iter_mut()
+                        .zip(acc)
+                        .zip(&bias[c0..])
+                        .zip(&requant[c0..])
+                    {
+                        *o = finish(a + i64::from(b), rq, zp_out, lo, hi);
+                    }
+                }
+                continue;
+            }
+            let acc = conv_block(xs, wblock);
             for (acc, d) in acc.iter().zip(dst.chunks_exact_mut(oc)) {
                 let (acc, d) = (&acc[..width], &mut d[c0..c0 + width]);
                 if use_lanes {
