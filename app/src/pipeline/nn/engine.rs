@@ -45,8 +45,10 @@
 //! (`LM_BASE=<the lane-form build's landmark_time> LM_CRITERION=1
 //! bench/mediapipe_landmark.sh 30 5`, load ≈ 5.5, medians of 5 rounds of
 //! 30): this engine 41.5 ms, MediaPipe lite 31.1 ms, ratio 1.33; the
-//! lane-form build 57.2 ms (1.84), a 1.38× speed-up. The gate (≤ 1.5×)
-//! is met in that run; rounds on this shared machine vary by ±30 %.
+//! lane-form build 57.2 ms (1.84), a 1.38× speed-up. A second run at load
+//! ≈ 7.2: 73.4 ms against 56.2 ms, ratio 1.31; the lane-form build 96.6 ms
+//! (1.72), 1.32×. The gate (≤ 1.5×) is met in both; rounds on this
+//! shared machine vary by ±30 %.
 //!
 //! The slowest 1×1 convs per MAC are still the expansions from few
 //! channels (8 → 32 at 128×128: 0.87 ms for 4.2 M MACs, against 0.32 ms

@@ -78,8 +78,11 @@
 //!   reduction slow for few input channels (8 → 32 at 128×128: 1.76 → 0.87
 //!   ms); it is what LLVM would not form from plain Rust (see below).
 //!   Loading the 4 pixels' pairs as one vector and shuffling, instead of 4
-//!   scalar broadcasts, made no difference (measured as below). Dot products that may exceed `i32` keep the 16-lane form
-//!   (`dot_lanes`, summed in `i64`) on zero-padded rows of a multiple of 16.
+//!   scalar broadcasts, made no difference (measured as below). Dot
+//!   products that may exceed `i32` run through the same blocks over the
+//!   filter's chunks of pairs, each short enough that every output's
+//!   `Σ |w|` in it is at most [`MAX_LANE_ABS_SUM`] (so its `i32` partial
+//!   sum is exact), and the chunks are summed in `i64`.
 //!   Depthwise convs accumulate 8 channels at a time over the taps (16 or
 //!   2×8 channels were vectorised lane by lane and ran 2× slower).
 //! * Requantisation: the scalar `(acc + bias)·m + 2^(s−1) >> s`, clamp,
@@ -96,8 +99,7 @@
 //!   accumulator first (`i32` min/max cost 4 SSE2 instructions each) and
 //!   making the shift uniform by scaling (the multiplier has no spare bit).
 //!   A 1×1 conv over unpadded `i16` pixels (zero point 0) reads the input
-//!   pixel in place instead of copying it into a patch (in the `i64` path
-//!   only when its channels are a multiple of 16).
+//!   pixel in place instead of copying it into a patch.
 //! * Tried and dropped for the 1×1 convs before `wide` (same bits,
 //!   slower): an outer-product kernel in plain Rust (LLVM forms `pmaddwd`
 //!   only from full reductions, so every 4 products cost 2 `pmaddwd` and
@@ -997,8 +999,8 @@ fn tap_range(o: usize, stride: usize, pad: usize, k: usize, size: usize) -> (usi
 // CONV_2D
 // ---------------------------------------------------------------------------
 
-/// Conv weights packed at load time: TFLite's OHWI `i8` filter widened to
-/// `i16` rows of `kh · kw · in_ch` values, zero-padded to a multiple of 16.
+/// Conv weights packed at load time: TFLite's OHWI `i8` (or `i16`) filter
+/// widened to `i16` in the pair order of `conv_block` (see the field docs).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConvFilter {
     out_ch: usize,
@@ -1033,11 +1035,11 @@ impl ConvFilter {
         Self::pack(data, out_ch, kh, kw, in_ch)
     }
 
-    /// Packs an OHWI filter of `i16` weights (finer than `i8`). Each of the
-    /// 16 lanes of a dot product sums every 16th weight of a row; the
-    /// filter is refused unless every lane's `Σ |w|` is at most
-    /// [`MAX_LANE_ABS_SUM`], so that no lane can overflow `i32` for any
-    /// `i16` input (`2^15 · (2^16 − 1) < 2^31`). `i8` filters always pass.
+    /// Packs an OHWI filter of `i16` weights (finer than `i8`). The filter
+    /// is refused unless, for each row split into 16 interleaved lanes
+    /// (every 16th weight), each lane's `Σ |w|` is at most
+    /// [`MAX_LANE_ABS_SUM`] — the rule the engine uses to choose these
+    /// kernels for a layer. `i8` filters always pass.
     pub fn from_ohwi_i16(
         data: &[i16],
         out_ch: usize,
