@@ -65,12 +65,24 @@
 //!   padding of SAME convolutions exact at the borders, where the weight sum
 //!   would have to be taken over the taps that are inside, and it yields the
 //!   `i16 × i16` products that compilers turn into `pmaddwd`/`smlal`.
-//! * Conv dot products run over 16 `i32` lanes (`as_chunks::<16>`) on
-//!   zero-padded rows of a multiple of 16 ([`ConvFilter`] packs the weights
-//!   so at load time, widened to `i16`). Measured on this machine (2-core
-//!   Xeon; the build targets baseline x86-64, SSE2): 16 lanes beat 8 lanes,
-//!   a plain iterator sum, and blocks of 2 pixels or 2–4 output channels by
-//!   1.3–5×, because only the 16-lane form is reliably turned into `pmaddwd`.
+//! * Conv dot products whose sum fits `i32` (the *narrow* case below; every
+//!   conv of the engine's model) run in `conv_block`: 4 output pixels × 8
+//!   output channels at a time, the patch entries taken in pairs. A pair
+//!   `(x[2p], x[2p+1])` of a pixel is broadcast to the four `i32` lanes of a
+//!   vector and multiplied with `[w[o][2p], w[o][2p+1]]` of four output
+//!   channels by `wide`'s `i16x8::dot`, which is `pmaddwd` on SSE2,
+//!   `smull` + `addp` on NEON and a scalar loop elsewhere (integer: the same
+//!   bits on each; no `unsafe` or `std::arch` here). [`ConvFilter`] packs
+//!   the weights in that pair order at load time. This outer-product form
+//!   needs no horizontal reduction per output, which made the old 16-lane
+//!   reduction slow for few input channels (8 → 32 at 128×128: 1.76 → 0.87
+//!   ms); it is what LLVM would not form from plain Rust (see below).
+//!   Loading the 4 pixels' pairs as one vector and shuffling, instead of 4
+//!   scalar broadcasts, made no difference (measured as below). Dot
+//!   products that may exceed `i32` run through the same blocks over the
+//!   filter's chunks of pairs, each short enough that every output's
+//!   `Σ |w|` in it is at most [`MAX_LANE_ABS_SUM`] (so its `i32` partial
+//!   sum is exact), and the chunks are summed in `i64`.
 //!   Depthwise convs accumulate 8 channels at a time over the taps (16 or
 //!   2×8 channels were vectorised lane by lane and ran 2× slower).
 //! * Requantisation: the scalar `(acc + bias)·m + 2^(s−1) >> s`, clamp,
@@ -86,14 +98,24 @@
 //!   harness outside the repository). Tried and dropped: clamping the
 //!   accumulator first (`i32` min/max cost 4 SSE2 instructions each) and
 //!   making the shift uniform by scaling (the multiplier has no spare bit).
-//!   A 1×1 conv over `i16` pixels with a multiple of 16 channels reads the
-//!   input pixel in place instead of copying it into the patch.
-//! * Tried and dropped for the 1×1 convs (same bits, slower): an
-//!   outer-product kernel across output channels (LLVM forms `pmaddwd`
+//!   A 1×1 conv over unpadded `i16` pixels (zero point 0) reads the input
+//!   pixel in place instead of copying it into a patch.
+//! * Tried and dropped for the 1×1 convs before `wide` (same bits,
+//!   slower): an outer-product kernel in plain Rust (LLVM forms `pmaddwd`
 //!   only from full reductions, so every 4 products cost 2 `pmaddwd` and
 //!   shuffles; 1.2–4× slower except at 8 input channels), 2 pixels per
 //!   weight row, 2 outputs per step and rows of a constant length (each
 //!   1.1–3× slower: the compiler stopped using `pmaddwd` or spilled).
+//! * Tried and dropped with `wide` (same bits; per-operator bests of the
+//!   `landmark` bench, variants switched at run time in one process,
+//!   3 interleaved rounds): requantising a 4-pixel × 8-channel block
+//!   transposed, one channel's 4 pixels per vector so that its shift is a
+//!   single `psrlq` count (1×1 convs 8.4 → 9.6 ms: the per-channel splats
+//!   and two transposes cost more than the per-lane shifts they save), and
+//!   a depthwise kernel over 4 pixels × 8 channels with two taps
+//!   interleaved per `dot` (depthwise 6.4 → 6.5–6.6 ms alone, 7.1 ms with
+//!   the block requantisation: its time is the requantisation and the
+//!   loads, not the multiplies).
 //! * Padding: SAME as TFLite (`out = ceil(in / stride)`, the total pad
 //!   `max((out − 1)·stride + k − in, 0)` split with the smaller half at the
 //!   top/left), VALID, or [`Padding::Explicit`] rows and columns on each
@@ -127,7 +149,11 @@
 //! closer to an idle core), measured before the lane-form requantisation
 //! (for its effect see the side-by-side figures in the `engine` and `nn`
 //! module docs; a run after it at load average ≈ 7, not side by side, gave
-//! medians of 7.3 / 6.3 / 4.6 / 4.9 ms):
+//! medians of 7.3 / 6.3 / 4.6 / 4.9 ms; with the `wide` conv kernel, at
+//! load average ≈ 5.5, `cargo bench -p kinogram --bench nn_kernels --
+//! conv1x1` gave medians of 3.24 ms (`i8`) and 3.53 ms (`i16`) for the two
+//! 1×1 convs; the side-by-side speed-up of the whole model is in the
+//! `engine` doc):
 //!
 //! | kernel | MACs | median | (best) | GMAC/s at best |
 //! |---|---|---|---|---|
@@ -154,6 +180,8 @@
 //! rest on one baseline x86-64 core under this load.
 
 use thiserror::Error;
+use wide::bytemuck::cast;
+use wide::{i16x8, i32x4};
 
 /// Largest conv patch (`kh · kw · in_channels`, rounded up to 16) that
 /// [`ConvFilter`] accepts; it bounds the `i32` lane accumulators (see the
@@ -971,8 +999,8 @@ fn tap_range(o: usize, stride: usize, pad: usize, k: usize, size: usize) -> (usi
 // CONV_2D
 // ---------------------------------------------------------------------------
 
-/// Conv weights packed at load time: TFLite's OHWI `i8` filter widened to
-/// `i16` rows of `kh · kw · in_ch` values, zero-padded to a multiple of 16.
+/// Conv weights packed at load time: TFLite's OHWI `i8` (or `i16`) filter
+/// widened to `i16` in the pair order of `conv_block` (see the field docs).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConvFilter {
     out_ch: usize,
@@ -980,7 +1008,16 @@ pub struct ConvFilter {
     kw: usize,
     in_ch: usize,
     row: usize,
-    weights: Vec<i16>,
+    /// The weights for [`conv_block`]: per block of [`OUT_BLOCK`]
+    /// output channels, per pair of patch entries `(2p, 2p + 1)`, two
+    /// vectors `[w[o][2p], w[o][2p + 1]]` for `o = 8b..8b + 4` and
+    /// `8b + 4..8b + 8` (zero beyond the patch and the channels).
+    pairs: Vec<[[i16; 8]; 2]>,
+    /// Pairs per block: `ceil(kh · kw · in_ch / 2)`.
+    n_pairs: usize,
+    /// Pair ranges over which every output's `Σ |w|` is at most
+    /// [`MAX_LANE_ABS_SUM`]: the `i32` partial sums of the `i64` path.
+    chunks: Vec<(usize, usize)>,
     /// `max_o Σ |w[o]|`: bounds the dot products.
     max_abs_sum: i64,
 }
@@ -998,11 +1035,11 @@ impl ConvFilter {
         Self::pack(data, out_ch, kh, kw, in_ch)
     }
 
-    /// Packs an OHWI filter of `i16` weights (finer than `i8`). Each of the
-    /// 16 lanes of a dot product sums every 16th weight of a row; the
-    /// filter is refused unless every lane's `Σ |w|` is at most
-    /// [`MAX_LANE_ABS_SUM`], so that no lane can overflow `i32` for any
-    /// `i16` input (`2^15 · (2^16 − 1) < 2^31`). `i8` filters always pass.
+    /// Packs an OHWI filter of `i16` weights (finer than `i8`). The filter
+    /// is refused unless, for each row split into 16 interleaved lanes
+    /// (every 16th weight), each lane's `Σ |w|` is at most
+    /// [`MAX_LANE_ABS_SUM`] — the rule the engine uses to choose these
+    /// kernels for a layer. `i8` filters always pass.
     pub fn from_ohwi_i16(
         data: &[i16],
         out_ch: usize,
@@ -1051,13 +1088,48 @@ impl ConvFilter {
             }
             max_abs_sum = max_abs_sum.max(lanes.iter().sum());
         }
+        let n_pairs = patch.div_ceil(2);
+        let mut pairs = vec![[[0i16; 8]; 2]; out_ch.div_ceil(OUT_BLOCK) * n_pairs];
+        for (b, block) in pairs.chunks_exact_mut(n_pairs).enumerate() {
+            for (p, v) in block.iter_mut().enumerate() {
+                for (o, w) in (b * OUT_BLOCK..out_ch.min((b + 1) * OUT_BLOCK)).zip(0..) {
+                    for t in 0..2 {
+                        if 2 * p + t < patch {
+                            v[w / 4][2 * (w % 4) + t] = weights[o * row + 2 * p + t];
+                        }
+                    }
+                }
+            }
+        }
+        // Greedy chunks; one pair alone sums at most 2 · 2^15 − 2 per
+        // output, within the bound.
+        let mut chunks = Vec::new();
+        let mut sums = vec![0i64; out_ch];
+        let mut start = 0;
+        for p in 0..n_pairs {
+            let pair_sum = |o: usize| {
+                let w = |k: usize| weights.get(o * row + k).map_or(0, |&w| i64::from(w).abs());
+                w(2 * p) + w(2 * p + 1)
+            };
+            if (0..out_ch).any(|o| sums[o] + pair_sum(o) > MAX_LANE_ABS_SUM) {
+                chunks.push((start, p));
+                start = p;
+                sums.fill(0);
+            }
+            for (o, s) in sums.iter_mut().enumerate() {
+                *s += pair_sum(o);
+            }
+        }
+        chunks.push((start, n_pairs));
         Ok(Self {
             out_ch,
             kh,
             kw,
             in_ch,
             row,
-            weights,
+            pairs,
+            n_pairs,
+            chunks,
             max_abs_sum,
         })
     }
@@ -1079,8 +1151,44 @@ impl ConvFilter {
 
     /// Bytes held by the packed weights.
     pub fn packed_bytes(&self) -> usize {
-        self.weights.len() * 2
+        self.pairs.len() * 32 + self.chunks.len() * 16
     }
+}
+
+/// Output channels per block of [`conv_block`]: two `i32x4` accumulators.
+const OUT_BLOCK: usize = 8;
+
+/// Output pixels per pass of [`conv_block`] over a weight block: 4 pixels
+/// × 2 accumulators + 2 weight vectors + 1 broadcast fill 11 of the 16
+/// SSE2 / 32 NEON vector registers.
+const PIX_BLOCK: usize = 4;
+
+/// Accumulators of one [`conv_block`] call: per pixel, 8 output channels.
+type BlockAcc = [[i32; OUT_BLOCK]; PIX_BLOCK];
+
+/// Dot products of [`PIX_BLOCK`] patches with one block of [`OUT_BLOCK`]
+/// filter rows: `xs[p][j]` holds entries `2p, 2p + 1` of pixel `j`'s patch
+/// as two `i16`s in one `i32`; it is broadcast to all four lanes and
+/// multiplied with `w[p]` by `i16x8::dot` (`pmaddwd` on SSE2, `smull` +
+/// `addp` on NEON, a scalar loop elsewhere: the same bits), which adds
+/// the two products of a pair into the lane of its output channel.
+///
+/// Exact in wrapping `i32` when every dot product and every partial sum
+/// is at most `2^31` in magnitude — the caller's `narrow` bound
+/// (`max|q − zp| · max_o Σ|w[o]| ≤ 2^30`) covers both, since each partial
+/// sum is a sum over a subset of one output's terms.
+#[inline(always)]
+fn conv_block(xs: &[[i32; PIX_BLOCK]], w: &[[[i16; 8]; 2]]) -> BlockAcc {
+    let mut acc = [[i32x4::ZERO; 2]; PIX_BLOCK];
+    for (x, w) in xs.iter().zip(w) {
+        let (w0, w1) = (i16x8::new(w[0]), i16x8::new(w[1]));
+        for (a, &xj) in acc.iter_mut().zip(x) {
+            let xv: i16x8 = cast(i32x4::splat(xj));
+            a[0] += xv.dot(w0);
+            a[1] += xv.dot(w1);
+        }
+    }
+    acc.map(cast::<[i32x4; 2], [i32; OUT_BLOCK]>)
 }
 
 /// Parameters of [`conv2d`] and [`depthwise_conv2d`].
@@ -1092,37 +1200,6 @@ pub struct ConvParams {
     pub input_zero_point: i32,
     /// Output zero point and fused-activation clamp.
     pub output: OutputStage,
-}
-
-/// Per-channel dot product of two zero-padded rows over 16 lanes.
-#[inline(always)]
-#[allow(clippy::needless_range_loop)] // indexing fixed-size arrays: no bounds checks, vectorises
-fn dot_lanes(a: &[i16], b: &[i16]) -> [i32; LANES] {
-    let mut acc = [0i32; LANES];
-    let (a, _) = a.as_chunks::<LANES>();
-    let (b, _) = b.as_chunks::<LANES>();
-    for (x, y) in a.iter().zip(b) {
-        for l in 0..LANES {
-            // |x| ≤ 2^15 and this lane's Σ|y| ≤ MAX_LANE_ABS_SUM (checked
-            // at packing): the lane stays below 2^31.
-            acc[l] += i32::from(x[l]) * i32::from(y[l]);
-        }
-    }
-    acc
-}
-
-/// The dot product of a patch with one filter row for `i16` activations.
-#[inline(always)]
-fn dot_wide(a: &[i16], b: &[i16]) -> i64 {
-    dot_lanes(a, b).iter().map(|&v| i64::from(v)).sum()
-}
-
-/// The dot product of a patch with one filter row in `i32`, for when it is
-/// known to be at most 2^30 in magnitude (always for `i8` activations:
-/// `MAX_PATCH · 255 · 128 < 2^28`; for `i16` when `2^15 · Σ|w| ≤ 2^30`).
-#[inline(always)]
-fn dot_narrow(a: &[i16], b: &[i16]) -> i32 {
-    dot_lanes(a, b).iter().fold(0i32, |s, &v| s.wrapping_add(v))
 }
 
 /// Output shape of [`conv2d`] for `input`.
@@ -1202,62 +1279,112 @@ pub fn conv2d<I: QuantValue, O: QuantValue>(
     };
     let narrow = amax.saturating_mul(filter.max_abs_sum) <= 1 << 30;
     let full_window = g.pad_t == 0 && g.pad_l == 0 && p.window.padding == Padding::Valid;
-    // Narrow dot products (|acc| ≤ 2^30) are requantised in the lane form.
-    let mut lanes = LaneRequant::new();
-    let use_lanes = narrow && lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
-    let mut acc_buf = [0i32; MAX_LANE_CHANNELS];
-    // A 1×1 window over unpadded `i16` pixels whose channel count is a
-    // multiple of the lanes is its own patch: no copy.
-    let in_place =
-        if filter.kh == 1 && kw == 1 && g.pad_t == 0 && g.pad_l == 0 && row == c && zp_in == 0 {
-            I::as_i16(input)
-        } else {
-            None
-        };
-
-    let out_px = output.chunks_exact_mut(filter.out_ch);
-    for (idx, dst) in out_px.enumerate() {
+    // A 1×1 window over unpadded `i16` pixels is its own patch: no copy.
+    let in_place = if filter.kh == 1 && kw == 1 && g.pad_t == 0 && g.pad_l == 0 && zp_in == 0 {
+        I::as_i16(input)
+    } else {
+        None
+    };
+    // The patch of output pixel `idx`: the input pixel itself, or `patch`
+    // filled from the window (zero at padded taps).
+    let gather = |idx: usize, patch: &mut [i16], direct_ok: bool| -> Option<usize> {
         let (oy, ox) = (idx / out_shape.w, idx % out_shape.w);
         let (ky0, ky1, iy0) = tap_range(oy, sh, g.pad_t, filter.kh, in_shape.h);
         let (kx0, kx1, ix0) = tap_range(ox, sw, g.pad_l, kw, in_shape.w);
-        // An output pixel over padding alone has no tap to read in place.
-        let direct = in_place
-            .filter(|_| ky1 > ky0 && kx1 > kx0)
-            .map(|x| &x[(iy0 * in_shape.w + ix0) * c..][..c]);
-        if direct.is_none() {
-            let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
-            if partial {
-                patch[..pixel_taps * c].fill(0);
+        // (A 1×1 tap beyond an explicit bottom/right pad is all padding.)
+        if direct_ok && ky1 > ky0 && kx1 > kx0 {
+            return Some((iy0 * in_shape.w + ix0) * c);
+        }
+        let partial = !(full_window || (ky0 == 0 && ky1 == filter.kh && kx0 == 0 && kx1 == kw));
+        if partial {
+            patch[..pixel_taps * c].fill(0);
+        }
+        let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
+        for (ky, iy) in rows.zip(iy0..) {
+            let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
+            let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
+            for (d, &s) in dst_row.iter_mut().zip(src_row) {
+                *d = centre(s, zp_in);
             }
-            let rows = if kx1 > kx0 { ky0..ky1 } else { 0..0 };
-            for (ky, iy) in rows.zip(iy0..) {
-                let src_row = &input[(iy * in_shape.w + ix0) * c..][..(kx1 - kx0) * c];
-                let dst_row = &mut patch[(ky * kw + kx0) * c..][..(kx1 - kx0) * c];
-                for (d, &s) in dst_row.iter_mut().zip(src_row) {
-                    *d = centre(s, zp_in);
+        }
+        None
+    };
+
+    // Blocks of PIX_BLOCK pixels × OUT_BLOCK channels in `conv_block`.
+    // Narrow dot products (|acc| ≤ 2^30) are summed whole in i32 and
+    // requantised in the lane form; the others in i32 over each of the
+    // filter's chunks, then in i64.
+    let mut lanes = LaneRequant::new();
+    let use_lanes = narrow && lanes.prepare(bias, requant, (zp_out, lo, hi), |_| 1 << 30);
+    let np = filter.n_pairs;
+    let mut xs_buf = [[0i32; PIX_BLOCK]; MAX_PATCH / 2];
+    let xs = &mut xs_buf[..np];
+    let n_px = out_shape.h * out_shape.w;
+    let oc = filter.out_ch;
+    for idx0 in (0..n_px).step_by(PIX_BLOCK) {
+        let n = PIX_BLOCK.min(n_px - idx0);
+        for j in 0..PIX_BLOCK {
+            if j >= n {
+                for x in xs.iter_mut() {
+                    x[j] = 0;
+                }
+                continue;
+            }
+            let direct = gather(idx0 + j, patch, in_place.is_some());
+            let src: &[i16] = match (direct, in_place) {
+                (Some(at), Some(x)) => &x[at..][..c],
+                _ => patch,
+            };
+            let (src_pairs, odd) = src.as_chunks::<2>();
+            for (x, &pair) in xs.iter_mut().zip(src_pairs) {
+                x[j] = cast::<[i16; 2], i32>(pair);
+            }
+            // An odd-length pixel read in place: its last entry pairs with 0.
+            if let (Some(&last), Some(x)) = (odd.first(), xs.get_mut(src_pairs.len())) {
+                x[j] = cast::<[i16; 2], i32>([last, 0]);
+            }
+        }
+        let dst = &mut output[idx0 * oc..(idx0 + n) * oc];
+        for (b, wblock) in filter.pairs.chunks_exact(np).enumerate() {
+            let c0 = b * OUT_BLOCK;
+            let width = OUT_BLOCK.min(oc - c0);
+            if !narrow {
+                let mut wide = [[0i64; OUT_BLOCK]; PIX_BLOCK];
+                for &(p0, p1) in &filter.chunks {
+                    let (Some(x), Some(w)) = (xs.get(p0..p1), wblock.get(p0..p1)) else {
+                        continue;
+                    };
+                    for (s, a) in wide.iter_mut().zip(conv_block(x, w)) {
+                        for (s, a) in s.iter_mut().zip(a) {
+                            *s += i64::from(a);
+                        }
+                    }
+                }
+                for (acc, d) in wide.iter().zip(dst.chunks_exact_mut(oc)) {
+                    for (((o, &a), &b), &rq) in d[c0..c0 + width]
+                        .iter_mut()
+                        .zip(acc)
+                        .zip(&bias[c0..])
+                        .zip(&requant[c0..])
+                    {
+                        *o = finish(a + i64::from(b), rq, zp_out, lo, hi);
+                    }
+                }
+                continue;
+            }
+            let acc = conv_block(xs, wblock);
+            for (acc, d) in acc.iter().zip(dst.chunks_exact_mut(oc)) {
+                let (acc, d) = (&acc[..width], &mut d[c0..c0 + width]);
+                if use_lanes {
+                    lanes.apply(c0, acc, d);
+                } else {
+                    for (((o, &a), &b), &rq) in
+                        d.iter_mut().zip(acc).zip(&bias[c0..]).zip(&requant[c0..])
+                    {
+                        *o = finish_biased(a, b, rq, zp_out, lo, hi);
+                    }
                 }
             }
-        }
-        let patch = direct.unwrap_or(&*patch);
-        if use_lanes {
-            let acc = &mut acc_buf[..filter.out_ch];
-            for (a, wrow) in acc.iter_mut().zip(filter.weights.chunks_exact(row)) {
-                *a = dot_narrow(patch, wrow);
-            }
-            lanes.apply(0, acc, dst);
-            continue;
-        }
-        for (((o, wrow), &b), &rq) in dst
-            .iter_mut()
-            .zip(filter.weights.chunks_exact(row))
-            .zip(bias)
-            .zip(requant)
-        {
-            *o = if narrow {
-                finish_biased(dot_narrow(patch, wrow), b, rq, zp_out, lo, hi)
-            } else {
-                finish(dot_wide(patch, wrow) + i64::from(b), rq, zp_out, lo, hi)
-            };
         }
     }
     Ok(())
@@ -2529,10 +2656,21 @@ mod tests {
     /// `WEIGHT_MAX`), whose lane sums stay within [`MAX_LANE_ABS_SUM`] for
     /// these sizes (at most 32 weights a lane).
     fn conv_case_w(wide: bool, depthwise: bool, w16: bool) -> impl Strategy<Value = ConvCase> {
+        conv_case_in(wide, depthwise, w16, 1..9, (1usize..21).boxed())
+    }
+
+    /// [`conv_case_w`] with a width range and input-channel strategy.
+    fn conv_case_in(
+        wide: bool,
+        depthwise: bool,
+        w16: bool,
+        width: std::ops::Range<usize>,
+        cin: BoxedStrategy<usize>,
+    ) -> impl Strategy<Value = ConvCase> {
         (
             1usize..9,
-            1usize..9,
-            1usize..21,
+            width,
+            cin,
             1usize..21,
             prop_oneof![Just(1usize), Just(3), Just(5)],
             1usize..3,
@@ -2911,7 +3049,26 @@ mod tests {
             dw in conv_case_w(true, true, true),
             case8 in conv_case(false, false),
             dw8 in conv_case(false, true),
+            small in conv_case_w(true, false, true),
+            small_dw in conv_case_w(true, true, true),
+            shift in 3u32..13,
+            block_dw in conv_case_in(true, true, true, 4..14, (1usize..4).prop_map(|k| 8 * k).boxed()),
+            block_dw8 in conv_case_in(false, true, false, 4..14, (1usize..4).prop_map(|k| 8 * k).boxed()),
         ) {
+            // i16 activations of at most 2^(15 − shift): the larger shifts
+            // take the narrow (i32) paths, the smaller ones the i64 ones.
+            let quiet = |c: &ConvCase| ConvCase {
+                input: c.input.iter().map(|&v| v >> shift).collect(),
+                ..c.clone()
+            };
+            let (small, small_dw) = (quiet(&small), quiet(&small_dw));
+            // Depthwise layers of 8k channels and rows of 4+ pixels (the
+            // engine's shapes).
+            let block_dw = quiet(&block_dw);
+            prop_assert_eq!(run_conv::<i16, i16>(&block_dw, true, false).1, exact_conv::<i16>(&block_dw, true, false));
+            prop_assert_eq!(run_conv::<i8, i8>(&block_dw8, true, false).1, exact_conv::<i8>(&block_dw8, true, false));
+            prop_assert_eq!(run_conv::<i16, i16>(&small, false, false).1, exact_conv::<i16>(&small, false, false));
+            prop_assert_eq!(run_conv::<i16, i16>(&small_dw, true, false).1, exact_conv::<i16>(&small_dw, true, false));
             prop_assert_eq!(run_conv::<i16, i16>(&case, false, false).1, exact_conv::<i16>(&case, false, false));
             prop_assert_eq!(run_conv::<i16, i16>(&dw, true, false).1, exact_conv::<i16>(&dw, true, false));
             prop_assert_eq!(run_conv::<i16, i16>(&dw, true, true).1, exact_conv::<i16>(&dw, true, true));
