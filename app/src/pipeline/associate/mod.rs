@@ -217,14 +217,14 @@ use super::parts::{
 /// Limb states: missing (0) and one per candidate.
 const NS: usize = MAX_CANDIDATES + 1;
 /// Cost of an impossible state (a conflict), and the clamp of every DP
-/// value. With the [`AssocParams::sanitised`] bounds one frame's terms sum
-/// to less than 2^23, so a valid state is never within 2^25 of the
-/// clamp after renormalisation, and `(INF + 2^22) << ARG_BITS` fits `i32`.
-const INF: i32 = 1 << 26;
-/// Low bits of a DP key that hold the argmin (a limb state, `< 8`).
-const ARG_BITS: u32 = 3;
-/// Mask of [`ARG_BITS`].
-const ARG_MASK: i32 = (1 << ARG_BITS) - 1;
+/// value. With the [`AssocParams::sanitised`] bounds (one `N` ≤ 2^16,
+/// weights ≤ 4, constants ≤ 2^18) a limb's unary, pair and speed terms
+/// are each below 2^20, so one frame adds less than 2^22 to a joint
+/// state; on an optimal path a prefix's cost exceeds the best prefix of
+/// its frame by at most its link to the next two frames (< 2^22), so
+/// clamping at INF = 2^24 never touches it, and `(INF + 2^20) << 6`
+/// (a DP key) fits `i32`.
+const INF: i32 = 1 << 24;
 /// Largest joint state count of one frame.
 const SMAX: usize = NS * NS;
 
@@ -361,6 +361,10 @@ pub struct Associator {
     /// Backpointers, one block per layer `m ≥ 1`.
     bp: Vec<u8>,
     bp_off: Vec<usize>,
+    /// `[n, width]` of each step's block (`width` = 1 for unpaired types).
+    bp_dims: Vec<[u8; 2]>,
+    /// Whether the type being solved has two limbs.
+    paired: bool,
     v_old: Vec<i32>,
     v_new: Vec<i32>,
     states: Vec<u8>,
@@ -374,6 +378,8 @@ impl Associator {
             data: Vec::with_capacity(frames),
             bp: Vec::with_capacity(frames.saturating_mul(SMAX * 4)),
             bp_off: Vec::with_capacity(frames),
+            bp_dims: Vec::with_capacity(frames),
+            paired: false,
             v_old: vec![0; SMAX * SMAX],
             v_new: vec![0; SMAX * SMAX],
             states: Vec::with_capacity(frames),
@@ -436,6 +442,7 @@ impl Associator {
         tracks: &[FrameTrack],
     ) {
         let p = self.params;
+        self.paired = t.is_paired();
         self.data.clear();
         for (m, fp) in parts.iter().enumerate() {
             let cands = fp.of(t);
@@ -502,65 +509,23 @@ impl Associator {
         }
     }
 
-    /// `P_m(i, j)` of the module doc: 0 when both are missing, `gap` when
-    /// one is (a track ends or starts).
+    /// `P_m(i, j)` of the module doc (see [`pair_cost`]).
     #[inline]
     fn pair(&self, m: usize, i: usize, j: usize) -> i32 {
-        if i == 0 || j == 0 {
-            // A track that ends (j = 0) beside a frame with candidates of
-            // the type chose to end; one that ends because frame m + 1 has
-            // none had no choice, and pays nothing (likewise for a start).
-            let other = if j == 0 {
-                &self.data[m + 1]
-            } else {
-                &self.data[m]
-            };
-            return if i == j || other.na <= 1 {
-                0
-            } else {
-                self.params.gap
-            };
-        }
-        let p = &self.params;
-        let (a, b) = (&self.data[m].ends[i - 1], &self.data[m + 1].ends[j - 1]);
-        let mut c = 0i32;
-        for e in 0..2 {
-            let pos = norm(a.e[e].x - b.e[e].x, a.e[e].y - b.e[e].y, p.norm_cap);
-            let fl = norm(a.moved[e].x - b.e[e].x, a.moved[e].y - b.e[e].y, p.norm_cap);
-            c += p.w_pos * pos + p.w_flow * fl;
-        }
-        c
+        pair_cost(&self.params, &self.data[m], &self.data[m + 1], i, j)
     }
 
-    /// `A_m(h, i, j)` over frames `m − 1, m, m + 1` (0 when one is missing).
+    /// `A_m(h, i, j)` over frames `m − 1, m, m + 1` (see [`acc_cost`]).
     #[inline]
     fn acc(&self, m: usize, h: usize, i: usize, j: usize) -> i32 {
-        if h == 0 || i == 0 || j == 0 {
-            return 0;
-        }
-        let p = &self.params;
-        let (a, b, c) = (
-            &self.data[m - 1].ends[h - 1],
-            &self.data[m].ends[i - 1],
-            &self.data[m + 1].ends[j - 1],
-        );
-        let mut s = 0i32;
-        for e in 0..2 {
-            let dx = a.e[e].x - 2 * b.e[e].x + c.e[e].x;
-            let dy = a.e[e].y - 2 * b.e[e].y + c.e[e].y;
-            s += p.w_acc * norm(dx, dy, p.norm_cap);
-        }
-        s
+        let d = [&self.data[m - 1], &self.data[m], &self.data[m + 1]];
+        acc_cost(&self.params, d, h, i, j)
     }
 
-    /// Unary cost of joint state `s` in frame `m` (INF for a conflict).
+    /// Unary cost of joint state `(a, b)` in frame `m` (INF for a conflict).
     #[inline]
     fn unary(&self, m: usize, a: usize, b: usize) -> i32 {
-        if a != 0 && a == b {
-            return INF;
-        }
-        let d = &self.data[m];
-        d.u[0][a] + d.u[1][b]
+        unary_of(&self.data[m], a, b)
     }
 
     /// Solves one part type and writes its picks and tracks; returns the
@@ -589,10 +554,8 @@ impl Associator {
             self.stitch();
         }
         for m in 0..t_len {
-            let d = &self.data[m];
             let s = usize::from(self.states[m]);
-            let nb = usize::from(d.nb);
-            let (a, b) = (s / nb, s % nb);
+            let (a, b) = (s / NS, s % NS);
             let cands = parts[m].of(t);
             for (slot, c) in [a, b].into_iter().enumerate() {
                 if c == 0 || (slot == 1 && !t.is_paired()) {
@@ -617,9 +580,8 @@ impl Associator {
         let (mut flip, mut in_gap) = (false, false);
         for m in 0..self.states.len() {
             let d = &self.data[m];
-            let nb = usize::from(d.nb);
             let s = usize::from(self.states[m]);
-            let (mut a, mut b) = (s / nb, s % nb);
+            let (mut a, mut b) = (s / NS, s % NS);
             if a == 0 && b == 0 {
                 in_gap = true;
                 continue;
@@ -650,7 +612,7 @@ impl Associator {
                     last[l] = Some(d.ends[c - 1]);
                 }
             }
-            self.states[m] = state_u8(a * nb + b);
+            self.states[m] = state_u8(js(a, b));
         }
     }
 
@@ -663,7 +625,7 @@ impl Associator {
             for b in 0..nb {
                 let c = self.unary(0, a, b);
                 if c < best.0 {
-                    best = (c, a * nb + b);
+                    best = (c, js(a, b));
                 }
             }
         }
@@ -673,100 +635,101 @@ impl Associator {
 
     /// Two or more frames: the second-order DP over pairs of joint states.
     ///
-    /// `V[s1 · SMAX + s0]` is the best cost of frames `0..=m` ending in
-    /// states `(s0, s1)` at frames `(m − 1, m)`. One step is, for each `s1 =
-    /// (a1, b1)`, two min-plus products over `LANES`-wide rows (lanes run
-    /// over `b2`, so the compiler vectorises them):
-    /// `W[a0][b2] = min_b0 V[s1][(a0, b0)] + A(b0, b1, b2)` and
-    /// `R[a2][b2] = min_a0 W[a0][b2] + A(a0, a1, a2)`.
+    /// `V[s0 · SMAX + s1]` is the best cost of frames `0..=m` ending in
+    /// joint states `(s0, s1)` at frames `(m − 1, m)`, `s = a · NS + b`.
+    /// Each step runs on a block of `n` limb states per limb, `n` the
+    /// largest state count of its three frames, so the kernel's loops
+    /// have compile-time trip counts (see [`step`]); states beyond a
+    /// frame's own count are impossible (INF). Values are kept relative
+    /// to a running offset: each step subtracts the previous step's
+    /// minimum as it reads, and returns its own.
     #[allow(clippy::needless_range_loop)] // indices are trellis states
     fn solve_chain(&mut self) -> i64 {
         let t_len = self.data.len();
-        let mut offset: i64 = 0;
-        // Layer 0: frames (0, 1).
-        let (d0, d1) = (self.data[0], self.data[1]);
-        let (na0, nb0, na1, nb1) = (
-            usize::from(d0.na),
-            usize::from(d0.nb),
-            usize::from(d1.na),
-            usize::from(d1.nb),
-        );
-        for a0 in 0..na0 {
-            for b0 in 0..nb0 {
-                let u0 = self.unary(0, a0, b0);
-                for a1 in 0..na1 {
-                    for b1 in 0..nb1 {
-                        let v = u0
-                            + self.unary(1, a1, b1)
-                            + self.pair(0, a0, a1)
-                            + self.pair(0, b0, b1);
-                        self.v_old[(a1 * nb1 + b1) * SMAX + a0 * nb0 + b0] = v.min(INF);
+        let paired = self.paired;
+        let width = |n: usize| if paired { n } else { 1 };
+        // Layer 0: frames (0, 1), a block of `n` states.
+        let (d0, d1) = (&self.data[0], &self.data[1]);
+        let mut blk = usize::from(d0.na.max(d1.na));
+        let mut lo = i32::MAX;
+        for a0 in 0..blk {
+            for b0 in 0..width(blk) {
+                for a1 in 0..blk {
+                    for b1 in 0..width(blk) {
+                        let ok = a0 < usize::from(d0.na)
+                            && b0 < usize::from(d0.nb)
+                            && a1 < usize::from(d1.na)
+                            && b1 < usize::from(d1.nb);
+                        let v = if ok {
+                            (unary_of(d0, a0, b0)
+                                + unary_of(d1, a1, b1)
+                                + pair_cost(&self.params, d0, d1, a0, a1)
+                                + pair_cost(&self.params, d0, d1, b0, b1))
+                            .min(INF)
+                        } else {
+                            INF
+                        };
+                        lo = lo.min(v);
+                        self.v_old[js(a0, b0) * SMAX + js(a1, b1)] = v;
                     }
                 }
             }
         }
-        offset += renormalise(&mut self.v_old, na1 * nb1, na0 * nb0);
-        self.bp.clear();
+        // Backpointer blocks, one per step m in 1..T-1, sized up front.
         self.bp_off.clear();
-        let mut pc = [[0i32; NS]; NS];
-        // tc[h][i][j] = A(h, i, j), j in lanes.
-        let mut tc = [[[0i32; LANES]; NS]; NS];
+        self.bp_dims.clear();
+        let mut size = 0usize;
         for m in 1..t_len - 1 {
-            // Frames m-1 (0), m (1), m+1 (2).
-            let (dp, dc, dn) = (self.data[m - 1], self.data[m], self.data[m + 1]);
-            let (na0, nb0) = (usize::from(dp.na), usize::from(dp.nb));
-            let (na1, nb1) = (usize::from(dc.na), usize::from(dc.nb));
-            let (na2, nb2) = (usize::from(dn.na), usize::from(dn.nb));
-            let (s1n, s2n) = (na1 * nb1, na2 * nb2);
-            let (n0, n1, n2) = (na0.max(nb0), na1.max(nb1), na2.max(nb2));
-            for i in 0..n1 {
-                for j in 0..n2 {
-                    pc[i][j] = self.pair(m, i, j);
-                }
+            let n = usize::from(
+                self.data[m - 1]
+                    .na
+                    .max(self.data[m].na)
+                    .max(self.data[m + 1].na),
+            );
+            let s = n * width(n);
+            self.bp_off.push(size);
+            self.bp_dims.push([state_u8(n), state_u8(width(n))]);
+            size += s * s;
+        }
+        self.bp.clear();
+        self.bp.resize(size, 0);
+        let mut offset: i64 = 0;
+        for m in 1..t_len - 1 {
+            let [n, w] = self.bp_dims[m - 1].map(usize::from);
+            if n > blk {
+                widen(&mut self.v_old, blk, n, paired);
             }
-            for h in 0..n0 {
-                for i in 0..n1 {
-                    for j in 0..n2 {
-                        tc[h][i][j] = self.acc(m, h, i, j) << ARG_BITS;
-                    }
-                }
-            }
-            let mut u2 = [[0i32; NS]; NS];
-            for a2 in 0..na2 {
-                for b2 in 0..nb2 {
-                    u2[a2][b2] = self.unary(m + 1, a2, b2);
-                }
-            }
-            let base = self.bp.len();
-            self.bp_off.push(base);
-            self.bp.resize(base + s1n * s2n, 0);
-            let dims = StepDims {
-                na0,
-                nb0,
-                na1,
-                nb1,
-                na2,
-                nb2,
+            blk = n;
+            let frames = [&self.data[m - 1], &self.data[m], &self.data[m + 1]];
+            let bp = &mut self.bp[self.bp_off[m - 1]..];
+            let (p, vo, vn) = (&self.params, &self.v_old[..], &mut self.v_new[..]);
+            let new_lo = match (n, w) {
+                (1, _) => step::<1, 1, 1>(p, frames, lo, vo, vn, bp),
+                (2, 1) => step::<2, 1, 1>(p, frames, lo, vo, vn, bp),
+                (3, 1) => step::<3, 1, 1>(p, frames, lo, vo, vn, bp),
+                (4, 1) => step::<4, 1, 1>(p, frames, lo, vo, vn, bp),
+                (5, 1) => step::<5, 1, 1>(p, frames, lo, vo, vn, bp),
+                (2, _) => step::<2, 2, 4>(p, frames, lo, vo, vn, bp),
+                (3, _) => step::<3, 3, 4>(p, frames, lo, vo, vn, bp),
+                (4, _) => step::<4, 4, 4>(p, frames, lo, vo, vn, bp),
+                _ => step::<NS, NS, 8>(p, frames, lo, vo, vn, bp),
             };
-            let bp = &mut self.bp[base..];
-            if nb2 <= 4 {
-                step::<4>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
-            } else {
-                step::<LANES>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
-            }
-            offset += renormalise(&mut self.v_new, s2n, s1n);
+            offset += i64::from(lo);
+            lo = new_lo;
             std::mem::swap(&mut self.v_old, &mut self.v_new);
         }
-        // The last layer covers frames (T-2, T-1): V[s_{T-1}][s_{T-2}].
-        let (dl, dz) = (self.data[t_len - 2], self.data[t_len - 1]);
-        let s1n = usize::from(dl.na) * usize::from(dl.nb);
-        let s2n = usize::from(dz.na) * usize::from(dz.nb);
+        // The last layer covers frames (T-2, T-1): V[s_{T-2}][s_{T-1}].
         let mut best = (i32::MAX, 0usize, 0usize);
-        for s1 in 0..s1n {
-            for s2 in 0..s2n {
-                let v = self.v_old[s2 * SMAX + s1];
-                if v < best.0 {
-                    best = (v, s1, s2);
+        for a1 in 0..blk {
+            for b1 in 0..width(blk) {
+                for a2 in 0..blk {
+                    for b2 in 0..width(blk) {
+                        let (s1, s2) = (js(a1, b1), js(a2, b2));
+                        let v = self.v_old[s1 * SMAX + s2];
+                        if v < best.0 {
+                            best = (v, s1, s2);
+                        }
+                    }
                 }
             }
         }
@@ -774,10 +737,10 @@ impl Associator {
         self.states[t_len - 1] = state_u8(s2);
         self.states[t_len - 2] = state_u8(s1);
         for m in (1..t_len - 1).rev() {
-            let s1n = usize::from(self.data[m].na) * usize::from(self.data[m].nb);
-            let key = usize::from(self.bp[self.bp_off[m - 1] + s2 * s1n + s1]);
-            let nb0 = usize::from(self.data[m - 1].nb);
-            let s0 = (key >> ARG_BITS) * nb0 + (key & 7);
+            let [n, w] = self.bp_dims[m - 1].map(usize::from);
+            let c = |s: usize| (s / NS) * w + s % NS;
+            let key = usize::from(self.bp[self.bp_off[m - 1] + c(s1) * (n * w) + c(s2)]);
+            let s0 = js(key >> 3, key & 7);
             self.states[m - 1] = state_u8(s0);
             s2 = s1;
             s1 = s0;
@@ -858,44 +821,149 @@ fn ends_of<M: ClipMotion + ?Sized>(c: &Candidate, m: usize, motion: &M) -> Ends 
     Ends { e, moved }
 }
 
-/// Lanes of the DP rows (over the next frame's limb-2 state).
-const LANES: usize = 8;
-
-/// State counts of the three frames of one DP step.
-struct StepDims {
-    na0: usize,
-    nb0: usize,
-    na1: usize,
-    nb1: usize,
-    na2: usize,
-    nb2: usize,
+/// Joint state of limb states `a` (limb 1) and `b` (limb 2).
+#[inline]
+fn js(a: usize, b: usize) -> usize {
+    a * NS + b
 }
 
-/// One second-order DP step (see [`Associator::solve_chain`]) with `L`
-/// lanes (`nb2 ≤ L ≤ LANES`). `tc` holds `A << ARG_BITS`.
+/// Unary cost of joint state `(a, b)` of one frame (INF for a conflict).
+#[inline]
+fn unary_of(d: &FrameData, a: usize, b: usize) -> i32 {
+    if a != 0 && a == b {
+        return INF;
+    }
+    d.u[0][a] + d.u[1][b]
+}
+
+/// `P(i, j)` of the module doc between frames `d0` (state `i`) and `d1`
+/// (state `j`): 0 when both are missing, `gap` when one is (a track ends
+/// or starts) beside a frame that has candidates of the type.
+#[inline]
+fn pair_cost(p: &AssocParams, d0: &FrameData, d1: &FrameData, i: usize, j: usize) -> i32 {
+    if i == 0 || j == 0 {
+        // A track that ends (j = 0) beside a frame with candidates of
+        // the type chose to end; one that ends because the next frame has
+        // none had no choice, and pays nothing (likewise for a start).
+        let other = if j == 0 { d1 } else { d0 };
+        return if i == j || other.na <= 1 { 0 } else { p.gap };
+    }
+    let (a, b) = (&d0.ends[i - 1], &d1.ends[j - 1]);
+    let mut c = 0i32;
+    for e in 0..2 {
+        let pos = norm(a.e[e].x - b.e[e].x, a.e[e].y - b.e[e].y, p.norm_cap);
+        let fl = norm(a.moved[e].x - b.e[e].x, a.moved[e].y - b.e[e].y, p.norm_cap);
+        c += p.w_pos * pos + p.w_flow * fl;
+    }
+    c
+}
+
+/// `A(h, i, j)` over three consecutive frames (0 when one is missing).
+#[inline]
+fn acc_cost(p: &AssocParams, d: [&FrameData; 3], h: usize, i: usize, j: usize) -> i32 {
+    if h == 0 || i == 0 || j == 0 {
+        return 0;
+    }
+    let (a, b, c) = (&d[0].ends[h - 1], &d[1].ends[i - 1], &d[2].ends[j - 1]);
+    let mut s = 0i32;
+    for e in 0..2 {
+        let dx = a.e[e].x - 2 * b.e[e].x + c.e[e].x;
+        let dy = a.e[e].y - 2 * b.e[e].y + c.e[e].y;
+        s += p.w_acc * norm(dx, dy, p.norm_cap);
+    }
+    s
+}
+
+/// Sets to INF the entries of the `to`-state block of `v` that lie outside
+/// its `from`-state block (states a narrower step did not write).
+fn widen(v: &mut [i32], from: usize, to: usize, paired: bool) {
+    let w = |n: usize| if paired { n } else { 1 };
+    for a0 in 0..to {
+        for b0 in 0..w(to) {
+            for a1 in 0..to {
+                for b1 in 0..w(to) {
+                    if a0 >= from || b0 >= w(from) || a1 >= from || b1 >= w(from) {
+                        v[js(a0, b0) * SMAX + js(a1, b1)] = INF;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Width of the cost tables of one step (≥ every lane count and `NS`).
+const LANES: usize = 8;
+
+/// Low bits of a DP key: the argmin `a0 << 3 | b0` under the cost.
+const KEY_BITS: u32 = 6;
+/// Mask of [`KEY_BITS`].
+const KEY_MASK: i32 = (1 << KEY_BITS) - 1;
+
+/// One second-order DP step over frames `m − 1, m, m + 1` (`d`), on a
+/// block of `NA` limb-1 and `NB` limb-2 states (`NB` = 1 for an unpaired
+/// type), `L ≥ NB` lanes. Reads `V[s0][s1] − lo` from `v_old`, writes
+/// `V'[s1][s2]` to `v_new` and the argmin `(a0, b0)` of every `(s1, s2)`
+/// to `bp` (compact `NA·NB × NA·NB` block); returns the minimum written.
+///
+/// For each `s1 = (a1, b1)`, two min-plus products over rows of `L` lanes
+/// (lanes run over `b2`, so they compile to vector min/add):
+/// `W[a0][b2] = min_b0 V[(a0, b0)][s1] + A(b0, b1, b2)` and
+/// `R[a2][b2] = min_a0 W[a0][b2] + A(a0, a1, a2)`. Keys pack a cost and
+/// its argmin, `cost << 6 | a0 << 3 | b0`, so a plain lane-wise min finds
+/// both (ties: the smallest `a0`, then the smallest `b0`).
 #[allow(clippy::needless_range_loop)] // indices are trellis states
 #[inline]
-fn step<const L: usize>(
-    d: &StepDims,
+fn step<const NA: usize, const NB: usize, const L: usize>(
+    p: &AssocParams,
+    d: [&FrameData; 3],
+    lo: i32,
     v_old: &[i32],
     v_new: &mut [i32],
     bp: &mut [u8],
-    tc: &[[[i32; LANES]; NS]; NS],
-    pc: &[[i32; NS]; NS],
-    u2: &[[i32; NS]; NS],
-) {
-    let s1n = d.na1 * d.nb1;
-    for a1 in 0..d.na1 {
-        for b1 in 0..d.nb1 {
-            let s1 = a1 * d.nb1 + b1;
-            let row = &v_old[s1 * SMAX..s1 * SMAX + SMAX];
-            // Keys pack a cost and its argmin, `cost << 3 | arg`, so a
-            // plain lane-wise min finds both (ties: the smallest arg).
-            let mut w = [[i32::MAX; L]; NS];
-            for a0 in 0..d.na0 {
+) -> i32 {
+    let [(na0, _), (na1, nb1), (na2, nb2)] =
+        d.map(|f| (usize::from(f.na).min(NA), usize::from(f.nb).min(NB)));
+    // pc[i][j] = P(i, j) between frames m and m + 1.
+    let mut pc = [[0i32; LANES]; NS];
+    for i in 0..na1 {
+        for j in 0..na2 {
+            pc[i][j] = pair_cost(p, d[1], d[2], i, j);
+        }
+    }
+    // tc[h][i][j] = A(h, i, j) << KEY_BITS, j in lanes.
+    let mut tc = [[[0i32; LANES]; NS]; NS];
+    for h in 0..na0 {
+        for i in 0..na1 {
+            for j in 0..na2 {
+                tc[h][i][j] = acc_cost(p, d, h, i, j) << KEY_BITS;
+            }
+        }
+    }
+    // u2[a2][b2]: unary of frame m + 1, INF beyond its states.
+    let mut u2 = [[INF; LANES]; NS];
+    for a2 in 0..na2 {
+        for b2 in 0..nb2 {
+            u2[a2][b2] = unary_of(d[2], a2, b2);
+        }
+    }
+    let sw = NA * NB;
+    let mut new_lo = i32::MAX;
+    for a1 in 0..NA {
+        for b1 in 0..NB {
+            let s1 = js(a1, b1);
+            let out = &mut v_new[s1 * SMAX..s1 * SMAX + SMAX];
+            if a1 >= na1 || b1 >= nb1 || (a1 == b1 && a1 != 0) {
+                for a2 in 0..NA {
+                    out[js(a2, 0)..js(a2, NB)].fill(INF);
+                }
+                continue;
+            }
+            let mut w = [[0i32; L]; NA];
+            for a0 in 0..NA {
                 let mut wr = [i32::MAX; L];
-                for b0 in 0..d.nb0 {
-                    let v = (row[a0 * d.nb0 + b0] << ARG_BITS) | i32::try_from(b0).unwrap_or(0);
+                for b0 in 0..NB {
+                    let v = v_old[js(a0, b0) * SMAX + s1] - lo;
+                    let v = (v << KEY_BITS) | i32::try_from(b0).unwrap_or(0);
                     let t = &tc[b0][b1];
                     for l in 0..L {
                         wr[l] = wr[l].min(v + t[l]);
@@ -903,57 +971,38 @@ fn step<const L: usize>(
                 }
                 w[a0] = wr;
             }
-            for a2 in 0..d.na2 {
+            let bpr = &mut bp[(a1 * NB + b1) * sw..(a1 * NB + b1 + 1) * sw];
+            for a2 in 0..NA {
                 let mut r = [i32::MAX; L];
-                for a0 in 0..d.na0 {
-                    let t = tc[a0][a1][a2] | i32::try_from(a0).unwrap_or(0);
+                for a0 in 0..NA {
+                    let t = tc[a0][a1][a2] | i32::try_from(a0 << 3).unwrap_or(0);
                     let wr = &w[a0];
                     for l in 0..L {
-                        r[l] = r[l].min((wr[l] & !ARG_MASK) + t);
+                        r[l] = r[l].min(wr[l] + t);
                     }
                 }
                 let (ua, pa, pb) = (&u2[a2], pc[a1][a2], &pc[b1]);
-                let out = &mut v_new[s1..];
-                let bpo = &mut bp[s1..];
-                for b2 in 0..d.nb2.min(L) {
-                    let key = r[b2];
-                    let v = (key >> ARG_BITS) + ua[b2] + pa + pb[b2];
-                    let s2 = a2 * d.nb2 + b2;
-                    out[s2 * SMAX] = v.min(INF);
-                    let a0 = key & ARG_MASK;
-                    let b0 = w[usize::try_from(a0).unwrap_or(0)][b2] & ARG_MASK;
-                    // Backpointer: (a0, b0) packed as a0 << 3 | b0.
-                    bpo[s2 * s1n] = u8::try_from((a0 << ARG_BITS) | b0).unwrap_or(0);
+                let mut o = [0i32; L];
+                let mut k = [0u8; L];
+                for l in 0..L {
+                    o[l] = ((r[l] >> KEY_BITS) + ua[l] + pa + pb[l]).min(INF);
+                    k[l] = u8::try_from(r[l] & KEY_MASK).unwrap_or(0);
                 }
+                for &x in &o[..NB] {
+                    new_lo = new_lo.min(x);
+                }
+                out[js(a2, 0)..js(a2, NB)].copy_from_slice(&o[..NB]);
+                bpr[a2 * NB..(a2 + 1) * NB].copy_from_slice(&k[..NB]);
             }
         }
     }
+    new_lo
 }
 
 /// A joint state index (`< 25`) as a byte.
 #[inline]
 fn state_u8(s: usize) -> u8 {
     u8::try_from(s).unwrap_or(0)
-}
-
-/// Subtracts the minimum of the `rows × cols` block of `v` (row stride
-/// `SMAX`) from it, keeping entries at most INF; returns the minimum.
-fn renormalise(v: &mut [i32], rows: usize, cols: usize) -> i64 {
-    let mut lo = i32::MAX;
-    for r in 0..rows {
-        for &x in &v[r * SMAX..r * SMAX + cols] {
-            lo = lo.min(x);
-        }
-    }
-    if lo == i32::MAX {
-        return 0;
-    }
-    for r in 0..rows {
-        for x in &mut v[r * SMAX..r * SMAX + cols] {
-            *x = (*x - lo).min(INF);
-        }
-    }
-    i64::from(lo)
 }
 
 #[cfg(test)]
