@@ -327,10 +327,12 @@ pub struct Association {
 /// for `v` and `cap` in Q4 pixels (so in 1/16 px², 16 per px²).
 #[inline]
 fn norm(dx: i32, dy: i32, cap: i32) -> i32 {
-    let (x, y) = (i64::from(dx), i64::from(dy));
-    let c = i64::from(cap);
-    let d2 = (x * x).saturating_add(y * y).min(c * c);
-    i32::try_from(d2 >> 4).unwrap_or(i32::MAX)
+    // Clamping each component to the cap first is exact (a component
+    // beyond it makes the square reach the cap anyway) and keeps the
+    // squares in i32 for `cap ≤ 2^14`.
+    let c = cap.clamp(0, 1 << 14);
+    let (x, y) = (dx.clamp(-c, c), dy.clamp(-c, c));
+    (x * x + y * y).min(c * c) >> 4
 }
 
 /// A candidate's two ends and their flow-moved positions.
@@ -458,7 +460,7 @@ impl Associator {
             };
             let anchors = Self::anchors(t, m, tracks);
             let axis = if t.is_paired() && t.parent() == Some(PartType::Torso) {
-                tracks[m][Part::Torso.index()]
+                tracks[m][Part::Torso.index()].map(|(neck, pelvis)| Axis::of(neck, pelvis))
             } else {
                 None
             };
@@ -496,9 +498,9 @@ impl Associator {
                         && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
                     let hint = if wrong_side { p.w_hint } else { 0 };
                     let side = match (c.side, axis) {
-                        (SideHint::Unknown, Some((neck, pelvis))) => p.w_side.saturating_mul(
-                            wrong_side_q4(neck, pelvis, c.proximal, limb, p.norm_cap),
-                        ),
+                        (SideHint::Unknown, Some(axis)) => p
+                            .w_side
+                            .saturating_mul(wrong_side_q4(&axis, c.proximal, limb, p.norm_cap)),
                         _ => 0,
                     };
                     let hint = hint.saturating_add(side);
@@ -792,15 +794,32 @@ impl Associator {
     }
 }
 
+/// A torso axis `neck → pelvis`: its direction and length (Q4 px).
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    neck: Pt,
+    ax: i64,
+    ay: i64,
+    len: i64,
+}
+
+impl Axis {
+    /// The axis of a torso segment `(neck, pelvis)`.
+    fn of(neck: Pt, pelvis: Pt) -> Self {
+        let (ax, ay) = (i64::from(pelvis.x - neck.x), i64::from(pelvis.y - neck.y));
+        let len = i64::try_from(u64::try_from(ax * ax + ay * ay).unwrap_or(0).isqrt()).unwrap_or(0);
+        Self { neck, ax, ay, len }
+    }
+}
+
 /// How far (Q4 px, at most `cap`) `q` lies on the wrong side of the torso
 /// axis `neck → pelvis` for `limb`: limb 1 (0) belongs on the image right
 /// of the axis seen from the front (the patient's left when facing the
 /// camera, where a network's left hint puts it), limb 2 on the left; 0 on
 /// the right side or for a degenerate axis.
-fn wrong_side_q4(neck: Pt, pelvis: Pt, q: Pt, limb: usize, cap: i32) -> i32 {
-    let (ax, ay) = (i64::from(pelvis.x - neck.x), i64::from(pelvis.y - neck.y));
+fn wrong_side_q4(axis: &Axis, q: Pt, limb: usize, cap: i32) -> i32 {
+    let Axis { neck, ax, ay, len } = *axis;
     let (qx, qy) = (i64::from(q.x - neck.x), i64::from(q.y - neck.y));
-    let len = i64::try_from(u64::try_from(ax * ax + ay * ay).unwrap_or(0).isqrt()).unwrap_or(0);
     if len == 0 {
         return 0;
     }
@@ -947,7 +966,7 @@ fn step<const NA: usize, const NB: usize, const L: usize>(
         }
     }
     let sw = NA * NB;
-    let mut new_lo = i32::MAX;
+    let mut lo_v = [INF; L];
     for a1 in 0..NA {
         for b1 in 0..NB {
             let s1 = js(a1, b1);
@@ -988,15 +1007,17 @@ fn step<const NA: usize, const NB: usize, const L: usize>(
                     o[l] = ((r[l] >> KEY_BITS) + ua[l] + pa + pb[l]).min(INF);
                     k[l] = u8::try_from(r[l] & KEY_MASK).unwrap_or(0);
                 }
-                for &x in &o[..NB] {
-                    new_lo = new_lo.min(x);
+                // Lanes beyond NB hold INF (u2), so the lane-wise
+                // minimum over all L is the block's.
+                for l in 0..L {
+                    lo_v[l] = lo_v[l].min(o[l]);
                 }
                 out[js(a2, 0)..js(a2, NB)].copy_from_slice(&o[..NB]);
                 bpr[a2 * NB..(a2 + 1) * NB].copy_from_slice(&k[..NB]);
             }
         }
     }
-    new_lo
+    lo_v.into_iter().min().unwrap_or(INF)
 }
 
 /// A joint state index (`< 25`) as a byte.

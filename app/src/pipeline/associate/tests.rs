@@ -525,15 +525,166 @@ fn torso_side_keeps_a_lone_leg_on_its_index() {
         assert!(tr[Part::UpperLeg2.index()].is_none(), "frame {m}: {tr:?}");
     }
     assert_eq!(
-        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 70), Pt::px(90, 70), 1, 16 * 48),
+        wrong_side_q4(
+            &Axis::of(Pt::px(80, 30), Pt::px(80, 70)),
+            Pt::px(90, 70),
+            1,
+            16 * 48
+        ),
         16 * 10
     );
     assert_eq!(
-        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 70), Pt::px(90, 70), 0, 16 * 48),
+        wrong_side_q4(
+            &Axis::of(Pt::px(80, 30), Pt::px(80, 70)),
+            Pt::px(90, 70),
+            0,
+            16 * 48
+        ),
         0
     );
     assert_eq!(
-        wrong_side_q4(Pt::px(80, 30), Pt::px(80, 30), Pt::px(90, 70), 1, 16 * 48),
+        wrong_side_q4(
+            &Axis::of(Pt::px(80, 30), Pt::px(80, 30)),
+            Pt::px(90, 70),
+            1,
+            16 * 48
+        ),
         0
     );
+}
+
+/// A plain second-order DP over the joint states of every frame (no
+/// blocks, no packed keys, i64 costs): the reference for long clips that
+/// brute force cannot reach.
+fn reference_dp(a: &mut Associator, t: PartType, parts: &[FrameParts], motion: &ConstFlow) -> i64 {
+    let empty = vec![[None; 10]; parts.len()];
+    a.prepare(t, parts, motion, &empty);
+    let t_len = parts.len();
+    let states: Vec<Vec<(usize, usize)>> = a
+        .data
+        .iter()
+        .map(|d| {
+            let mut v = Vec::new();
+            for x in 0..usize::from(d.na) {
+                for y in 0..usize::from(d.nb) {
+                    if x == 0 || x != y {
+                        v.push((x, y));
+                    }
+                }
+            }
+            v
+        })
+        .collect();
+    let u = |a: &Associator, m: usize, s: (usize, usize)| i64::from(a.unary(m, s.0, s.1));
+    if t_len == 1 {
+        return states[0].iter().map(|&s| u(a, 0, s)).min().unwrap();
+    }
+    // v[i][j]: best cost of frames 0..=m ending in (states[m-1][i], states[m][j]).
+    let mut v: Vec<Vec<i64>> = states[0]
+        .iter()
+        .map(|&s0| {
+            states[1]
+                .iter()
+                .map(|&s1| {
+                    u(a, 0, s0)
+                        + u(a, 1, s1)
+                        + i64::from(a.pair(0, s0.0, s1.0))
+                        + i64::from(a.pair(0, s0.1, s1.1))
+                })
+                .collect()
+        })
+        .collect();
+    for m in 1..t_len - 1 {
+        let mut nv = vec![vec![i64::MAX; states[m + 1].len()]; states[m].len()];
+        for (j, &s1) in states[m].iter().enumerate() {
+            for (k, &s2) in states[m + 1].iter().enumerate() {
+                let link = u(a, m + 1, s2)
+                    + i64::from(a.pair(m, s1.0, s2.0))
+                    + i64::from(a.pair(m, s1.1, s2.1));
+                for (i, &s0) in states[m - 1].iter().enumerate() {
+                    let c = v[i][j]
+                        + link
+                        + i64::from(a.acc(m, s0.0, s1.0, s2.0))
+                        + i64::from(a.acc(m, s0.1, s1.1, s2.1));
+                    nv[j][k] = nv[j][k].min(c);
+                }
+            }
+        }
+        v = nv;
+    }
+    v.into_iter().flatten().min().unwrap()
+}
+
+#[test]
+fn dp_equals_brute_force_with_four_candidates() {
+    let mut rng = Rng(11);
+    let motion = ConstFlow {
+        frames: 4,
+        f: Pt::px(1, 1),
+    };
+    for trial in 0..12 {
+        let t_len = 2 + trial % 3;
+        // At least one frame with four candidates (the widest block).
+        let k: Vec<usize> = (0..t_len)
+            .map(|m| {
+                if m == trial % t_len {
+                    4
+                } else {
+                    usize::try_from(rng.range(0, 4)).unwrap()
+                }
+            })
+            .collect();
+        let ty = if trial % 4 == 3 {
+            PartType::Head
+        } else {
+            PartType::LowerLeg
+        };
+        let parts = random_clip(&mut rng, ty, &k);
+        let params = AssocParams {
+            miss: 16 * (4 + 30 * i32::try_from(trial % 2).unwrap()),
+            ..AssocParams::default()
+        };
+        let mut a = Associator::new(params, t_len);
+        let got = a.run(&parts, &motion);
+        let empty = vec![[None; 10]; t_len];
+        let bf = brute_force(&mut a, ty, &parts, &motion, &empty);
+        assert_eq!(got.cost[ty.index()], bf, "trial {trial} k {k:?}");
+    }
+}
+
+#[test]
+fn dp_equals_a_plain_dp_on_long_clips_with_varying_candidate_counts() {
+    let mut rng = Rng(23);
+    let motion = ConstFlow {
+        frames: 80,
+        f: Pt::px(2, -1),
+    };
+    for trial in 0..16 {
+        let t_len = 20 + 4 * trial;
+        // Runs of wide and narrow frames, so blocks grow and shrink.
+        let k: Vec<usize> = (0..t_len)
+            .map(|m| {
+                let hi = [0, 1, 2, 3, 4][(m / 3 + trial) % 5];
+                usize::try_from(rng.range(0, hi)).unwrap()
+            })
+            .collect();
+        let ty = [PartType::UpperArm, PartType::Torso, PartType::LowerArm][trial % 3];
+        let parts = random_clip(&mut rng, ty, &k);
+        let params = AssocParams {
+            miss: 16 * (4 + 40 * i32::try_from(trial % 2).unwrap()),
+            ..AssocParams::default()
+        };
+        let mut a = Associator::new(params, t_len);
+        let got = a.run(&parts, &motion);
+        let want = reference_dp(&mut a, ty, &parts, &motion);
+        assert_eq!(got.cost[ty.index()], want, "trial {trial} k {k:?}");
+        let empty = vec![[None; 10]; t_len];
+        let again = a
+            .objective(ty, &parts, &motion, &empty, &picks_of(&got, ty))
+            .unwrap();
+        assert_eq!(
+            again, want,
+            "the DP's picks cost its optimum (trial {trial})"
+        );
+    }
 }
