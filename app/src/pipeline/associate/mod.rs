@@ -367,6 +367,9 @@ pub struct Associator {
     bp_dims: Vec<[u8; 2]>,
     /// Whether the type being solved has two limbs.
     paired: bool,
+    /// The clip's facing (see [`Associator::orientation`]): 1 towards the
+    /// camera, −1 away, 0 unknown.
+    orient: i8,
     v_old: Vec<i32>,
     v_new: Vec<i32>,
     states: Vec<u8>,
@@ -382,6 +385,7 @@ impl Associator {
             bp_off: Vec::with_capacity(frames),
             bp_dims: Vec::with_capacity(frames),
             paired: false,
+            orient: 0,
             v_old: vec![0; SMAX * SMAX],
             v_new: vec![0; SMAX * SMAX],
             states: Vec::with_capacity(frames),
@@ -413,8 +417,40 @@ impl Associator {
         ];
         for t in ORDER {
             out.cost[t.index()] = self.solve_type(t, parts, motion, &mut out);
+            if t == PartType::Torso {
+                self.orientation(parts, &out.tracks);
+            }
         }
         out
+    }
+
+    /// Which way the person faces over the clip, from the detector's side
+    /// hints against the associated torso (see the module doc): every
+    /// hinted upper-arm and upper-leg candidate votes with its signed
+    /// distance from its frame's torso axis (capped), positive where the
+    /// hint agrees with a person facing the camera (a left hint on the
+    /// image right). `orient` is the sign of the sum: 1 facing the camera,
+    /// −1 facing away, 0 no evidence (no hints, no torso).
+    fn orientation(&mut self, parts: &[FrameParts], tracks: &[FrameTrack]) {
+        let cap = i64::from(self.params.norm_cap);
+        let mut votes = 0i64;
+        for (fp, tr) in parts.iter().zip(tracks) {
+            let Some((neck, pelvis)) = tr[Part::Torso.index()] else {
+                continue;
+            };
+            let axis = Axis::of(neck, pelvis);
+            for t in [PartType::UpperArm, PartType::UpperLeg] {
+                for c in fp.of(t) {
+                    let right = -lateral_q4(&axis, c.proximal).clamp(-cap, cap);
+                    votes += match c.side {
+                        SideHint::Left => right,
+                        SideHint::Right => -right,
+                        SideHint::Unknown => 0,
+                    };
+                }
+            }
+        }
+        self.orient = i8::try_from(votes.signum()).unwrap_or(0);
     }
 
     /// The anchors of type `t`'s limbs in frame `m`: the parent's
@@ -497,10 +533,16 @@ impl Associator {
                     let wrong_side = t.is_paired()
                         && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
                     let hint = if wrong_side { p.w_hint } else { 0 };
-                    let side = match (c.side, axis) {
-                        (SideHint::Unknown, Some(axis)) => p
-                            .w_side
-                            .saturating_mul(wrong_side_q4(&axis, c.proximal, limb, p.norm_cap)),
+                    // Facing away (orient −1) mirrors the sides; hinted
+                    // candidates pay only where the hints' own majority
+                    // says which way the person faces.
+                    let orient = self.orient;
+                    let side = match axis {
+                        Some(axis) if c.side == SideHint::Unknown || orient != 0 => {
+                            let l = if orient < 0 { 1 - limb } else { limb };
+                            p.w_side
+                                .saturating_mul(wrong_side_q4(&axis, c.proximal, l, p.norm_cap))
+                        }
                         _ => 0,
                     };
                     let hint = hint.saturating_add(side);
@@ -765,6 +807,7 @@ impl Associator {
         if picks.len() != parts.len() {
             return None;
         }
+        self.orientation(parts, tracks);
         self.prepare(t, parts, motion, tracks);
         let mut st = Vec::with_capacity(picks.len());
         for (m, p) in picks.iter().enumerate() {
@@ -818,16 +861,24 @@ impl Axis {
 /// camera, where a network's left hint puts it), limb 2 on the left; 0 on
 /// the right side or for a degenerate axis.
 fn wrong_side_q4(axis: &Axis, q: Pt, limb: usize, cap: i32) -> i32 {
+    let lateral = lateral_q4(axis, q);
+    let wrong = if limb == 0 { lateral } else { -lateral };
+    i32::try_from(wrong.clamp(0, i64::from(cap))).unwrap_or(0)
+}
+
+/// Signed distance (Q4 px) of `q` from the torso axis, positive on the
+/// image left of the downward axis `neck → pelvis`; 0 for a degenerate axis.
+fn lateral_q4(axis: &Axis, q: Pt) -> i64 {
     let Axis { neck, ax, ay, len } = *axis;
-    let (qx, qy) = (i64::from(q.x - neck.x), i64::from(q.y - neck.y));
     if len == 0 {
         return 0;
     }
+    let (qx, qy) = (
+        i64::from(q.x) - i64::from(neck.x),
+        i64::from(q.y) - i64::from(neck.y),
+    );
     // cross < 0: q on the image right of a downward axis.
-    let cross = ax * qy - ay * qx;
-    let lateral = cross / len;
-    let wrong = if limb == 0 { lateral } else { -lateral };
-    i32::try_from(wrong.clamp(0, i64::from(cap))).unwrap_or(0)
+    (ax * qy - ay * qx) / len
 }
 
 /// The ends of `c` and where the flow of frame `m` moves them.

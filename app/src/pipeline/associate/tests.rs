@@ -688,3 +688,65 @@ fn dp_equals_a_plain_dp_on_long_clips_with_varying_candidate_counts() {
         );
     }
 }
+
+#[test]
+fn geometry_outweighs_a_run_of_flipped_hints() {
+    // A torso at x = 65 and two static upper arms at x = 50 and 80; the
+    // hints flip for frames 10..=16. The clip's hints agree with the
+    // geometry (a person facing the camera), so in the run taking the
+    // image-right arm as limb 1 against its hint costs less than
+    // following the hint onto the wrong side; with every hint mirrored (a
+    // person facing away) the sides mirror too. (Where a run is bounded by
+    // frames in which the two candidates coincide, handing the index over
+    // is nearly free and this difference decides it.)
+    let t_len = 30;
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    for away in [false, true] {
+        let parts: Vec<FrameParts> = (0..t_len)
+            .map(|m| {
+                let mut fp = FrameParts::default();
+                fp.list_mut(PartType::Torso).insert(cand(
+                    Pt::px(65, 30),
+                    Pt::px(65, 70),
+                    SCORE_ONE,
+                ));
+                let run = (10..=16).contains(&m);
+                for (x, left) in [(50, false), (80, true)] {
+                    let mut c = cand(
+                        Pt::px(x, 32),
+                        Pt::px(x, 55),
+                        if left { SCORE_ONE - 100 } else { SCORE_ONE },
+                    );
+                    c.side = if left ^ run ^ away {
+                        SideHint::Left
+                    } else {
+                        SideHint::Right
+                    };
+                    fp.list_mut(PartType::UpperArm).insert(c);
+                }
+                fp
+            })
+            .collect();
+        let mut a = Associator::new(AssocParams::default(), t_len);
+        let got = a.run(&parts, &motion);
+        assert_eq!(a.orient, if away { -1 } else { 1 });
+        a.prepare(PartType::UpperArm, &parts, &motion, &got.tracks);
+        // Candidate 0 is the arm at x = 50 (the higher score), 1 at x = 80.
+        let (own, other) = if away { (1, 2) } else { (2, 1) };
+        for m in 10..=16 {
+            let u = a.data[m].u;
+            // Limb 1 on its geometric side, limb 2 on the other.
+            let geometric = u[0][own] + u[1][other];
+            let hinted = u[0][other] + u[1][own];
+            assert!(geometric < hinted, "frame {m} (away {away}): {u:?}");
+        }
+        let want_x = if away { 50 } else { 80 };
+        for tr in &got.tracks {
+            let (p, _) = tr[Part::UpperArm1.index()].unwrap();
+            assert_eq!(p.x, Pt::px(want_x, 0).x, "away {away}");
+        }
+    }
+}
