@@ -35,7 +35,7 @@
 //! U_m(l, c)   = miss + w_present · score(evid_m(l))     if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //!               + w_hint · [side(c) is the other limb's side]
-//!               + w_side · min(lateral_m(l, c), cap)        (root limbs, no hint)
+//!               + w_side · min(lateral_m(l, c), cap)        (root limbs)
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
 //! P_m(i, ∅)   = gap if frame m + 1 has a candidate of the type, else 0
 //! P_m(∅, j)   = gap if frame m has a candidate of the type, else 0
@@ -90,19 +90,38 @@
 //! from that bound, not by a sweep; the synthetic calibration clips carry
 //! no hints and are unchanged.
 //!
-//! Where the detector gives no hint, the geometry does, for the limbs that
-//! hang from the torso: `lateral_m(l, c)` is how far (Q4 px) the
-//! candidate's proximal end (shoulder, hip) lies on the other limb's side
-//! of frame `m`'s associated torso axis (limb 1 on the image right, as the
-//! network's left is for a patient facing the camera). Without it a limb
-//! that stays missing for many frames leaves the index of the other one
-//! free: handing a leg from index 1 to index 2 costs two `gap`s, exactly
-//! what bridging one bad frame costs, and on one synthetic clip the legs
+//! The geometry gives a side too, for the limbs that hang from the
+//! torso: `lateral_m(l, c)` is how far (Q4 px) the candidate's proximal
+//! end (shoulder, hip) lies on the other limb's side of frame `m`'s
+//! associated torso axis (limb 1 on the image right, as the network's left
+//! is for a patient facing the camera). Without it a limb that stays
+//! missing for many frames leaves the index of the other one free:
+//! handing a leg from index 1 to index 2 costs two `gap`s, exactly what
+//! bridging one bad frame costs, and on one synthetic clip the legs
 //! swapped that way for a fifth of the clip. `w_side` = 12 per Q4 px
 //! (192 per px: a hip 11 px on the wrong side pays about a score-0
 //! candidate's cost per frame) is small beside the position terms, so it
 //! only breaks such ties; in a side view the shoulders and hips sit on the
 //! axis and it costs nothing.
+//!
+//! Which way "the image right" maps depends on where the person faces,
+//! which 2-D geometry cannot tell and the network's hints can: the clip's
+//! hinted upper-arm and upper-leg candidates vote with their signed
+//! distance from the torso axis (a left hint on the image right agrees
+//! with a person facing the camera), and the sign of the sum orients the
+//! term for the whole clip ([`Associator::orientation`]: facing away
+//! mirrors it; no hints: facing the camera, as before). It applies to
+//! hinted candidates too. The network flips both sides for runs of 4–17
+//! frames when the arms are overhead (synthetic arm raise, every seed),
+//! and where its two shoulder detections collapse onto the axis in
+//! between, handing the index over is nearly free: the DP then followed a
+//! run's flipped hints (1600 a limb) and kept them until the next such
+//! frame — arm raise seed 2 swapped the arms in 4.5 % of frames, seed 3 in
+//! 44.9 %, bicep curl seed 4 in 20.2 %. A shoulder 15 px on the wrong side
+//! now pays 2880, more than the hint. One vote per clip, not per window:
+//! with a ±15-frame window a 17-frame flip run at the end of arm raise
+//! seed 1 outvoted its surroundings and swapped the legs (4.2 %); a
+//! patient at the station does not turn around within an exercise.
 //!
 //! The paper writes eq. (1) with norms; here they are **squared and
 //! truncated** (the negative log-likelihood of Gaussian detector noise,
@@ -143,10 +162,20 @@
 //! With `n = K + 1` limb states, a pair of limbs has `n²` joint states and
 //! the second-order step `n² · n² · n²` transitions; the minimum over the
 //! previous state is split as `min_{a0} (A(a0,·,·) + min_{b0} (V + A(b0,·,·)))`,
-//! which makes it `2 · n⁷`-ish rather than `n⁸` (see [`Associator::run`]).
-//! Backpointers take `n² · n²` bytes per frame (625 B at `K = 4`), the
-//! only clip-long buffer. The min is taken with a strict `<` in a fixed
-//! order, so ties resolve the same way on every machine.
+//! which makes it `2 · n⁵` min-adds per step rather than `n⁶`. Each step
+//! runs on a block of `n` states per limb, `n` the largest state count of
+//! its three frames, padded with impossible (INF) states, through a kernel
+//! monomorphised per `n` ([`step`]): compile-time trip counts, lanes over
+//! the next frame's limb-2 state (SSE2 vectors on x86-64), DP keys that
+//! carry both argmins in their low 6 bits, and the renormalisation folded
+//! into the next step's reads. The earlier kernel looped over each frame's
+//! own counts; its loop and index overhead cost 2.4× the arithmetic
+//! (profile below). Backpointers take `n² · n²` bytes per step (625 B at
+//! `K = 4`), the only clip-long buffer. The min is taken in a fixed order
+//! (ties: the smallest state), so ties resolve the same way on every
+//! machine. Exactness is tested against brute force (`K` ≤ 4, missing
+//! parts), the paper's LP relaxation, and a plain i64 DP on clips of up to
+//! 80 frames whose candidate counts grow and shrink.
 //!
 //! # Numbers
 //!
@@ -173,6 +202,25 @@
 //! up to 0.007 below on four side views, where it drops the far arm's
 //! visibility-0.01 detections that jump 25–30 px a frame.
 //!
+//! Synthetic front views, every exercise, seeds 1–4 (`... --example
+//! assoc_vs_raw -- --synth --seeds 1,2,3,4 --views front`), before / after
+//! the oriented side term for hinted limbs (calibrated on seeds 1–2, one
+//! choice: clip vote vs ±15-frame window; seeds 3–4 the test). Side-swap
+//! rate of the association, arms / legs, %; every other clip is 0 / 0
+//! before and after, with the same PCK:
+//!
+//! | clip | PCK assoc before → after | swaps before | swaps after |
+//! |---|---|---|---|
+//! | arm raise s1 | 0.975 → 0.975 | 0.0 / 0.0 | 0.0 / 0.0 |
+//! | arm raise s2 | 0.968 → 0.978 | 4.5 / 0.6 | 0.6 / 0.6 |
+//! | arm raise s3 | 0.773 → 0.951 (raw 0.906) | 44.9 / 6.2 | 2.1 / 0.0 |
+//! | arm raise s4 | 0.929 → 0.929 | 0.3 / 0.0 | 0.3 / 0.0 |
+//! | bicep curl s4 | 0.852 → 0.940 (raw 0.895) | 20.2 / 5.2 | 0.0 / 0.7 |
+//!
+//! Mean PCK over the 24 clips: raw 0.950, association 0.946 → 0.958,
+//! trajectories 0.953 → 0.966; clips below raw 2 → 0; worst overall swap
+//! rate 25.5 % → 1.03 %. The real clips above are unchanged by it.
+//!
 //! Generated candidates:
 //!
 //! Synthetic clips (`cargo test --release -p kinogram-tests --test
@@ -197,17 +245,30 @@
 //! changed (seed 1: mean PCK 0.803, worst swap 1.1 %, with and without).
 //!
 //! Time (`taskset -c 1 cargo bench -p kinogram --bench associate`, 10,000
-//! frames, all six part types), last measured at load 6.4–6.9 with the
-//! yardstick `bench/flow_vs_opencv.sh 200 3` at 5.76 ms before and 2.74 ms
-//! after (2.92 ms on a quieter moment): typical mix criterion median
-//! 94.6 ms, CPU time median 58.4 ms (the bench prints it); four
-//! candidates 702 ms, CPU 439 ms. The yardstick ran 2× slow just before,
-//! so the 50 ms gate is not shown met on this machine. Earlier, at load
-//! 10–13: typical
-//! mix (≈ 2.1 candidates per limb type) criterion median 54–76 ms over
-//! runs, CPU time of one run (`/proc/thread-self/schedstat`) median 32–38
-//! ms; four candidates on every limb type: criterion 224–700 ms, CPU time
-//! ≈ 240 ms.
+//! frames, all six part types; ≈ 2.1 candidates per limb type in the
+//! typical mix, 4 in the worst case). The machine is shared and loaded
+//! (load 7–9), so the numbers are side by side: the bench binary of main
+//! (before) and of this code (after), run alternately, `--bench typical
+//! --warm-up-time 1 --measurement-time 3`, three rounds each:
+//!
+//! | | before | after |
+//! |---|---|---|
+//! | typical, criterion median | 101 / 96 / 94 ms | 75 / 93 / 72 ms |
+//! | typical, CPU time of one run (median of 7) | 62 / 58 / 50 ms | 42 / 43 / 35 ms |
+//! | four candidates, CPU time | 240 / 255 ms | 164 / 176 ms |
+//!
+//! with the yardstick `bench/flow_vs_opencv.sh 200 3` at DIS-FAST 5.75 ms
+//! before and 3.77 ms after the bench (2.95 ms on a quiet machine), i.e.
+//! the machine ran 1.3–2× slow: the 50 ms gate is met in CPU time (35–43
+//! ms) but not shown in wall time at this load. Profile of the bench
+//! before (`perf record` on the bench binary, `--profile-time 8 typical`):
+//! the DP step 77 % (its min-adds about a third of that, the rest loop,
+//! index and bounds-check overhead over per-frame trip counts and the
+//! scattered stores), `prepare` 8.5 %, the pair terms 4 %, candidate
+//! look-ups 3.9 %, the torso-side square roots 1.2 %, back-tracking ≈ 3 %.
+//! After: the step 81 % of a smaller total, with its vector min-adds
+//! (SSE2 has no packed i32 min: compare, and, andnot, or) the largest
+//! part.
 
 use super::clip::ClipMotion;
 use super::parts::{
