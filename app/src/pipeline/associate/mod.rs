@@ -109,7 +109,7 @@
 //! hinted upper-arm and upper-leg candidates vote with their signed
 //! distance from the torso axis (a left hint on the image right agrees
 //! with a person facing the camera), and the sign of the sum orients the
-//! term for the whole clip ([`Associator::orientation`]: facing away
+//! term for the whole clip (`Associator::orientation`: facing away
 //! mirrors it; no hints: facing the camera, as before). It applies to
 //! hinted candidates too. The network flips both sides for runs of 4–17
 //! frames when the arms are overhead (synthetic arm raise, every seed),
@@ -165,7 +165,7 @@
 //! which makes it `2 · n⁵` min-adds per step rather than `n⁶`. Each step
 //! runs on a block of `n` states per limb, `n` the largest state count of
 //! its three frames, padded with impossible (INF) states, through a kernel
-//! monomorphised per `n` ([`step`]): compile-time trip counts, lanes over
+//! monomorphised per `n` (`step`): compile-time trip counts, lanes over
 //! the next frame's limb-2 state (SSE2 vectors on x86-64), DP keys that
 //! carry both argmins in their low 6 bits, and the renormalisation folded
 //! into the next step's reads. The earlier kernel looped over each frame's
@@ -428,7 +428,7 @@ pub struct Associator {
     bp_dims: Vec<[u8; 2]>,
     /// Whether the type being solved has two limbs.
     paired: bool,
-    /// The clip's facing (see [`Associator::orientation`]): 1 towards the
+    /// The clip's facing (see `Associator::orientation`): 1 towards the
     /// camera, −1 away, 0 unknown.
     orient: i8,
     v_old: Vec<i32>,
@@ -744,7 +744,7 @@ impl Associator {
     /// joint states `(s0, s1)` at frames `(m − 1, m)`, `s = a · NS + b`.
     /// Each step runs on a block of `n` limb states per limb, `n` the
     /// largest state count of its three frames, so the kernel's loops
-    /// have compile-time trip counts (see [`step`]); states beyond a
+    /// have compile-time trip counts (see `step`); states beyond a
     /// frame's own count are impossible (INF). Values are kept relative
     /// to a running offset: each step subtracts the previous step's
     /// minimum as it reads, and returns its own.
