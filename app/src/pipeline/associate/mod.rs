@@ -35,7 +35,7 @@
 //! U_m(l, c)   = miss + w_present · score(evid_m(l))     if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
 //!               + w_hint · [side(c) is the other limb's side]
-//!               + w_side · min(lateral_m(l, c), cap)        (root limbs, no hint)
+//!               + w_side · min(lateral_m(l, c), cap)        (root limbs)
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
 //! P_m(i, ∅)   = gap if frame m + 1 has a candidate of the type, else 0
 //! P_m(∅, j)   = gap if frame m has a candidate of the type, else 0
@@ -90,19 +90,38 @@
 //! from that bound, not by a sweep; the synthetic calibration clips carry
 //! no hints and are unchanged.
 //!
-//! Where the detector gives no hint, the geometry does, for the limbs that
-//! hang from the torso: `lateral_m(l, c)` is how far (Q4 px) the
-//! candidate's proximal end (shoulder, hip) lies on the other limb's side
-//! of frame `m`'s associated torso axis (limb 1 on the image right, as the
-//! network's left is for a patient facing the camera). Without it a limb
-//! that stays missing for many frames leaves the index of the other one
-//! free: handing a leg from index 1 to index 2 costs two `gap`s, exactly
-//! what bridging one bad frame costs, and on one synthetic clip the legs
+//! The geometry gives a side too, for the limbs that hang from the
+//! torso: `lateral_m(l, c)` is how far (Q4 px) the candidate's proximal
+//! end (shoulder, hip) lies on the other limb's side of frame `m`'s
+//! associated torso axis (limb 1 on the image right, as the network's left
+//! is for a patient facing the camera). Without it a limb that stays
+//! missing for many frames leaves the index of the other one free:
+//! handing a leg from index 1 to index 2 costs two `gap`s, exactly what
+//! bridging one bad frame costs, and on one synthetic clip the legs
 //! swapped that way for a fifth of the clip. `w_side` = 12 per Q4 px
 //! (192 per px: a hip 11 px on the wrong side pays about a score-0
 //! candidate's cost per frame) is small beside the position terms, so it
 //! only breaks such ties; in a side view the shoulders and hips sit on the
 //! axis and it costs nothing.
+//!
+//! Which way "the image right" maps depends on where the person faces,
+//! which 2-D geometry cannot tell and the network's hints can: the clip's
+//! hinted upper-arm and upper-leg candidates vote with their signed
+//! distance from the torso axis (a left hint on the image right agrees
+//! with a person facing the camera), and the sign of the sum orients the
+//! term for the whole clip (`Associator::orientation`: facing away
+//! mirrors it; no hints: facing the camera, as before). It applies to
+//! hinted candidates too. The network flips both sides for runs of 4–17
+//! frames when the arms are overhead (synthetic arm raise, every seed),
+//! and where its two shoulder detections collapse onto the axis in
+//! between, handing the index over is nearly free: the DP then followed a
+//! run's flipped hints (1600 a limb) and kept them until the next such
+//! frame — arm raise seed 2 swapped the arms in 4.5 % of frames, seed 3 in
+//! 44.9 %, bicep curl seed 4 in 20.2 %. A shoulder 15 px on the wrong side
+//! now pays 2880, more than the hint. One vote per clip, not per window:
+//! with a ±15-frame window a 17-frame flip run at the end of arm raise
+//! seed 1 outvoted its surroundings and swapped the legs (4.2 %); a
+//! patient at the station does not turn around within an exercise.
 //!
 //! The paper writes eq. (1) with norms; here they are **squared and
 //! truncated** (the negative log-likelihood of Gaussian detector noise,
@@ -143,10 +162,20 @@
 //! With `n = K + 1` limb states, a pair of limbs has `n²` joint states and
 //! the second-order step `n² · n² · n²` transitions; the minimum over the
 //! previous state is split as `min_{a0} (A(a0,·,·) + min_{b0} (V + A(b0,·,·)))`,
-//! which makes it `2 · n⁷`-ish rather than `n⁸` (see [`Associator::run`]).
-//! Backpointers take `n² · n²` bytes per frame (625 B at `K = 4`), the
-//! only clip-long buffer. The min is taken with a strict `<` in a fixed
-//! order, so ties resolve the same way on every machine.
+//! which makes it `2 · n⁵` min-adds per step rather than `n⁶`. Each step
+//! runs on a block of `n` states per limb, `n` the largest state count of
+//! its three frames, padded with impossible (INF) states, through a kernel
+//! monomorphised per `n` (`step`): compile-time trip counts, lanes over
+//! the next frame's limb-2 state (SSE2 vectors on x86-64), DP keys that
+//! carry both argmins in their low 6 bits, and the renormalisation folded
+//! into the next step's reads. The earlier kernel looped over each frame's
+//! own counts; its loop and index overhead cost 2.4× the arithmetic
+//! (profile below). Backpointers take `n² · n²` bytes per step (625 B at
+//! `K = 4`), the only clip-long buffer. The min is taken in a fixed order
+//! (ties: the smallest state), so ties resolve the same way on every
+//! machine. Exactness is tested against brute force (`K` ≤ 4, missing
+//! parts), the paper's LP relaxation, and a plain i64 DP on clips of up to
+//! 80 frames whose candidate counts grow and shrink.
 //!
 //! # Numbers
 //!
@@ -173,6 +202,25 @@
 //! up to 0.007 below on four side views, where it drops the far arm's
 //! visibility-0.01 detections that jump 25–30 px a frame.
 //!
+//! Synthetic front views, every exercise, seeds 1–4 (`... --example
+//! assoc_vs_raw -- --synth --seeds 1,2,3,4 --views front`), before / after
+//! the oriented side term for hinted limbs (calibrated on seeds 1–2, one
+//! choice: clip vote vs ±15-frame window; seeds 3–4 the test). Side-swap
+//! rate of the association, arms / legs, %; every other clip is 0 / 0
+//! before and after, with the same PCK:
+//!
+//! | clip | PCK assoc before → after | swaps before | swaps after |
+//! |---|---|---|---|
+//! | arm raise s1 | 0.975 → 0.975 | 0.0 / 0.0 | 0.0 / 0.0 |
+//! | arm raise s2 | 0.968 → 0.978 | 4.5 / 0.6 | 0.6 / 0.6 |
+//! | arm raise s3 | 0.773 → 0.951 (raw 0.906) | 44.9 / 6.2 | 2.1 / 0.0 |
+//! | arm raise s4 | 0.929 → 0.929 | 0.3 / 0.0 | 0.3 / 0.0 |
+//! | bicep curl s4 | 0.852 → 0.940 (raw 0.895) | 20.2 / 5.2 | 0.0 / 0.7 |
+//!
+//! Mean PCK over the 24 clips: raw 0.950, association 0.946 → 0.958,
+//! trajectories 0.953 → 0.966; clips below raw 2 → 0; worst overall swap
+//! rate 25.5 % → 1.03 %. The real clips above are unchanged by it.
+//!
 //! Generated candidates:
 //!
 //! Synthetic clips (`cargo test --release -p kinogram-tests --test
@@ -197,17 +245,30 @@
 //! changed (seed 1: mean PCK 0.803, worst swap 1.1 %, with and without).
 //!
 //! Time (`taskset -c 1 cargo bench -p kinogram --bench associate`, 10,000
-//! frames, all six part types), last measured at load 6.4–6.9 with the
-//! yardstick `bench/flow_vs_opencv.sh 200 3` at 5.76 ms before and 2.74 ms
-//! after (2.92 ms on a quieter moment): typical mix criterion median
-//! 94.6 ms, CPU time median 58.4 ms (the bench prints it); four
-//! candidates 702 ms, CPU 439 ms. The yardstick ran 2× slow just before,
-//! so the 50 ms gate is not shown met on this machine. Earlier, at load
-//! 10–13: typical
-//! mix (≈ 2.1 candidates per limb type) criterion median 54–76 ms over
-//! runs, CPU time of one run (`/proc/thread-self/schedstat`) median 32–38
-//! ms; four candidates on every limb type: criterion 224–700 ms, CPU time
-//! ≈ 240 ms.
+//! frames, all six part types; ≈ 2.1 candidates per limb type in the
+//! typical mix, 4 in the worst case). The machine is shared and loaded
+//! (load 7–9), so the numbers are side by side: the bench binary of main
+//! (before) and of this code (after), run alternately, `--bench typical
+//! --warm-up-time 1 --measurement-time 3`, three rounds each:
+//!
+//! | | before | after |
+//! |---|---|---|
+//! | typical, criterion median | 101 / 96 / 94 ms | 75 / 93 / 72 ms |
+//! | typical, CPU time of one run (median of 7) | 62 / 58 / 50 ms | 42 / 43 / 35 ms |
+//! | four candidates, CPU time | 240 / 255 ms | 164 / 176 ms |
+//!
+//! with the yardstick `bench/flow_vs_opencv.sh 200 3` at DIS-FAST 5.75 ms
+//! before and 3.77 ms after the bench (2.95 ms on a quiet machine), i.e.
+//! the machine ran 1.3–2× slow: the 50 ms gate is met in CPU time (35–43
+//! ms) but not shown in wall time at this load. Profile of the bench
+//! before (`perf record` on the bench binary, `--profile-time 8 typical`):
+//! the DP step 77 % (its min-adds about a third of that, the rest loop,
+//! index and bounds-check overhead over per-frame trip counts and the
+//! scattered stores), `prepare` 8.5 %, the pair terms 4 %, candidate
+//! look-ups 3.9 %, the torso-side square roots 1.2 %, back-tracking ≈ 3 %.
+//! After: the step 81 % of a smaller total, with its vector min-adds
+//! (SSE2 has no packed i32 min: compare, and, andnot, or) the largest
+//! part.
 
 use super::clip::ClipMotion;
 use super::parts::{
@@ -217,14 +278,14 @@ use super::parts::{
 /// Limb states: missing (0) and one per candidate.
 const NS: usize = MAX_CANDIDATES + 1;
 /// Cost of an impossible state (a conflict), and the clamp of every DP
-/// value. With the [`AssocParams::sanitised`] bounds one frame's terms sum
-/// to less than 2^23, so a valid state is never within 2^25 of the
-/// clamp after renormalisation, and `(INF + 2^22) << ARG_BITS` fits `i32`.
-const INF: i32 = 1 << 26;
-/// Low bits of a DP key that hold the argmin (a limb state, `< 8`).
-const ARG_BITS: u32 = 3;
-/// Mask of [`ARG_BITS`].
-const ARG_MASK: i32 = (1 << ARG_BITS) - 1;
+/// value. With the [`AssocParams::sanitised`] bounds (one `N` ≤ 2^16,
+/// weights ≤ 4, constants ≤ 2^18) a limb's unary, pair and speed terms
+/// are each below 2^20, so one frame adds less than 2^22 to a joint
+/// state; on an optimal path a prefix's cost exceeds the best prefix of
+/// its frame by at most its link to the next two frames (< 2^22), so
+/// clamping at INF = 2^24 never touches it, and `(INF + 2^20) << 6`
+/// (a DP key) fits `i32`.
+const INF: i32 = 1 << 24;
 /// Largest joint state count of one frame.
 const SMAX: usize = NS * NS;
 
@@ -327,10 +388,12 @@ pub struct Association {
 /// for `v` and `cap` in Q4 pixels (so in 1/16 px², 16 per px²).
 #[inline]
 fn norm(dx: i32, dy: i32, cap: i32) -> i32 {
-    let (x, y) = (i64::from(dx), i64::from(dy));
-    let c = i64::from(cap);
-    let d2 = (x * x).saturating_add(y * y).min(c * c);
-    i32::try_from(d2 >> 4).unwrap_or(i32::MAX)
+    // Clamping each component to the cap first is exact (a component
+    // beyond it makes the square reach the cap anyway) and keeps the
+    // squares in i32 for `cap ≤ 2^14`.
+    let c = cap.clamp(0, 1 << 14);
+    let (x, y) = (dx.clamp(-c, c), dy.clamp(-c, c));
+    (x * x + y * y).min(c * c) >> 4
 }
 
 /// A candidate's two ends and their flow-moved positions.
@@ -361,6 +424,13 @@ pub struct Associator {
     /// Backpointers, one block per layer `m ≥ 1`.
     bp: Vec<u8>,
     bp_off: Vec<usize>,
+    /// `[n, width]` of each step's block (`width` = 1 for unpaired types).
+    bp_dims: Vec<[u8; 2]>,
+    /// Whether the type being solved has two limbs.
+    paired: bool,
+    /// The clip's facing (see `Associator::orientation`): 1 towards the
+    /// camera, −1 away, 0 unknown.
+    orient: i8,
     v_old: Vec<i32>,
     v_new: Vec<i32>,
     states: Vec<u8>,
@@ -374,6 +444,9 @@ impl Associator {
             data: Vec::with_capacity(frames),
             bp: Vec::with_capacity(frames.saturating_mul(SMAX * 4)),
             bp_off: Vec::with_capacity(frames),
+            bp_dims: Vec::with_capacity(frames),
+            paired: false,
+            orient: 0,
             v_old: vec![0; SMAX * SMAX],
             v_new: vec![0; SMAX * SMAX],
             states: Vec::with_capacity(frames),
@@ -405,8 +478,40 @@ impl Associator {
         ];
         for t in ORDER {
             out.cost[t.index()] = self.solve_type(t, parts, motion, &mut out);
+            if t == PartType::Torso {
+                self.orientation(parts, &out.tracks);
+            }
         }
         out
+    }
+
+    /// Which way the person faces over the clip, from the detector's side
+    /// hints against the associated torso (see the module doc): every
+    /// hinted upper-arm and upper-leg candidate votes with its signed
+    /// distance from its frame's torso axis (capped), positive where the
+    /// hint agrees with a person facing the camera (a left hint on the
+    /// image right). `orient` is the sign of the sum: 1 facing the camera,
+    /// −1 facing away, 0 no evidence (no hints, no torso).
+    fn orientation(&mut self, parts: &[FrameParts], tracks: &[FrameTrack]) {
+        let cap = i64::from(self.params.norm_cap);
+        let mut votes = 0i64;
+        for (fp, tr) in parts.iter().zip(tracks) {
+            let Some((neck, pelvis)) = tr[Part::Torso.index()] else {
+                continue;
+            };
+            let axis = Axis::of(neck, pelvis);
+            for t in [PartType::UpperArm, PartType::UpperLeg] {
+                for c in fp.of(t) {
+                    let right = -lateral_q4(&axis, c.proximal).clamp(-cap, cap);
+                    votes += match c.side {
+                        SideHint::Left => right,
+                        SideHint::Right => -right,
+                        SideHint::Unknown => 0,
+                    };
+                }
+            }
+        }
+        self.orient = i8::try_from(votes.signum()).unwrap_or(0);
     }
 
     /// The anchors of type `t`'s limbs in frame `m`: the parent's
@@ -436,6 +541,7 @@ impl Associator {
         tracks: &[FrameTrack],
     ) {
         let p = self.params;
+        self.paired = t.is_paired();
         self.data.clear();
         for (m, fp) in parts.iter().enumerate() {
             let cands = fp.of(t);
@@ -451,7 +557,7 @@ impl Associator {
             };
             let anchors = Self::anchors(t, m, tracks);
             let axis = if t.is_paired() && t.parent() == Some(PartType::Torso) {
-                tracks[m][Part::Torso.index()]
+                tracks[m][Part::Torso.index()].map(|(neck, pelvis)| Axis::of(neck, pelvis))
             } else {
                 None
             };
@@ -488,10 +594,16 @@ impl Associator {
                     let wrong_side = t.is_paired()
                         && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
                     let hint = if wrong_side { p.w_hint } else { 0 };
-                    let side = match (c.side, axis) {
-                        (SideHint::Unknown, Some((neck, pelvis))) => p.w_side.saturating_mul(
-                            wrong_side_q4(neck, pelvis, c.proximal, limb, p.norm_cap),
-                        ),
+                    // Facing away (orient −1) mirrors the sides; hinted
+                    // candidates pay only where the hints' own majority
+                    // says which way the person faces.
+                    let orient = self.orient;
+                    let side = match axis {
+                        Some(axis) if c.side == SideHint::Unknown || orient != 0 => {
+                            let l = if orient < 0 { 1 - limb } else { limb };
+                            p.w_side
+                                .saturating_mul(wrong_side_q4(&axis, c.proximal, l, p.norm_cap))
+                        }
                         _ => 0,
                     };
                     let hint = hint.saturating_add(side);
@@ -502,65 +614,23 @@ impl Associator {
         }
     }
 
-    /// `P_m(i, j)` of the module doc: 0 when both are missing, `gap` when
-    /// one is (a track ends or starts).
+    /// `P_m(i, j)` of the module doc (see [`pair_cost`]).
     #[inline]
     fn pair(&self, m: usize, i: usize, j: usize) -> i32 {
-        if i == 0 || j == 0 {
-            // A track that ends (j = 0) beside a frame with candidates of
-            // the type chose to end; one that ends because frame m + 1 has
-            // none had no choice, and pays nothing (likewise for a start).
-            let other = if j == 0 {
-                &self.data[m + 1]
-            } else {
-                &self.data[m]
-            };
-            return if i == j || other.na <= 1 {
-                0
-            } else {
-                self.params.gap
-            };
-        }
-        let p = &self.params;
-        let (a, b) = (&self.data[m].ends[i - 1], &self.data[m + 1].ends[j - 1]);
-        let mut c = 0i32;
-        for e in 0..2 {
-            let pos = norm(a.e[e].x - b.e[e].x, a.e[e].y - b.e[e].y, p.norm_cap);
-            let fl = norm(a.moved[e].x - b.e[e].x, a.moved[e].y - b.e[e].y, p.norm_cap);
-            c += p.w_pos * pos + p.w_flow * fl;
-        }
-        c
+        pair_cost(&self.params, &self.data[m], &self.data[m + 1], i, j)
     }
 
-    /// `A_m(h, i, j)` over frames `m − 1, m, m + 1` (0 when one is missing).
+    /// `A_m(h, i, j)` over frames `m − 1, m, m + 1` (see [`acc_cost`]).
     #[inline]
     fn acc(&self, m: usize, h: usize, i: usize, j: usize) -> i32 {
-        if h == 0 || i == 0 || j == 0 {
-            return 0;
-        }
-        let p = &self.params;
-        let (a, b, c) = (
-            &self.data[m - 1].ends[h - 1],
-            &self.data[m].ends[i - 1],
-            &self.data[m + 1].ends[j - 1],
-        );
-        let mut s = 0i32;
-        for e in 0..2 {
-            let dx = a.e[e].x - 2 * b.e[e].x + c.e[e].x;
-            let dy = a.e[e].y - 2 * b.e[e].y + c.e[e].y;
-            s += p.w_acc * norm(dx, dy, p.norm_cap);
-        }
-        s
+        let d = [&self.data[m - 1], &self.data[m], &self.data[m + 1]];
+        acc_cost(&self.params, d, h, i, j)
     }
 
-    /// Unary cost of joint state `s` in frame `m` (INF for a conflict).
+    /// Unary cost of joint state `(a, b)` in frame `m` (INF for a conflict).
     #[inline]
     fn unary(&self, m: usize, a: usize, b: usize) -> i32 {
-        if a != 0 && a == b {
-            return INF;
-        }
-        let d = &self.data[m];
-        d.u[0][a] + d.u[1][b]
+        unary_of(&self.data[m], a, b)
     }
 
     /// Solves one part type and writes its picks and tracks; returns the
@@ -589,10 +659,8 @@ impl Associator {
             self.stitch();
         }
         for m in 0..t_len {
-            let d = &self.data[m];
             let s = usize::from(self.states[m]);
-            let nb = usize::from(d.nb);
-            let (a, b) = (s / nb, s % nb);
+            let (a, b) = (s / NS, s % NS);
             let cands = parts[m].of(t);
             for (slot, c) in [a, b].into_iter().enumerate() {
                 if c == 0 || (slot == 1 && !t.is_paired()) {
@@ -617,9 +685,8 @@ impl Associator {
         let (mut flip, mut in_gap) = (false, false);
         for m in 0..self.states.len() {
             let d = &self.data[m];
-            let nb = usize::from(d.nb);
             let s = usize::from(self.states[m]);
-            let (mut a, mut b) = (s / nb, s % nb);
+            let (mut a, mut b) = (s / NS, s % NS);
             if a == 0 && b == 0 {
                 in_gap = true;
                 continue;
@@ -650,7 +717,7 @@ impl Associator {
                     last[l] = Some(d.ends[c - 1]);
                 }
             }
-            self.states[m] = state_u8(a * nb + b);
+            self.states[m] = state_u8(js(a, b));
         }
     }
 
@@ -663,7 +730,7 @@ impl Associator {
             for b in 0..nb {
                 let c = self.unary(0, a, b);
                 if c < best.0 {
-                    best = (c, a * nb + b);
+                    best = (c, js(a, b));
                 }
             }
         }
@@ -673,100 +740,101 @@ impl Associator {
 
     /// Two or more frames: the second-order DP over pairs of joint states.
     ///
-    /// `V[s1 · SMAX + s0]` is the best cost of frames `0..=m` ending in
-    /// states `(s0, s1)` at frames `(m − 1, m)`. One step is, for each `s1 =
-    /// (a1, b1)`, two min-plus products over `LANES`-wide rows (lanes run
-    /// over `b2`, so the compiler vectorises them):
-    /// `W[a0][b2] = min_b0 V[s1][(a0, b0)] + A(b0, b1, b2)` and
-    /// `R[a2][b2] = min_a0 W[a0][b2] + A(a0, a1, a2)`.
+    /// `V[s0 · SMAX + s1]` is the best cost of frames `0..=m` ending in
+    /// joint states `(s0, s1)` at frames `(m − 1, m)`, `s = a · NS + b`.
+    /// Each step runs on a block of `n` limb states per limb, `n` the
+    /// largest state count of its three frames, so the kernel's loops
+    /// have compile-time trip counts (see `step`); states beyond a
+    /// frame's own count are impossible (INF). Values are kept relative
+    /// to a running offset: each step subtracts the previous step's
+    /// minimum as it reads, and returns its own.
     #[allow(clippy::needless_range_loop)] // indices are trellis states
     fn solve_chain(&mut self) -> i64 {
         let t_len = self.data.len();
-        let mut offset: i64 = 0;
-        // Layer 0: frames (0, 1).
-        let (d0, d1) = (self.data[0], self.data[1]);
-        let (na0, nb0, na1, nb1) = (
-            usize::from(d0.na),
-            usize::from(d0.nb),
-            usize::from(d1.na),
-            usize::from(d1.nb),
-        );
-        for a0 in 0..na0 {
-            for b0 in 0..nb0 {
-                let u0 = self.unary(0, a0, b0);
-                for a1 in 0..na1 {
-                    for b1 in 0..nb1 {
-                        let v = u0
-                            + self.unary(1, a1, b1)
-                            + self.pair(0, a0, a1)
-                            + self.pair(0, b0, b1);
-                        self.v_old[(a1 * nb1 + b1) * SMAX + a0 * nb0 + b0] = v.min(INF);
+        let paired = self.paired;
+        let width = |n: usize| if paired { n } else { 1 };
+        // Layer 0: frames (0, 1), a block of `n` states.
+        let (d0, d1) = (&self.data[0], &self.data[1]);
+        let mut blk = usize::from(d0.na.max(d1.na));
+        let mut lo = i32::MAX;
+        for a0 in 0..blk {
+            for b0 in 0..width(blk) {
+                for a1 in 0..blk {
+                    for b1 in 0..width(blk) {
+                        let ok = a0 < usize::from(d0.na)
+                            && b0 < usize::from(d0.nb)
+                            && a1 < usize::from(d1.na)
+                            && b1 < usize::from(d1.nb);
+                        let v = if ok {
+                            (unary_of(d0, a0, b0)
+                                + unary_of(d1, a1, b1)
+                                + pair_cost(&self.params, d0, d1, a0, a1)
+                                + pair_cost(&self.params, d0, d1, b0, b1))
+                            .min(INF)
+                        } else {
+                            INF
+                        };
+                        lo = lo.min(v);
+                        self.v_old[js(a0, b0) * SMAX + js(a1, b1)] = v;
                     }
                 }
             }
         }
-        offset += renormalise(&mut self.v_old, na1 * nb1, na0 * nb0);
-        self.bp.clear();
+        // Backpointer blocks, one per step m in 1..T-1, sized up front.
         self.bp_off.clear();
-        let mut pc = [[0i32; NS]; NS];
-        // tc[h][i][j] = A(h, i, j), j in lanes.
-        let mut tc = [[[0i32; LANES]; NS]; NS];
+        self.bp_dims.clear();
+        let mut size = 0usize;
         for m in 1..t_len - 1 {
-            // Frames m-1 (0), m (1), m+1 (2).
-            let (dp, dc, dn) = (self.data[m - 1], self.data[m], self.data[m + 1]);
-            let (na0, nb0) = (usize::from(dp.na), usize::from(dp.nb));
-            let (na1, nb1) = (usize::from(dc.na), usize::from(dc.nb));
-            let (na2, nb2) = (usize::from(dn.na), usize::from(dn.nb));
-            let (s1n, s2n) = (na1 * nb1, na2 * nb2);
-            let (n0, n1, n2) = (na0.max(nb0), na1.max(nb1), na2.max(nb2));
-            for i in 0..n1 {
-                for j in 0..n2 {
-                    pc[i][j] = self.pair(m, i, j);
-                }
+            let n = usize::from(
+                self.data[m - 1]
+                    .na
+                    .max(self.data[m].na)
+                    .max(self.data[m + 1].na),
+            );
+            let s = n * width(n);
+            self.bp_off.push(size);
+            self.bp_dims.push([state_u8(n), state_u8(width(n))]);
+            size += s * s;
+        }
+        self.bp.clear();
+        self.bp.resize(size, 0);
+        let mut offset: i64 = 0;
+        for m in 1..t_len - 1 {
+            let [n, w] = self.bp_dims[m - 1].map(usize::from);
+            if n > blk {
+                widen(&mut self.v_old, blk, n, paired);
             }
-            for h in 0..n0 {
-                for i in 0..n1 {
-                    for j in 0..n2 {
-                        tc[h][i][j] = self.acc(m, h, i, j) << ARG_BITS;
-                    }
-                }
-            }
-            let mut u2 = [[0i32; NS]; NS];
-            for a2 in 0..na2 {
-                for b2 in 0..nb2 {
-                    u2[a2][b2] = self.unary(m + 1, a2, b2);
-                }
-            }
-            let base = self.bp.len();
-            self.bp_off.push(base);
-            self.bp.resize(base + s1n * s2n, 0);
-            let dims = StepDims {
-                na0,
-                nb0,
-                na1,
-                nb1,
-                na2,
-                nb2,
+            blk = n;
+            let frames = [&self.data[m - 1], &self.data[m], &self.data[m + 1]];
+            let bp = &mut self.bp[self.bp_off[m - 1]..];
+            let (p, vo, vn) = (&self.params, &self.v_old[..], &mut self.v_new[..]);
+            let new_lo = match (n, w) {
+                (1, _) => step::<1, 1, 1>(p, frames, lo, vo, vn, bp),
+                (2, 1) => step::<2, 1, 1>(p, frames, lo, vo, vn, bp),
+                (3, 1) => step::<3, 1, 1>(p, frames, lo, vo, vn, bp),
+                (4, 1) => step::<4, 1, 1>(p, frames, lo, vo, vn, bp),
+                (5, 1) => step::<5, 1, 1>(p, frames, lo, vo, vn, bp),
+                (2, _) => step::<2, 2, 4>(p, frames, lo, vo, vn, bp),
+                (3, _) => step::<3, 3, 4>(p, frames, lo, vo, vn, bp),
+                (4, _) => step::<4, 4, 4>(p, frames, lo, vo, vn, bp),
+                _ => step::<NS, NS, 8>(p, frames, lo, vo, vn, bp),
             };
-            let bp = &mut self.bp[base..];
-            if nb2 <= 4 {
-                step::<4>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
-            } else {
-                step::<LANES>(&dims, &self.v_old, &mut self.v_new, bp, &tc, &pc, &u2);
-            }
-            offset += renormalise(&mut self.v_new, s2n, s1n);
+            offset += i64::from(lo);
+            lo = new_lo;
             std::mem::swap(&mut self.v_old, &mut self.v_new);
         }
-        // The last layer covers frames (T-2, T-1): V[s_{T-1}][s_{T-2}].
-        let (dl, dz) = (self.data[t_len - 2], self.data[t_len - 1]);
-        let s1n = usize::from(dl.na) * usize::from(dl.nb);
-        let s2n = usize::from(dz.na) * usize::from(dz.nb);
+        // The last layer covers frames (T-2, T-1): V[s_{T-2}][s_{T-1}].
         let mut best = (i32::MAX, 0usize, 0usize);
-        for s1 in 0..s1n {
-            for s2 in 0..s2n {
-                let v = self.v_old[s2 * SMAX + s1];
-                if v < best.0 {
-                    best = (v, s1, s2);
+        for a1 in 0..blk {
+            for b1 in 0..width(blk) {
+                for a2 in 0..blk {
+                    for b2 in 0..width(blk) {
+                        let (s1, s2) = (js(a1, b1), js(a2, b2));
+                        let v = self.v_old[s1 * SMAX + s2];
+                        if v < best.0 {
+                            best = (v, s1, s2);
+                        }
+                    }
                 }
             }
         }
@@ -774,10 +842,10 @@ impl Associator {
         self.states[t_len - 1] = state_u8(s2);
         self.states[t_len - 2] = state_u8(s1);
         for m in (1..t_len - 1).rev() {
-            let s1n = usize::from(self.data[m].na) * usize::from(self.data[m].nb);
-            let key = usize::from(self.bp[self.bp_off[m - 1] + s2 * s1n + s1]);
-            let nb0 = usize::from(self.data[m - 1].nb);
-            let s0 = (key >> ARG_BITS) * nb0 + (key & 7);
+            let [n, w] = self.bp_dims[m - 1].map(usize::from);
+            let c = |s: usize| (s / NS) * w + s % NS;
+            let key = usize::from(self.bp[self.bp_off[m - 1] + c(s1) * (n * w) + c(s2)]);
+            let s0 = js(key >> 3, key & 7);
             self.states[m - 1] = state_u8(s0);
             s2 = s1;
             s1 = s0;
@@ -800,6 +868,7 @@ impl Associator {
         if picks.len() != parts.len() {
             return None;
         }
+        self.orientation(parts, tracks);
         self.prepare(t, parts, motion, tracks);
         let mut st = Vec::with_capacity(picks.len());
         for (m, p) in picks.iter().enumerate() {
@@ -829,23 +898,48 @@ impl Associator {
     }
 }
 
+/// A torso axis `neck → pelvis`: its direction and length (Q4 px).
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    neck: Pt,
+    ax: i64,
+    ay: i64,
+    len: i64,
+}
+
+impl Axis {
+    /// The axis of a torso segment `(neck, pelvis)`.
+    fn of(neck: Pt, pelvis: Pt) -> Self {
+        let (ax, ay) = (i64::from(pelvis.x - neck.x), i64::from(pelvis.y - neck.y));
+        let len = i64::try_from(u64::try_from(ax * ax + ay * ay).unwrap_or(0).isqrt()).unwrap_or(0);
+        Self { neck, ax, ay, len }
+    }
+}
+
 /// How far (Q4 px, at most `cap`) `q` lies on the wrong side of the torso
 /// axis `neck → pelvis` for `limb`: limb 1 (0) belongs on the image right
 /// of the axis seen from the front (the patient's left when facing the
 /// camera, where a network's left hint puts it), limb 2 on the left; 0 on
 /// the right side or for a degenerate axis.
-fn wrong_side_q4(neck: Pt, pelvis: Pt, q: Pt, limb: usize, cap: i32) -> i32 {
-    let (ax, ay) = (i64::from(pelvis.x - neck.x), i64::from(pelvis.y - neck.y));
-    let (qx, qy) = (i64::from(q.x - neck.x), i64::from(q.y - neck.y));
-    let len = i64::try_from(u64::try_from(ax * ax + ay * ay).unwrap_or(0).isqrt()).unwrap_or(0);
+fn wrong_side_q4(axis: &Axis, q: Pt, limb: usize, cap: i32) -> i32 {
+    let lateral = lateral_q4(axis, q);
+    let wrong = if limb == 0 { lateral } else { -lateral };
+    i32::try_from(wrong.clamp(0, i64::from(cap))).unwrap_or(0)
+}
+
+/// Signed distance (Q4 px) of `q` from the torso axis, positive on the
+/// image left of the downward axis `neck → pelvis`; 0 for a degenerate axis.
+fn lateral_q4(axis: &Axis, q: Pt) -> i64 {
+    let Axis { neck, ax, ay, len } = *axis;
     if len == 0 {
         return 0;
     }
+    let (qx, qy) = (
+        i64::from(q.x) - i64::from(neck.x),
+        i64::from(q.y) - i64::from(neck.y),
+    );
     // cross < 0: q on the image right of a downward axis.
-    let cross = ax * qy - ay * qx;
-    let lateral = cross / len;
-    let wrong = if limb == 0 { lateral } else { -lateral };
-    i32::try_from(wrong.clamp(0, i64::from(cap))).unwrap_or(0)
+    (ax * qy - ay * qx) / len
 }
 
 /// The ends of `c` and where the flow of frame `m` moves them.
@@ -858,44 +952,149 @@ fn ends_of<M: ClipMotion + ?Sized>(c: &Candidate, m: usize, motion: &M) -> Ends 
     Ends { e, moved }
 }
 
-/// Lanes of the DP rows (over the next frame's limb-2 state).
-const LANES: usize = 8;
-
-/// State counts of the three frames of one DP step.
-struct StepDims {
-    na0: usize,
-    nb0: usize,
-    na1: usize,
-    nb1: usize,
-    na2: usize,
-    nb2: usize,
+/// Joint state of limb states `a` (limb 1) and `b` (limb 2).
+#[inline]
+fn js(a: usize, b: usize) -> usize {
+    a * NS + b
 }
 
-/// One second-order DP step (see [`Associator::solve_chain`]) with `L`
-/// lanes (`nb2 ≤ L ≤ LANES`). `tc` holds `A << ARG_BITS`.
+/// Unary cost of joint state `(a, b)` of one frame (INF for a conflict).
+#[inline]
+fn unary_of(d: &FrameData, a: usize, b: usize) -> i32 {
+    if a != 0 && a == b {
+        return INF;
+    }
+    d.u[0][a] + d.u[1][b]
+}
+
+/// `P(i, j)` of the module doc between frames `d0` (state `i`) and `d1`
+/// (state `j`): 0 when both are missing, `gap` when one is (a track ends
+/// or starts) beside a frame that has candidates of the type.
+#[inline]
+fn pair_cost(p: &AssocParams, d0: &FrameData, d1: &FrameData, i: usize, j: usize) -> i32 {
+    if i == 0 || j == 0 {
+        // A track that ends (j = 0) beside a frame with candidates of
+        // the type chose to end; one that ends because the next frame has
+        // none had no choice, and pays nothing (likewise for a start).
+        let other = if j == 0 { d1 } else { d0 };
+        return if i == j || other.na <= 1 { 0 } else { p.gap };
+    }
+    let (a, b) = (&d0.ends[i - 1], &d1.ends[j - 1]);
+    let mut c = 0i32;
+    for e in 0..2 {
+        let pos = norm(a.e[e].x - b.e[e].x, a.e[e].y - b.e[e].y, p.norm_cap);
+        let fl = norm(a.moved[e].x - b.e[e].x, a.moved[e].y - b.e[e].y, p.norm_cap);
+        c += p.w_pos * pos + p.w_flow * fl;
+    }
+    c
+}
+
+/// `A(h, i, j)` over three consecutive frames (0 when one is missing).
+#[inline]
+fn acc_cost(p: &AssocParams, d: [&FrameData; 3], h: usize, i: usize, j: usize) -> i32 {
+    if h == 0 || i == 0 || j == 0 {
+        return 0;
+    }
+    let (a, b, c) = (&d[0].ends[h - 1], &d[1].ends[i - 1], &d[2].ends[j - 1]);
+    let mut s = 0i32;
+    for e in 0..2 {
+        let dx = a.e[e].x - 2 * b.e[e].x + c.e[e].x;
+        let dy = a.e[e].y - 2 * b.e[e].y + c.e[e].y;
+        s += p.w_acc * norm(dx, dy, p.norm_cap);
+    }
+    s
+}
+
+/// Sets to INF the entries of the `to`-state block of `v` that lie outside
+/// its `from`-state block (states a narrower step did not write).
+fn widen(v: &mut [i32], from: usize, to: usize, paired: bool) {
+    let w = |n: usize| if paired { n } else { 1 };
+    for a0 in 0..to {
+        for b0 in 0..w(to) {
+            for a1 in 0..to {
+                for b1 in 0..w(to) {
+                    if a0 >= from || b0 >= w(from) || a1 >= from || b1 >= w(from) {
+                        v[js(a0, b0) * SMAX + js(a1, b1)] = INF;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Width of the cost tables of one step (≥ every lane count and `NS`).
+const LANES: usize = 8;
+
+/// Low bits of a DP key: the argmin `a0 << 3 | b0` under the cost.
+const KEY_BITS: u32 = 6;
+/// Mask of [`KEY_BITS`].
+const KEY_MASK: i32 = (1 << KEY_BITS) - 1;
+
+/// One second-order DP step over frames `m − 1, m, m + 1` (`d`), on a
+/// block of `NA` limb-1 and `NB` limb-2 states (`NB` = 1 for an unpaired
+/// type), `L ≥ NB` lanes. Reads `V[s0][s1] − lo` from `v_old`, writes
+/// `V'[s1][s2]` to `v_new` and the argmin `(a0, b0)` of every `(s1, s2)`
+/// to `bp` (compact `NA·NB × NA·NB` block); returns the minimum written.
+///
+/// For each `s1 = (a1, b1)`, two min-plus products over rows of `L` lanes
+/// (lanes run over `b2`, so they compile to vector min/add):
+/// `W[a0][b2] = min_b0 V[(a0, b0)][s1] + A(b0, b1, b2)` and
+/// `R[a2][b2] = min_a0 W[a0][b2] + A(a0, a1, a2)`. Keys pack a cost and
+/// its argmin, `cost << 6 | a0 << 3 | b0`, so a plain lane-wise min finds
+/// both (ties: the smallest `a0`, then the smallest `b0`).
 #[allow(clippy::needless_range_loop)] // indices are trellis states
 #[inline]
-fn step<const L: usize>(
-    d: &StepDims,
+fn step<const NA: usize, const NB: usize, const L: usize>(
+    p: &AssocParams,
+    d: [&FrameData; 3],
+    lo: i32,
     v_old: &[i32],
     v_new: &mut [i32],
     bp: &mut [u8],
-    tc: &[[[i32; LANES]; NS]; NS],
-    pc: &[[i32; NS]; NS],
-    u2: &[[i32; NS]; NS],
-) {
-    let s1n = d.na1 * d.nb1;
-    for a1 in 0..d.na1 {
-        for b1 in 0..d.nb1 {
-            let s1 = a1 * d.nb1 + b1;
-            let row = &v_old[s1 * SMAX..s1 * SMAX + SMAX];
-            // Keys pack a cost and its argmin, `cost << 3 | arg`, so a
-            // plain lane-wise min finds both (ties: the smallest arg).
-            let mut w = [[i32::MAX; L]; NS];
-            for a0 in 0..d.na0 {
+) -> i32 {
+    let [(na0, _), (na1, nb1), (na2, nb2)] =
+        d.map(|f| (usize::from(f.na).min(NA), usize::from(f.nb).min(NB)));
+    // pc[i][j] = P(i, j) between frames m and m + 1.
+    let mut pc = [[0i32; LANES]; NS];
+    for i in 0..na1 {
+        for j in 0..na2 {
+            pc[i][j] = pair_cost(p, d[1], d[2], i, j);
+        }
+    }
+    // tc[h][i][j] = A(h, i, j) << KEY_BITS, j in lanes.
+    let mut tc = [[[0i32; LANES]; NS]; NS];
+    for h in 0..na0 {
+        for i in 0..na1 {
+            for j in 0..na2 {
+                tc[h][i][j] = acc_cost(p, d, h, i, j) << KEY_BITS;
+            }
+        }
+    }
+    // u2[a2][b2]: unary of frame m + 1, INF beyond its states.
+    let mut u2 = [[INF; LANES]; NS];
+    for a2 in 0..na2 {
+        for b2 in 0..nb2 {
+            u2[a2][b2] = unary_of(d[2], a2, b2);
+        }
+    }
+    let sw = NA * NB;
+    let mut lo_v = [INF; L];
+    for a1 in 0..NA {
+        for b1 in 0..NB {
+            let s1 = js(a1, b1);
+            let out = &mut v_new[s1 * SMAX..s1 * SMAX + SMAX];
+            if a1 >= na1 || b1 >= nb1 || (a1 == b1 && a1 != 0) {
+                for a2 in 0..NA {
+                    out[js(a2, 0)..js(a2, NB)].fill(INF);
+                }
+                continue;
+            }
+            let mut w = [[0i32; L]; NA];
+            for a0 in 0..NA {
                 let mut wr = [i32::MAX; L];
-                for b0 in 0..d.nb0 {
-                    let v = (row[a0 * d.nb0 + b0] << ARG_BITS) | i32::try_from(b0).unwrap_or(0);
+                for b0 in 0..NB {
+                    let v = v_old[js(a0, b0) * SMAX + s1] - lo;
+                    let v = (v << KEY_BITS) | i32::try_from(b0).unwrap_or(0);
                     let t = &tc[b0][b1];
                     for l in 0..L {
                         wr[l] = wr[l].min(v + t[l]);
@@ -903,57 +1102,40 @@ fn step<const L: usize>(
                 }
                 w[a0] = wr;
             }
-            for a2 in 0..d.na2 {
+            let bpr = &mut bp[(a1 * NB + b1) * sw..(a1 * NB + b1 + 1) * sw];
+            for a2 in 0..NA {
                 let mut r = [i32::MAX; L];
-                for a0 in 0..d.na0 {
-                    let t = tc[a0][a1][a2] | i32::try_from(a0).unwrap_or(0);
+                for a0 in 0..NA {
+                    let t = tc[a0][a1][a2] | i32::try_from(a0 << 3).unwrap_or(0);
                     let wr = &w[a0];
                     for l in 0..L {
-                        r[l] = r[l].min((wr[l] & !ARG_MASK) + t);
+                        r[l] = r[l].min(wr[l] + t);
                     }
                 }
                 let (ua, pa, pb) = (&u2[a2], pc[a1][a2], &pc[b1]);
-                let out = &mut v_new[s1..];
-                let bpo = &mut bp[s1..];
-                for b2 in 0..d.nb2.min(L) {
-                    let key = r[b2];
-                    let v = (key >> ARG_BITS) + ua[b2] + pa + pb[b2];
-                    let s2 = a2 * d.nb2 + b2;
-                    out[s2 * SMAX] = v.min(INF);
-                    let a0 = key & ARG_MASK;
-                    let b0 = w[usize::try_from(a0).unwrap_or(0)][b2] & ARG_MASK;
-                    // Backpointer: (a0, b0) packed as a0 << 3 | b0.
-                    bpo[s2 * s1n] = u8::try_from((a0 << ARG_BITS) | b0).unwrap_or(0);
+                let mut o = [0i32; L];
+                let mut k = [0u8; L];
+                for l in 0..L {
+                    o[l] = ((r[l] >> KEY_BITS) + ua[l] + pa + pb[l]).min(INF);
+                    k[l] = u8::try_from(r[l] & KEY_MASK).unwrap_or(0);
                 }
+                // Lanes beyond NB hold INF (u2), so the lane-wise
+                // minimum over all L is the block's.
+                for l in 0..L {
+                    lo_v[l] = lo_v[l].min(o[l]);
+                }
+                out[js(a2, 0)..js(a2, NB)].copy_from_slice(&o[..NB]);
+                bpr[a2 * NB..(a2 + 1) * NB].copy_from_slice(&k[..NB]);
             }
         }
     }
+    lo_v.into_iter().min().unwrap_or(INF)
 }
 
 /// A joint state index (`< 25`) as a byte.
 #[inline]
 fn state_u8(s: usize) -> u8 {
     u8::try_from(s).unwrap_or(0)
-}
-
-/// Subtracts the minimum of the `rows × cols` block of `v` (row stride
-/// `SMAX`) from it, keeping entries at most INF; returns the minimum.
-fn renormalise(v: &mut [i32], rows: usize, cols: usize) -> i64 {
-    let mut lo = i32::MAX;
-    for r in 0..rows {
-        for &x in &v[r * SMAX..r * SMAX + cols] {
-            lo = lo.min(x);
-        }
-    }
-    if lo == i32::MAX {
-        return 0;
-    }
-    for r in 0..rows {
-        for x in &mut v[r * SMAX..r * SMAX + cols] {
-            *x = (*x - lo).min(INF);
-        }
-    }
-    i64::from(lo)
 }
 
 #[cfg(test)]
