@@ -9,11 +9,12 @@
 //! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`;
 //! `... -- diagnose SEED [dump]` prints, with the defaults, each true
 //! boundary's offset to the nearest prediction, the extra predictions and
-//! (with `dump`) the curve and energy per frame.
+//! (with `dump`) the curve and energy per frame. `--still-noise P` and
+//! `--excess-floor P` set those streamline parameters (a new recording).
 
 use kinogram::pipeline::segment::{
-    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
-    SegmentParams, SpeedParams, SpeedScratch,
+    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, Energy,
+    PeakParams, SegmentParams, SpeedParams, SpeedScratch,
 };
 use kinogram::recorder::Recorder;
 use kinogram::report::{InputInfo, MemoryJson, Report};
@@ -37,8 +38,11 @@ impl Default for Setting {
         Self {
             curve: CurveParams::default(),
             peaks_percent: PeakParams::for_fps(25_000).relative_percent,
-            // The tracker's mean centre speed (see `FLOORS`).
-            floor_q4: -1,
+            // The tracker's energy of the defaults (see `FLOORS`).
+            floor_q4: match CurveParams::default().energy {
+                Energy::Mean => -1,
+                Energy::Excess => -2,
+            },
         }
     }
 }
@@ -52,8 +56,8 @@ struct Clip {
 }
 
 /// Noise floors of the person speed to try; −1 stands for the tracker's
-/// mean centre speed instead.
-const FLOORS: [i32; 4] = [-1, 0, 2, 4];
+/// mean centre speed instead, −2 for its excess over the noise floor.
+const FLOORS: [i32; 3] = [-1, -2, 4];
 
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
@@ -85,9 +89,17 @@ fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
                     .map(|&f| {
                         let mut v = Vec::new();
                         if f < 0 {
+                            let energy = if f == -1 {
+                                Energy::Mean
+                            } else {
+                                Energy::Excess
+                            };
                             rec.streamlines().centre_energy(
                                 rec.frames(),
-                                &CurveParams::default(),
+                                &CurveParams {
+                                    energy,
+                                    ..CurveParams::default()
+                                },
                                 &mut v,
                             );
                             return (f, v);
@@ -207,7 +219,19 @@ fn diagnose(clips: &[Clip], s: &Setting, dump: bool) -> anyhow::Result<()> {
                 let mark = if truth.contains(&t) { "T" } else { " " };
                 let pm = if b.contains(&t) { "P" } else { " " };
                 let sp = speed.and_then(|v| v.get(t)).copied().unwrap_or(0);
-                println!("    {t:4} {mark}{pm} curve {v:6} speed {sp:6}");
+                let centre = c.rec.streamlines().params().length / 2;
+                let raw = t
+                    .checked_sub(centre)
+                    .and_then(|s| c.rec.streamlines().raw().get(s))
+                    .copied()
+                    .unwrap_or([0; 4]);
+                println!(
+                    "    {t:4} {mark}{pm} curve {v:6} speed {sp:6} d {:5} moving {:5} mean {:4} excess {:4}",
+                    raw[0],
+                    raw[1] * 1000 >> 16,
+                    raw[2],
+                    raw[3]
+                );
             }
         }
     }
@@ -277,8 +301,21 @@ fn main() -> anyhow::Result<()> {
     // `diagnose SEED [dump]`: per-boundary offsets with the defaults;
     // otherwise calibrate on seeds 1 and 2 (`bench/segmentation.sh`
     // measures on seed 0, which the calibration never sees).
-    let args: Vec<String> = std::env::args().collect();
-    let sp = SegmentParams::default();
+    // `--still-noise P` and `--excess-floor P` override the streamline
+    // parameters of those names (they need a new recording, so the search
+    // below does not cover them).
+    let mut args: Vec<String> = std::env::args().collect();
+    let mut sp = SegmentParams::default();
+    for (flag, field) in [
+        ("--still-noise", &mut sp.still_noise_percent),
+        ("--excess-floor", &mut sp.excess_floor_percent),
+    ] {
+        if let Some(i) = args.iter().position(|a| a == flag) {
+            let v = args.get(i + 1).and_then(|v| v.parse().ok());
+            *field = v.ok_or_else(|| anyhow::anyhow!("{flag} needs a percentage"))?;
+            args.drain(i..=i + 1);
+        }
+    }
     if args.get(1).map(String::as_str) == Some("diagnose") {
         let seed = args.get(2).and_then(|v| v.parse().ok()).unwrap_or(1);
         let clips = clips(&[seed], &sp)?;

@@ -145,6 +145,13 @@ pub struct SegmentParams {
     pub still_set_percent: i32,
     /// Distance between a still and a moving streamline, Q12 radians.
     pub still_distance: u32,
+    /// The noise floor of [`Energy::Excess`]: this percentage of the set's
+    /// median centre speed.
+    pub excess_floor_percent: u32,
+    /// A streamline is also still when its centre speed is below this
+    /// percentage of the set's median centre speed: most seeds lie on the
+    /// still background, so the median measures the flow noise of the clip.
+    pub still_noise_percent: u32,
     /// Seed of the per-frame seed generator.
     pub seed: u64,
 }
@@ -160,6 +167,8 @@ impl Default for SegmentParams {
             still_set_percent: 25,
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
+            excess_floor_percent: 200,
+            still_noise_percent: 300,
             seed: 0x6b69_6e6f_6772_616d,
         }
     }
@@ -190,6 +199,20 @@ pub struct CurveParams {
     pub reject_percent: u32,
     /// Half-width of the window of [`Self::reject_percent`], frames.
     pub reject_radius: usize,
+    /// Which per-set motion energy [`StreamlineTracker::centre_energy`]
+    /// gives.
+    pub energy: Energy,
+}
+
+/// A set's motion energy, from its streamlines' centre speeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Energy {
+    /// The mean centre speed of all seeds.
+    Mean,
+    /// The mean excess of each seed's centre speed over the set's noise
+    /// floor ([`SegmentParams::excess_floor_percent`] of the median): the
+    /// flow noise of a still background adds to the mean but hardly to this.
+    Excess,
 }
 
 impl Default for CurveParams {
@@ -203,6 +226,7 @@ impl Default for CurveParams {
             refine_percent: 10,
             reject_percent: 80,
             reject_radius: 15,
+            energy: Energy::Mean,
         }
     }
 }
@@ -274,11 +298,14 @@ pub struct StreamlineTracker {
     global_x: Vec<i32>,
     global_y: Vec<i32>,
     /// `raw[s] = [d(F_{s−1}, F_s) in Q12 radians, moving fraction of F_s in
-    /// Q16, mean centre speed of F_s in Q8 px per frame]` for `s >= 1`;
-    /// `raw[0]` is zero.
-    raw: Vec<[u32; 3]>,
+    /// Q16, mean centre speed of F_s and its mean excess over the noise
+    /// floor, both in Q8 px per frame]` for `s >= 1`; `raw[0]` is zero.
+    raw: Vec<[u32; 4]>,
     /// Mean centre speed of the set being scored, Q8 px per frame.
     energy: u32,
+    /// Mean excess centre speed of the set being scored over its noise
+    /// floor (see [`Energy::Excess`]), Q8 px per frame.
+    excess: u32,
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
     scratch: Vec<u32>,
@@ -328,6 +355,7 @@ impl StreamlineTracker {
             global_y: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
             raw: Vec::with_capacity(max_frames),
             energy: 0,
+            excess: 0,
             max_frames,
             scratch: Vec::with_capacity(n),
             speeds: Vec::with_capacity(n),
@@ -357,6 +385,7 @@ impl StreamlineTracker {
         self.global_y.fill(0);
         self.raw.clear();
         self.energy = 0;
+        self.excess = 0;
         self.scratch.clear();
         self.speeds.clear();
         self.ranks.clear();
@@ -388,8 +417,9 @@ impl StreamlineTracker {
     }
 
     /// The per-set record so far: `raw[s] = [d(F_{s−1}, F_s), moving
-    /// fraction of F_s (Q16), mean centre speed of F_s (Q8 px/frame)]`.
-    pub fn raw(&self) -> &[[u32; 3]] {
+    /// fraction of F_s (Q16), mean centre speed of F_s and its mean excess
+    /// over the set's noise floor (both Q8 px/frame)]`.
+    pub fn raw(&self) -> &[[u32; 4]] {
         &self.raw
     }
 
@@ -502,7 +532,32 @@ impl StreamlineTracker {
             .iter()
             .map(|s| isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2)
             .sum();
-        self.energy = u32::try_from(total / self.speeds.len().max(1) as u64).unwrap_or(u32::MAX);
+        let count = self.speeds.len().max(1) as u64;
+        self.energy = u32::try_from(total / count).unwrap_or(u32::MAX);
+        // The noise floor: the set's median centre speed times
+        // `excess_floor_percent` (most seeds lie on the still background, whose
+        // flow noise is roughly Rayleigh: 2× its median leaves ~6 % of it).
+        self.ranks.clear();
+        self.ranks.extend(self.speeds.iter().map(|s| {
+            i64::try_from(isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2).unwrap_or(i64::MAX)
+        }));
+        let median = if self.ranks.is_empty() {
+            0
+        } else {
+            let mid = self.ranks.len() / 2;
+            *self.ranks.select_nth_unstable(mid).1
+        };
+        let floor = median * i64::from(self.params.excess_floor_percent) / 100;
+        let excess_total: u64 = self
+            .ranks
+            .iter()
+            .map(|&v| u64::try_from(v - floor).unwrap_or(0))
+            .sum();
+        // The still floor: the absolute one, or the noise floor if higher
+        // (doubled: `still2` compares speeds over two steps).
+        let noise2 = median * i64::from(self.params.still_noise_percent) / 100 * 2;
+        let still2 = still2.max(noise2);
+        self.excess = u32::try_from(excess_total / count).unwrap_or(u32::MAX);
         // The set's fast level: the 90th percentile of the centre speeds
         // above the absolute threshold.
         self.ranks.clear();
@@ -547,7 +602,7 @@ impl StreamlineTracker {
         }
         if self.have_previous {
             if self.raw.is_empty() {
-                self.raw.push([0, 0, 0]);
+                self.raw.push([0; 4]);
             }
             if self.raw.len() < self.max_frames {
                 let d = set_distance(
@@ -559,8 +614,12 @@ impl StreamlineTracker {
                 );
                 let n = (self.current.n_moving + self.current.n_still).max(1) as u64;
                 let moving = (self.current.n_moving as u64) << 16;
-                self.raw
-                    .push([d, u32::try_from(moving / n).unwrap_or(0), self.energy]);
+                self.raw.push([
+                    d,
+                    u32::try_from(moving / n).unwrap_or(0),
+                    self.energy,
+                    self.excess,
+                ]);
             }
         }
         self.have_previous = true;
@@ -633,7 +692,10 @@ impl StreamlineTracker {
         for (s, v) in self.raw.iter().enumerate().skip(1) {
             let t = i64::try_from(s).unwrap_or(i64::MAX).saturating_add(centre);
             if let Some(o) = usize::try_from(t).ok().and_then(|t| out.get_mut(t)) {
-                *o = v[2];
+                *o = match p.energy {
+                    Energy::Mean => v[2],
+                    Energy::Excess => v[3],
+                };
             }
         }
     }
