@@ -7,7 +7,7 @@ use crate::pipeline::associate::{AssocParams, Associator};
 use crate::pipeline::parts::FrameTrack;
 use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
-    find_boundaries, refine, segments_from_boundaries, CurveParams, PeakParams,
+    extrapolate_edges, find_boundaries, refine, segments_from_boundaries, CurveParams, PeakParams,
 };
 use crate::pipeline::trajectory::{ClipPoints, TrajParams};
 use crate::recorder::Recorder;
@@ -65,6 +65,7 @@ pub fn summarize(rec: &Recorder) -> Summary {
     let mut speed = Vec::with_capacity(frames);
     rec.streamlines().centre_energy(frames, &params, &mut speed);
     refine(&speed, &params, peaks.min_gap, &mut boundaries);
+    extrapolate_edges(&speed, &params, &mut boundaries);
     let mut summary = Summary {
         frames,
         scale: rec.scale(),

@@ -9,12 +9,12 @@
 //! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`;
 //! `... -- diagnose SEED [dump]` prints, with the defaults, each true
 //! boundary's offset to the nearest prediction, the extra predictions and
-//! (with `dump`) the curve and energy per frame. `--still-noise P` and
-//! `--excess-floor P` set those streamline parameters (a new recording).
+//! (with `dump`) the curve and energy per frame. `--excess-floor P` sets
+//! that streamline parameter (a new recording).
 
 use kinogram::pipeline::segment::{
-    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, Energy,
-    PeakParams, SegmentParams, SpeedParams, SpeedScratch,
+    extrapolate_edges, find_boundaries, person_speed, refine, segments_from_boundaries,
+    CurveParams, Energy, PeakParams, SegmentParams, SpeedParams, SpeedScratch,
 };
 use kinogram::recorder::Recorder;
 use kinogram::report::{InputInfo, MemoryJson, Report};
@@ -147,6 +147,7 @@ fn boundaries(c: &Clip, s: &Setting) -> Vec<usize> {
         .map(|v| v.1.as_slice())
         .unwrap_or(&[]);
     refine(speed, &s.curve, peaks.min_gap, &mut b);
+    extrapolate_edges(speed, &s.curve, &mut b);
     b
 }
 
@@ -228,7 +229,7 @@ fn diagnose(clips: &[Clip], s: &Setting, dump: bool) -> anyhow::Result<()> {
                 println!(
                     "    {t:4} {mark}{pm} curve {v:6} speed {sp:6} d {:5} moving {:5} mean {:4} excess {:4}",
                     raw[0],
-                    raw[1] * 1000 >> 16,
+                    (raw[1] * 1000) >> 16,
                     raw[2],
                     raw[3]
                 );
@@ -250,25 +251,55 @@ fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
             for refine_percent in [0, 3, 5, 10, 20] {
                 for refine_radius in [4, 6, 8] {
                     for reject_percent in [30, 40, 50, 60, 80, 100] {
-                        let s = Setting {
-                            floor_q4,
-                            curve: CurveParams {
-                                refine_percent,
-                                refine_radius,
-                                reject_percent,
-                                ..base.curve.clone()
-                            },
-                            ..base.clone()
-                        };
-                        let m = mean_f1(clips, &s)?;
-                        if m > best_f1 {
-                            (best, best_f1) = (s, m);
+                        for refine_base_percent in [0, 25, 50] {
+                            let s = Setting {
+                                floor_q4,
+                                curve: CurveParams {
+                                    refine_percent,
+                                    refine_radius,
+                                    reject_percent,
+                                    refine_base_percent,
+                                    ..base.curve.clone()
+                                },
+                                ..base.clone()
+                            };
+                            let m = mean_f1(clips, &s)?;
+                            if m > best_f1 {
+                                (best, best_f1) = (s, m);
+                            }
                         }
                     }
                 }
             }
         }
         println!("refinement: {best:?} mean F1 {best_f1:.3}");
+        let base = best.clone();
+        for edge_radius in [0, 8, 10, 12] {
+            for edge_low_percent in [10, 20, 30] {
+                for edge_high_percent in [50, 60, 70] {
+                    for edge_quiet_percent in [30, 50] {
+                        for edge_max_shift in [4, 6] {
+                            let s = Setting {
+                                curve: CurveParams {
+                                    edge_radius,
+                                    edge_low_percent,
+                                    edge_high_percent,
+                                    edge_quiet_percent,
+                                    edge_max_shift,
+                                    ..base.curve.clone()
+                                },
+                                ..base.clone()
+                            };
+                            let m = mean_f1(clips, &s)?;
+                            if m > best_f1 {
+                                (best, best_f1) = (s, m);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        println!("edges: {best:?} mean F1 {best_f1:.3}");
         let base = best.clone();
         for peaks_percent in [40, 50, 60, 70] {
             for census_window in [2, 3, 4] {
@@ -301,15 +332,11 @@ fn main() -> anyhow::Result<()> {
     // `diagnose SEED [dump]`: per-boundary offsets with the defaults;
     // otherwise calibrate on seeds 1 and 2 (`bench/segmentation.sh`
     // measures on seed 0, which the calibration never sees).
-    // `--still-noise P` and `--excess-floor P` override the streamline
-    // parameters of those names (they need a new recording, so the search
+    // `--excess-floor P` overrides the streamline parameter of that name (they need a new recording, so the search
     // below does not cover them).
     let mut args: Vec<String> = std::env::args().collect();
     let mut sp = SegmentParams::default();
-    for (flag, field) in [
-        ("--still-noise", &mut sp.still_noise_percent),
-        ("--excess-floor", &mut sp.excess_floor_percent),
-    ] {
+    for (flag, field) in [("--excess-floor", &mut sp.excess_floor_percent)] {
         if let Some(i) = args.iter().position(|a| a == flag) {
             let v = args.get(i + 1).and_then(|v| v.parse().ok());
             *field = v.ok_or_else(|| anyhow::anyhow!("{flag} needs a percentage"))?;

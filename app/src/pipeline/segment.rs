@@ -148,10 +148,6 @@ pub struct SegmentParams {
     /// The noise floor of [`Energy::Excess`]: this percentage of the set's
     /// median centre speed.
     pub excess_floor_percent: u32,
-    /// A streamline is also still when its centre speed is below this
-    /// percentage of the set's median centre speed: most seeds lie on the
-    /// still background, so the median measures the flow noise of the clip.
-    pub still_noise_percent: u32,
     /// Seed of the per-frame seed generator.
     pub seed: u64,
 }
@@ -168,7 +164,6 @@ impl Default for SegmentParams {
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
             excess_floor_percent: 200,
-            still_noise_percent: 300,
             seed: 0x6b69_6e6f_6772_616d,
         }
     }
@@ -190,8 +185,12 @@ pub struct CurveParams {
     /// A boundary moves to the nearest frame within this many frames whose
     /// motion energy is near the window's low (see [`refine`]).
     pub refine_radius: usize,
-    /// "Near the low": within this percentage of the window's range.
+    /// "Near the low": within this percentage of the window's range above
+    /// its rest level.
     pub refine_percent: u32,
+    /// The window's rest level is this percentile of its speeds (0: the
+    /// minimum).
+    pub refine_base_percent: u32,
     /// A refined boundary whose person speed is above this percentage of
     /// the highest speed within [`Self::reject_radius`] frames sits in the
     /// middle of a motion, not at a rest or a reversal, and is dropped
@@ -202,6 +201,18 @@ pub struct CurveParams {
     /// Which per-set motion energy [`StreamlineTracker::centre_energy`]
     /// gives.
     pub energy: Energy,
+    /// Half-width of the window of [`extrapolate_edges`], frames (0: off).
+    pub edge_radius: usize,
+    /// The edge's fitted points have a square-root speed between these
+    /// percentages of the way from the rest level to the motion's peak.
+    pub edge_low_percent: u32,
+    /// See [`Self::edge_low_percent`].
+    pub edge_high_percent: u32,
+    /// A side of a boundary is at rest when its highest speed is at most
+    /// this percentage of the other side's.
+    pub edge_quiet_percent: u32,
+    /// Largest move of a boundary by [`extrapolate_edges`], frames.
+    pub edge_max_shift: usize,
 }
 
 /// A set's motion energy, from its streamlines' centre speeds.
@@ -217,16 +228,23 @@ pub enum Energy {
 
 impl Default for CurveParams {
     fn default() -> Self {
+        // Calibrated on synthetic clips of seeds 1 and 2 (see module doc).
         Self {
             align: 0,
-            census_window: 3,
-            onset_shift: -2,
-            offset_shift: 3,
+            census_window: 4,
+            onset_shift: -1,
+            offset_shift: 2,
             refine_radius: 6,
-            refine_percent: 10,
-            reject_percent: 80,
+            refine_percent: 3,
+            refine_base_percent: 0,
+            reject_percent: 30,
             reject_radius: 15,
-            energy: Energy::Mean,
+            energy: Energy::Excess,
+            edge_radius: 8,
+            edge_low_percent: 10,
+            edge_high_percent: 60,
+            edge_quiet_percent: 30,
+            edge_max_shift: 4,
         }
     }
 }
@@ -553,10 +571,6 @@ impl StreamlineTracker {
             .iter()
             .map(|&v| u64::try_from(v - floor).unwrap_or(0))
             .sum();
-        // The still floor: the absolute one, or the noise floor if higher
-        // (doubled: `still2` compares speeds over two steps).
-        let noise2 = median * i64::from(self.params.still_noise_percent) / 100 * 2;
-        let still2 = still2.max(noise2);
         self.excess = u32::try_from(excess_total / count).unwrap_or(u32::MAX);
         // The set's fast level: the 90th percentile of the centre speeds
         // above the absolute threshold.
@@ -789,20 +803,24 @@ pub fn person_speed<M: ClipMotion + ?Sized>(
     }
 }
 
+/// The largest [`CurveParams::refine_radius`] that [`refine`] honours.
+pub const MAX_REFINE_RADIUS: usize = 16;
+
 /// Moves each boundary to where the motion actually rests, and drops those
 /// in the middle of a motion. Every sub-action boundary is a speed minimum
 /// (a reversal, or the edge of a pause), but the curve's peaks lag or lead
 /// it by an amount that depends on how fast the motion grows from rest.
 /// Within `refine_radius` frames of a boundary, the frames whose `speed` is
-/// within `refine_percent` of the window's range above its minimum are at
-/// rest; the boundary moves to the one of them nearest to it (ties: the
+/// within `refine_percent` of the range between the window's rest level
+/// (its `refine_base_percent` percentile) and its maximum above the rest
+/// level are at rest; the boundary moves to the one of them nearest to it (ties: the
 /// earlier). A boundary whose speed is then above `reject_percent` of the
 /// highest speed within `reject_radius` frames is dropped, and of two that
 /// land closer than `min_gap` frames the slower stays. Boundaries stay
 /// ascending and distinct; `speed` has one value per frame.
 pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut Vec<usize>) {
     let frames = speed.len();
-    let r = p.refine_radius;
+    let r = p.refine_radius.min(MAX_REFINE_RADIUS);
     let mut floor = 0;
     for i in 0..boundaries.len() {
         let b = boundaries[i];
@@ -816,9 +834,17 @@ pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut V
             continue;
         }
         let window = &speed[lo..=hi];
-        let emin = window.iter().copied().min().unwrap_or(0);
         let emax = window.iter().copied().max().unwrap_or(0);
-        let limit = u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
+        // The window's rest level: its `refine_base_percent` percentile (the
+        // minimum for 0), so that one quiet frame of a noisy energy does not
+        // set it. The window fits the stack buffer (`r` is clamped).
+        let mut sorted = [0u32; 2 * MAX_REFINE_RADIUS + 1];
+        let sorted = &mut sorted[..window.len().min(2 * MAX_REFINE_RADIUS + 1)];
+        sorted.copy_from_slice(&window[..sorted.len()]);
+        sorted.sort_unstable();
+        let k = (sorted.len() * p.refine_base_percent as usize / 100).min(sorted.len() - 1);
+        let base = sorted[k];
+        let limit = u64::from(base) + u64::from(emax - base) * u64::from(p.refine_percent) / 100;
         let best = (lo..=hi)
             .filter(|&t| u64::from(speed[t]) <= limit)
             .min_by_key(|&t| (t.abs_diff(b), t));
@@ -854,6 +880,106 @@ pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut V
         kept += 1;
     }
     boundaries.truncate(kept);
+}
+
+/// Places each boundary between a rest and a motion where the motion's
+/// speed extrapolates to the rest level. A movement from rest follows the
+/// minimum-jerk profile closely (Flash & Hogan), whose speed grows as
+/// `(t − t₀)²`: its square root is a line through the onset `t₀`, while the
+/// flow sees the first frames of the motion only as noise. Within
+/// `edge_radius` frames, a boundary whose one side is quiet (its highest
+/// speed at most `edge_quiet_percent` of the other side's) gets a
+/// least-squares line through the square-root speeds of the moving side's
+/// edge — the contiguous run from the motion's peak toward the boundary,
+/// between `edge_low_percent` and `edge_high_percent` of the way from the
+/// quiet side's median to the peak — and moves to where that line meets the
+/// quiet side's median, if that is at most `edge_max_shift` frames away and
+/// strictly between its neighbours. Reversals (both sides moving) stay.
+/// Integer only; no allocation.
+pub fn extrapolate_edges(speed: &[u32], p: &CurveParams, boundaries: &mut [usize]) {
+    let frames = speed.len();
+    let r = p.edge_radius.min(MAX_REFINE_RADIUS);
+    if r == 0 || frames < 3 {
+        return;
+    }
+    let root = |v: u32| i64::try_from(isqrt_u64(u64::from(v) << 8)).unwrap_or(i64::MAX);
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if b == 0 || b + 1 >= frames {
+            continue;
+        }
+        let lo = b.saturating_sub(r);
+        let hi = (b + r).min(frames - 1);
+        let (before, after) = (&speed[lo..b], &speed[b + 1..=hi]);
+        let pb = before.iter().copied().max().unwrap_or(0);
+        let pa = after.iter().copied().max().unwrap_or(0);
+        let quiet = u64::from(p.edge_quiet_percent);
+        // `rest`: the quiet side; the moving side's peak index and the step
+        // from the peak toward the boundary.
+        let (rest, peak_t, onset) = if pa > 0 && u64::from(pb) * 100 <= quiet * u64::from(pa) {
+            let tp = b + 1 + after.iter().position(|&v| v == pa).unwrap_or(0);
+            (before, tp, true)
+        } else if pb > 0 && u64::from(pa) * 100 <= quiet * u64::from(pb) {
+            let tp = lo + before.iter().rposition(|&v| v == pb).unwrap_or(0);
+            (after, tp, false)
+        } else {
+            continue;
+        };
+        let mut sorted = [0u32; MAX_REFINE_RADIUS];
+        let sorted = &mut sorted[..rest.len().min(MAX_REFINE_RADIUS)];
+        sorted.copy_from_slice(&rest[..sorted.len()]);
+        sorted.sort_unstable();
+        let s_rest = root(sorted.get(sorted.len() / 2).copied().unwrap_or(0));
+        let s_peak = root(speed[peak_t]);
+        if s_peak <= s_rest {
+            continue;
+        }
+        let s_lo = s_rest + (s_peak - s_rest) * i64::from(p.edge_low_percent) / 100;
+        let s_hi = s_rest + (s_peak - s_rest) * i64::from(p.edge_high_percent) / 100;
+        // Least squares of s = α + β·t over the edge's points.
+        let (mut n, mut st, mut ss, mut sts, mut stt) = (0i64, 0i64, 0i64, 0i64, 0i64);
+        let mut t = peak_t;
+        loop {
+            let v = root(speed[t]);
+            if v < s_lo {
+                break;
+            }
+            if v <= s_hi {
+                let ti = i64::try_from(t).unwrap_or(0);
+                n += 1;
+                st += ti;
+                ss += v;
+                sts += ti * v;
+                stt += ti * ti;
+            }
+            if t == b {
+                break;
+            }
+            t = if onset { t - 1 } else { t + 1 };
+        }
+        let num = n * sts - st * ss;
+        let den = n * stt - st * st;
+        if n < 2 || den == 0 || (onset && num <= 0) || (!onset && num >= 0) {
+            continue;
+        }
+        // t₀ = t̄ + (s_rest − s̄)/β, rounded to the nearest frame.
+        let top = st * num + (n * s_rest - ss) * den;
+        let bottom = n * num;
+        let (top, bottom) = if bottom < 0 {
+            (-top, -bottom)
+        } else {
+            (top, bottom)
+        };
+        let t0 = (2 * top + bottom).div_euclid(2 * bottom);
+        let Ok(t0) = usize::try_from(t0) else {
+            continue;
+        };
+        let prev = if i > 0 { boundaries[i - 1] } else { 0 };
+        let next = boundaries.get(i + 1).copied().unwrap_or(frames);
+        if t0.abs_diff(b) <= p.edge_max_shift && t0 > prev && t0 < next {
+            boundaries[i] = t0;
+        }
+    }
 }
 
 /// Point `k` (0..=L) of a streamline's shape; point 0 is the origin.
@@ -1024,7 +1150,7 @@ impl PeakParams {
             min_gap: usize::try_from(fps_milli / 4000).unwrap_or(1).max(2),
             // 0.005 rad.
             floor: 20,
-            relative_percent: 60,
+            relative_percent: 50,
         }
     }
 }
@@ -1085,7 +1211,11 @@ pub fn segments_from_boundaries(boundaries: &[usize], frames: usize) -> Vec<Segm
 }
 
 #[cfg(test)]
-#[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+#[allow(
+    clippy::float_arithmetic,
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 
@@ -1366,6 +1496,62 @@ mod tests {
         refine(&speed, &keep, 6, &mut b);
         assert_eq!(b, [100]);
         refine(&[], &keep, 6, &mut b);
+    }
+
+    /// Minimum-jerk speed of a move over `start..start + n` with peak
+    /// `peak`, zero elsewhere, plus `noise` on every frame.
+    fn min_jerk_speed(frames: usize, start: usize, n: usize, peak: f64, noise: u32) -> Vec<u32> {
+        (0..frames)
+            .map(|t| {
+                let u = (t as f64 - start as f64) / n as f64;
+                let v = if (0.0..=1.0).contains(&u) {
+                    16.0 * u * u * (1.0 - u) * (1.0 - u) * peak
+                } else {
+                    0.0
+                };
+                v.round().max(0.0) as u32 + noise * u32::from(t % 3 == 0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn edges_extrapolate_to_the_onset_and_the_end_of_a_move() {
+        let p = CurveParams {
+            edge_radius: 10,
+            ..CurveParams::default()
+        };
+        for noise in [0, 2] {
+            let speed = min_jerk_speed(100, 30, 30, 60.0, noise);
+            // Late onset and early end, as a thresholded speed sees them.
+            let mut b = vec![34, 56];
+            extrapolate_edges(&speed, &p, &mut b);
+            assert!(b[0].abs_diff(30) <= 1 && b[1].abs_diff(60) <= 1, "{b:?}");
+        }
+        // A reversal (moving on both sides) stays; so does a boundary the
+        // line would move further than `edge_max_shift`.
+        let mut speed = min_jerk_speed(100, 30, 30, 60.0, 0);
+        let back = min_jerk_speed(100, 60, 30, 60.0, 0);
+        for (s, b) in speed.iter_mut().zip(back) {
+            *s += b;
+        }
+        let mut b = vec![60];
+        extrapolate_edges(&speed, &p, &mut b);
+        assert_eq!(b, [60]);
+        let speed = min_jerk_speed(100, 30, 30, 60.0, 0);
+        let mut b = vec![24];
+        extrapolate_edges(
+            &speed,
+            &CurveParams {
+                edge_max_shift: 2,
+                ..p.clone()
+            },
+            &mut b,
+        );
+        assert_eq!(b, [24]);
+        // Nothing to do on empty or short input.
+        extrapolate_edges(&[], &p, &mut b);
+        extrapolate_edges(&[1, 2], &p, &mut b);
+        assert_eq!(b, [24]);
     }
 
     #[test]
