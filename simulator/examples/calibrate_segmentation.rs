@@ -9,8 +9,10 @@
 //! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`;
 //! `... -- diagnose SEED [dump]` prints, with the defaults, each true
 //! boundary's offset to the nearest prediction, the extra predictions and
-//! (with `dump`) the curve and energy per frame. `--excess-floor P` sets
-//! that streamline parameter (a new recording).
+//! (with `dump`) the curve and energy per frame. `--excess-floor P` and
+//! `--excess-rank P` set those streamline parameters (a new recording);
+//! `... -- ablate DIR FPS` prints, on one clip folder with its truth, the
+//! boundaries with each stage set back to the previous design.
 
 use kinogram::pipeline::segment::{
     extrapolate_edges, find_boundaries, person_speed, refine, segments_from_boundaries,
@@ -42,6 +44,10 @@ impl Default for Setting {
             floor_q4: match CurveParams::default().energy {
                 Energy::Mean => -1,
                 Energy::Excess => -2,
+            } - if CurveParams::default().smooth_energy {
+                2
+            } else {
+                0
             },
         }
     }
@@ -56,8 +62,9 @@ struct Clip {
 }
 
 /// Noise floors of the person speed to try; −1 stands for the tracker's
-/// mean centre speed instead, −2 for its excess over the noise floor.
-const FLOORS: [i32; 3] = [-1, -2, 4];
+/// mean centre speed instead, −2 for its excess over the noise floor, −3
+/// and −4 for the same low-passed.
+const FLOORS: [i32; 5] = [-1, -2, -3, -4, 4];
 
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
@@ -89,7 +96,7 @@ fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
                     .map(|&f| {
                         let mut v = Vec::new();
                         if f < 0 {
-                            let energy = if f == -1 {
+                            let energy = if f % 2 != 0 {
                                 Energy::Mean
                             } else {
                                 Energy::Excess
@@ -98,6 +105,7 @@ fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
                                 rec.frames(),
                                 &CurveParams {
                                     energy,
+                                    smooth_energy: f < -2,
                                     ..CurveParams::default()
                                 },
                                 &mut v,
@@ -250,7 +258,11 @@ fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
         for floor_q4 in FLOORS {
             for refine_percent in [0, 3, 5, 10, 20] {
                 for refine_radius in [4, 6, 8] {
-                    for reject_percent in [30, 40, 50, 60, 80, 100] {
+                    // Not below 60: the generator holds still at every
+                    // reversal, real motion turns without a hold (its
+                    // reversals keep a third or more of the speed), so a low
+                    // threshold would fit the generator, not the motion.
+                    for reject_percent in [60, 70, 80, 100] {
                         for refine_base_percent in [0, 25, 50] {
                             let s = Setting {
                                 floor_q4,
@@ -328,20 +340,126 @@ fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
     Ok(best)
 }
 
+/// `ablate DIR FPS`: records the image folder `DIR/frames` (with its
+/// `DIR/truth.json`) and prints the boundaries and F1 of the defaults and
+/// of the defaults with one stage at a time set back to the previous
+/// design. A test-clip diagnosis: nothing is chosen by it.
+fn ablate(args: &[String], sp: &SegmentParams) -> anyhow::Result<()> {
+    let dir = std::path::PathBuf::from(args.first().map_or(".", String::as_str));
+    let fps = kinogram_sim::run::parse_fps(args.get(1).map_or("25", String::as_str))?;
+    let mut src = kinogram_sim::imagedir::ImageDirSource::open(&dir.join("frames"), fps)?;
+    let truth = Truth::load(&dir.join("truth.json"))?;
+    let fmt = src.format();
+    let mut rec = Recorder::with_params(&sim_board(), fmt, sp)?;
+    let mut buf = FrameBuf::new(fmt);
+    while let Some(info) = src.read_frame(&mut buf)? {
+        rec.push(&buf, info)?;
+    }
+    let mut clip = Clip {
+        name: dir.display().to_string(),
+        rec,
+        truth,
+        speeds: Vec::new(),
+    };
+    for f in [-1, -2] {
+        let mut v = Vec::new();
+        let energy = if f == -1 {
+            Energy::Mean
+        } else {
+            Energy::Excess
+        };
+        clip.rec.streamlines().centre_energy(
+            clip.rec.frames(),
+            &CurveParams {
+                energy,
+                ..CurveParams::default()
+            },
+            &mut v,
+        );
+        clip.speeds.push((f, v));
+    }
+    let d = Setting::default();
+    let variants: Vec<(&str, Setting)> = vec![
+        ("defaults", d.clone()),
+        (
+            "mean energy",
+            Setting {
+                floor_q4: -1,
+                ..d.clone()
+            },
+        ),
+        (
+            "no edges",
+            Setting {
+                curve: CurveParams {
+                    edge_radius: 0,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "refine 10",
+            Setting {
+                curve: CurveParams {
+                    refine_percent: 10,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "census 3 -2 +3",
+            Setting {
+                curve: CurveParams {
+                    census_window: 3,
+                    onset_shift: -2,
+                    offset_shift: 3,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "peaks 60",
+            Setting {
+                peaks_percent: 60,
+                ..d.clone()
+            },
+        ),
+    ];
+    println!("truth {:?}", clip.truth.boundaries);
+    for (name, s) in &variants {
+        println!(
+            "{name:16} F1 {:.3} {:?}",
+            f1(&clip, s)?,
+            boundaries(&clip, s)
+        );
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     // `diagnose SEED [dump]`: per-boundary offsets with the defaults;
     // otherwise calibrate on seeds 1 and 2 (`bench/segmentation.sh`
     // measures on seed 0, which the calibration never sees).
-    // `--excess-floor P` overrides the streamline parameter of that name (they need a new recording, so the search
+    // `--excess-floor P`, `--excess-rank P` override the streamline
+    // parameters of those names (they need a new recording, so the search
     // below does not cover them).
     let mut args: Vec<String> = std::env::args().collect();
     let mut sp = SegmentParams::default();
-    for (flag, field) in [("--excess-floor", &mut sp.excess_floor_percent)] {
+    for (flag, field) in [
+        ("--excess-floor", &mut sp.excess_floor_percent),
+        ("--excess-rank", &mut sp.excess_floor_rank_percent),
+    ] {
         if let Some(i) = args.iter().position(|a| a == flag) {
             let v = args.get(i + 1).and_then(|v| v.parse().ok());
             *field = v.ok_or_else(|| anyhow::anyhow!("{flag} needs a percentage"))?;
             args.drain(i..=i + 1);
         }
+    }
+    if args.get(1).map(String::as_str) == Some("ablate") {
+        return ablate(&args[2..], &sp);
     }
     if args.get(1).map(String::as_str) == Some("diagnose") {
         let seed = args.get(2).and_then(|v| v.parse().ok()).unwrap_or(1);

@@ -52,30 +52,51 @@
 //!   [`CurveParams::onset_shift`] frames before the centre of the first
 //!   moving set and a fall [`CurveParams::offset_shift`] after the first
 //!   still one; both are calibrated on synthetic clips by
-//!   `simulator/examples/calibrate_segmentation.rs` (−4 and +3 at 25 fps).
+//!   `simulator/examples/calibrate_segmentation.rs` (0 and +3 at 25 fps).
 //!   Frames whose value is not defined — the first `L/2 + 1` and the last
 //!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
 //!   than `L + 2` frames to be segmented at all.
 //!
+//! - **Motion energy.** Boundaries are placed on a per-frame motion energy
+//!   from the same streamlines ([`StreamlineTracker::centre_energy`]): per
+//!   set, the mean excess of each seed's centre speed over a noise floor,
+//!   twice the set's 25th-percentile centre speed ([`Energy::Excess`]). The
+//!   flow noise of a still background (sensor noise, a shaken camera) adds
+//!   to a plain mean speed ([`Energy::Mean`]) on every frame — a rest then
+//!   looks half as fast as the motion — but hardly to the excess (a rest at
+//!   a fifth of the motion's level). The floor is a low percentile, not the
+//!   median, because a person close to the camera covers most seeds: with
+//!   the median, the person's own speed set the floor and the energy of a
+//!   real jumping-jack clip lost its reversals.
 //! - **Where a boundary sits.** Every sub-action boundary is a speed minimum
 //!   (a reversal, or the edge of a pause). After peak picking, each boundary
 //!   moves to the nearest frame within [`CurveParams::refine_radius`] whose
-//!   motion energy (the tracker's mean centre speed per frame,
-//!   [`StreamlineTracker::centre_energy`]) is near the window's low
-//!   ([`refine`]), which removes most of the lag that depends on how fast a
-//!   motion grows from rest.
+//!   energy is near the window's low ([`refine`]). A boundary between a
+//!   rest and a motion then moves to where the motion's speed extrapolates
+//!   to the rest level ([`extrapolate_edges`]): movements from rest follow
+//!   the minimum-jerk profile closely, whose speed grows as `(t − t₀)²`, so
+//!   the square root of the speed is a line through the onset `t₀`, fitted
+//!   on the edge between 20 % and 50 % of the way to the motion's peak. The
+//!   first frames of a motion are below the flow's noise, and a motion
+//!   foreshortened toward the camera (a front-view squat leaving the
+//!   standing pose) shows almost no image motion for its first 4–5 frames;
+//!   the line recovers most of that (squat onsets from +5 to within ±2).
 //! - **Peaks in the middle of a motion.** A foreshortened motion (a
 //!   front-view curl) turns its streamlines' direction part-way through a
 //!   move, which the shape term reports as a peak. A boundary whose energy
 //!   after refinement is above [`CurveParams::reject_percent`] of the
 //!   highest energy within [`CurveParams::reject_radius`] frames is not at a
 //!   rest or a reversal and is dropped; two that refine to within the peak
-//!   picker's minimum gap merge into the slower one.
+//!   picker's minimum gap merge into the slower one. The calibration's
+//!   search keeps the threshold at 60 % or more: the generator holds still
+//!   at every reversal, real motion turns without a hold, so a lower one
+//!   would fit the generator rather than the motion.
 //! - **Which energy.** [`person_speed`] measures the person's speed from the
 //!   recorder's stored flow grid and foreground mask (relative to the
 //!   camera, above a noise floor); the calibration tries it beside the
-//!   tracker's energy and it loses (mean F1 0.708 against 0.742 on seeds 1
-//!   and 2), so [`crate::summarize`] refines on the tracker's energy.
+//!   tracker's energies (mean and excess, each raw or low-passed by
+//!   [`smooth_121`]) and the raw excess wins, so [`crate::summarize`]
+//!   refines on it.
 //!
 //! Calibrated on synthetic clips of seeds 1 and 2
 //! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`,
@@ -145,9 +166,13 @@ pub struct SegmentParams {
     pub still_set_percent: i32,
     /// Distance between a still and a moving streamline, Q12 radians.
     pub still_distance: u32,
-    /// The noise floor of [`Energy::Excess`]: this percentage of the set's
-    /// median centre speed.
+    /// The noise floor of [`Energy::Excess`]: this percentage of the
+    /// [`Self::excess_floor_rank_percent`] percentile of the set's centre
+    /// speeds.
     pub excess_floor_percent: u32,
+    /// Percentile of the set's centre speeds that measures the flow noise
+    /// of the still background.
+    pub excess_floor_rank_percent: u32,
     /// Seed of the per-frame seed generator.
     pub seed: u64,
 }
@@ -164,6 +189,7 @@ impl Default for SegmentParams {
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
             excess_floor_percent: 200,
+            excess_floor_rank_percent: 25,
             seed: 0x6b69_6e6f_6772_616d,
         }
     }
@@ -201,6 +227,9 @@ pub struct CurveParams {
     /// Which per-set motion energy [`StreamlineTracker::centre_energy`]
     /// gives.
     pub energy: Energy,
+    /// Whether [`StreamlineTracker::centre_energy`] low-passes the energy
+    /// ([`smooth_121`]) against the flow's noise.
+    pub smooth_energy: bool,
     /// Half-width of the window of [`extrapolate_edges`], frames (0: off).
     pub edge_radius: usize,
     /// The edge's fitted points have a square-root speed between these
@@ -221,8 +250,9 @@ pub enum Energy {
     /// The mean centre speed of all seeds.
     Mean,
     /// The mean excess of each seed's centre speed over the set's noise
-    /// floor ([`SegmentParams::excess_floor_percent`] of the median): the
-    /// flow noise of a still background adds to the mean but hardly to this.
+    /// floor ([`SegmentParams::excess_floor_percent`] of a low percentile):
+    /// the flow noise of a still background adds to the mean but hardly to
+    /// this.
     Excess,
 }
 
@@ -232,19 +262,20 @@ impl Default for CurveParams {
         Self {
             align: 0,
             census_window: 4,
-            onset_shift: -1,
-            offset_shift: 2,
-            refine_radius: 6,
-            refine_percent: 3,
+            onset_shift: 0,
+            offset_shift: 3,
+            refine_radius: 8,
+            refine_percent: 10,
             refine_base_percent: 0,
-            reject_percent: 30,
+            reject_percent: 60,
             reject_radius: 15,
             energy: Energy::Excess,
-            edge_radius: 8,
-            edge_low_percent: 10,
-            edge_high_percent: 60,
+            smooth_energy: false,
+            edge_radius: 10,
+            edge_low_percent: 20,
+            edge_high_percent: 50,
             edge_quiet_percent: 30,
-            edge_max_shift: 4,
+            edge_max_shift: 6,
         }
     }
 }
@@ -552,20 +583,21 @@ impl StreamlineTracker {
             .sum();
         let count = self.speeds.len().max(1) as u64;
         self.energy = u32::try_from(total / count).unwrap_or(u32::MAX);
-        // The noise floor: the set's median centre speed times
-        // `excess_floor_percent` (most seeds lie on the still background, whose
-        // flow noise is roughly Rayleigh: 2× its median leaves ~6 % of it).
+        // The noise floor: a low percentile of the set's centre speeds
+        // (`excess_floor_rank_percent`: a quarter of the seeds lie on the
+        // still background even when the person fills most of the frame)
+        // times `excess_floor_percent`.
         self.ranks.clear();
         self.ranks.extend(self.speeds.iter().map(|s| {
             i64::try_from(isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2).unwrap_or(i64::MAX)
         }));
-        let median = if self.ranks.is_empty() {
+        let quiet = if self.ranks.is_empty() {
             0
         } else {
-            let mid = self.ranks.len() / 2;
-            *self.ranks.select_nth_unstable(mid).1
+            let k = self.ranks.len() * self.params.excess_floor_rank_percent.min(99) as usize / 100;
+            *self.ranks.select_nth_unstable(k).1
         };
-        let floor = median * i64::from(self.params.excess_floor_percent) / 100;
+        let floor = quiet * i64::from(self.params.excess_floor_percent) / 100;
         let excess_total: u64 = self
             .ranks
             .iter()
@@ -712,6 +744,25 @@ impl StreamlineTracker {
                 };
             }
         }
+        if p.smooth_energy {
+            smooth_121(out);
+        }
+    }
+}
+
+/// Low-pass `[1 2 1] / 4` in place, edges replicated.
+pub fn smooth_121(v: &mut [u32]) {
+    let n = v.len();
+    if n < 2 {
+        return;
+    }
+    let mut previous = v[0];
+    for t in 0..n {
+        let here = v[t];
+        let next = v[(t + 1).min(n - 1)];
+        let sum = u64::from(previous) + 2 * u64::from(here) + u64::from(next);
+        v[t] = u32::try_from((sum + 2) / 4).unwrap_or(u32::MAX);
+        previous = here;
     }
 }
 
@@ -1552,6 +1603,87 @@ mod tests {
         extrapolate_edges(&[], &p, &mut b);
         extrapolate_edges(&[1, 2], &p, &mut b);
         assert_eq!(b, [24]);
+    }
+
+    /// A rectangle moving right at `vel` over a background whose flow is
+    /// noise of up to ±`noise` Q8 px per axis, hashed from the position and
+    /// the frame.
+    struct NoisyScene {
+        rect: (i32, i32, i32, i32),
+        vel: i32,
+        noise: i32,
+        frame: u64,
+    }
+
+    impl MotionField for NoisyScene {
+        fn displacement_q8(&self, x: i32, y: i32) -> (i32, i32) {
+            let (x0, y0, x1, y1) = self.rect;
+            if x >= x0 * 256 && x < x1 * 256 && y >= y0 * 256 && y < y1 * 256 {
+                return (self.vel, 0);
+            }
+            let mut h = SplitMix(
+                (u64::from(x.unsigned_abs()) << 32 | u64::from(y.unsigned_abs())) ^ self.frame,
+            );
+            let span = u32::try_from(2 * self.noise + 1).unwrap_or(1);
+            let n = |h: &mut SplitMix| i32::try_from(h.below(span)).unwrap_or(0) - self.noise;
+            (n(&mut h), n(&mut h))
+        }
+    }
+
+    #[test]
+    fn excess_energy_ignores_background_noise() {
+        // At rest for 40 frames, then moving at 2 px per frame for 40.
+        let frames = 80;
+        let mut tr = StreamlineTracker::new(160, 120, &SegmentParams::default(), frames);
+        for t in 0..frames - 1 {
+            tr.push_field(&NoisyScene {
+                rect: (60, 40, 100, 80),
+                vel: if t >= 40 { 512 } else { 0 },
+                noise: 60,
+                frame: t as u64,
+            });
+        }
+        let (mut mean, mut excess) = (Vec::new(), Vec::new());
+        let p = CurveParams::default();
+        tr.centre_energy(
+            frames,
+            &CurveParams {
+                energy: Energy::Mean,
+                ..p.clone()
+            },
+            &mut mean,
+        );
+        tr.centre_energy(
+            frames,
+            &CurveParams {
+                energy: Energy::Excess,
+                ..p
+            },
+            &mut excess,
+        );
+        let avg = |v: &[u32]| v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64;
+        let (rest_mean, rest_excess) = (avg(&mean[10..35]), avg(&excess[10..35]));
+        let (move_mean, move_excess) = (avg(&mean[50..65]), avg(&excess[50..65]));
+        assert!(rest_mean > 0.0, "the noise must show in the mean");
+        // The rest-to-motion contrast is at least twice as strong.
+        assert!(
+            rest_excess * move_mean * 2.0 <= rest_mean * move_excess,
+            "rest {rest_mean}/{rest_excess}, motion {move_mean}/{move_excess}"
+        );
+    }
+
+    #[test]
+    fn smoothing_keeps_a_constant_and_spreads_a_spike() {
+        let mut v = [5u32; 6];
+        smooth_121(&mut v);
+        assert_eq!(v, [5; 6]);
+        let mut v = [0, 0, 8, 0, 0];
+        smooth_121(&mut v);
+        assert_eq!(v, [0, 2, 4, 2, 0]);
+        let mut v = [7u32];
+        smooth_121(&mut v);
+        assert_eq!(v, [7]);
+        smooth_121(&mut []);
     }
 
     #[test]
