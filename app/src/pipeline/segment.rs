@@ -941,7 +941,7 @@ pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut V
 /// `edge_radius` frames, a boundary whose one side is quiet (its highest
 /// speed at most `edge_quiet_percent` of the other side's) gets a
 /// least-squares line through the square-root speeds of the moving side's
-/// edge — the contiguous run from the motion's peak toward the boundary,
+/// edge — the contiguous run from the motion's peak to the boundary,
 /// between `edge_low_percent` and `edge_high_percent` of the way from the
 /// quiet side's median to the peak — and moves to where that line meets the
 /// quiet side's median, if that is at most `edge_max_shift` frames away and
@@ -1374,12 +1374,14 @@ mod tests {
             &mut Vec::new(),
         );
         let mut b = Vec::new();
-        find_boundaries(
-            &smooth,
-            &PeakParams::for_fps(25_000),
-            &mut Vec::new(),
-            &mut b,
-        );
+        let peaks = PeakParams::for_fps(25_000);
+        find_boundaries(&smooth, &peaks, &mut Vec::new(), &mut b);
+        // As `summarize` does: refine on the energy, then extrapolate edges.
+        let p = CurveParams::default();
+        let mut energy = Vec::new();
+        tr.centre_energy(frames, &p, &mut energy);
+        refine(&energy, &p, peaks.min_gap, &mut b);
+        extrapolate_edges(&energy, &p, &mut b);
         b
     }
 
@@ -1573,8 +1575,9 @@ mod tests {
         };
         for noise in [0, 2] {
             let speed = min_jerk_speed(100, 30, 30, 60.0, noise);
-            // Late onset and early end, as a thresholded speed sees them.
-            let mut b = vec![34, 56];
+            // Late onset and early end, as a thresholded speed sees them
+            // (inside the edge: the fitted run starts at the boundary).
+            let mut b = vec![32, 58];
             extrapolate_edges(&speed, &p, &mut b);
             assert!(b[0].abs_diff(30) <= 1 && b[1].abs_diff(60) <= 1, "{b:?}");
         }
