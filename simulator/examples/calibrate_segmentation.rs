@@ -2,7 +2,8 @@
 //! module doc of `pipeline::segment` describes: records every exercise
 //! (default options and `--noise 4 --shake 2`) of seeds 1 and 2 once, then
 //! searches, from the defaults and by coordinates, the boundary refinement
-//! (energy source, radius, rest level, mid-motion rejection) and then the
+//! (energy source, radius, rest level, mid-motion rejection), the edge
+//! extrapolation (window, fitted band, quiet side, largest move) and then the
 //! curve (census window, onset/offset shifts, peak threshold) for the best
 //! mean boundary F1 at 0.1 s, and prints each clip's boundaries against the
 //! truth. `bench/segmentation.sh` measures on seed 0, which it never sees.

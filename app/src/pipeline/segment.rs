@@ -100,19 +100,21 @@
 //!
 //! Calibrated on synthetic clips of seeds 1 and 2
 //! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`,
-//! mean F1 0.742 there), measured on seed 0 (`bench/segmentation.sh`):
-//! boundary F1 at 0.1 s mean 0.84 (arm-raise 0.96, bicep-curl 0.64, squat
-//! 0.50, jumping-jack 1.00, knee-raise 1.00, side-bend 0.92); with
-//! `--noise 4 --shake 2` mean 0.68 (0.92, 0.40, 0.50, 0.92, 0.58, 0.75); on
-//! the five shared real clips mean 0.45 (bicep_curl 0.80, davis 0.00,
-//! jhmdb 0.00, jumping_jacks_a 0.94, taiji 0.49) against an even-spacing
-//! chance level of 0.38 and the float reference's 0.67. Seed 3
-//! (`bench/segmentation.sh 3`, or `... -- diagnose 3`): mean 0.90 clean
-//! (squat 0.50, the rest 0.92–1.00), 0.72 noisy. Front-view curls and squats
-//! are weakest: their motion foreshortens toward the camera, so the image
-//! motion starts later and ends earlier than the movement itself (squat
-//! onsets +4/+5 frames, rest starts −5; a curl's hold at the top looks up to
-//! 7–9 frames wider), which no refinement on image speed recovers.
+//! mean F1 0.802 there, from 0.742 with the previous design), measured on
+//! seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s mean 0.91
+//! (arm-raise 0.89, bicep-curl 0.58, squat 1.00, jumping-jack 1.00,
+//! knee-raise 1.00, side-bend 1.00); with `--noise 4 --shake 2` mean 0.73
+//! (0.89, 0.64, 0.50, 0.92, 0.67, 0.75); on the five shared real clips mean
+//! 0.54 (bicep_curl 0.80, davis 0.33, jhmdb 0.00, jumping_jacks_a 1.00,
+//! taiji 0.57) against an even-spacing chance level of 0.38 and the float
+//! reference's 0.67. Seed 3 (`bench/segmentation.sh 3`): mean 0.95 clean
+//! (0.96, 0.92, 0.92, 1.00, 1.00, 0.92), 0.76 noisy (0.96, 0.74, 0.42,
+//! 0.92, 0.75, 0.75). `... -- ablate DIR FPS` shows each stage's share on
+//! one clip folder. Front-view curls stay weakest: the forearm turns toward
+//! the camera near the top, so the image motion stops 5–9 frames before
+//! the movement does and the hold at the top looks that much wider, which
+//! no estimate from image speed recovers; noisy squats lose the
+//! extrapolated onsets, whose first frames drown in the flow noise.
 
 use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
