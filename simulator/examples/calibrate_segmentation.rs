@@ -2,18 +2,22 @@
 //! module doc of `pipeline::segment` describes: records every exercise
 //! (default options and `--noise 4 --shake 2`) of seeds 1 and 2 once, then
 //! searches, from the defaults and by coordinates, the boundary refinement
-//! (energy source, radius, rest level, mid-motion rejection) and then the
+//! (energy source, radius, rest level, mid-motion rejection), the edge
+//! extrapolation (window, fitted band, quiet side, largest move) and then the
 //! curve (census window, onset/offset shifts, peak threshold) for the best
 //! mean boundary F1 at 0.1 s, and prints each clip's boundaries against the
 //! truth. `bench/segmentation.sh` measures on seed 0, which it never sees.
 //! Run: `cargo run --release -p kinogram-sim --example calibrate_segmentation`;
 //! `... -- diagnose SEED [dump]` prints, with the defaults, each true
 //! boundary's offset to the nearest prediction, the extra predictions and
-//! (with `dump`) the curve and energy per frame.
+//! (with `dump`) the curve and energy per frame. `--excess-floor P` and
+//! `--excess-rank P` set those streamline parameters (a new recording);
+//! `... -- ablate DIR FPS` prints, on one clip folder with its truth, the
+//! boundaries with each stage set back to the previous design.
 
 use kinogram::pipeline::segment::{
-    find_boundaries, person_speed, refine, segments_from_boundaries, CurveParams, PeakParams,
-    SegmentParams, SpeedParams, SpeedScratch,
+    extrapolate_edges, find_boundaries, person_speed, refine, segments_from_boundaries,
+    CurveParams, Energy, PeakParams, SegmentParams, SpeedParams, SpeedScratch,
 };
 use kinogram::recorder::Recorder;
 use kinogram::report::{InputInfo, MemoryJson, Report};
@@ -37,8 +41,15 @@ impl Default for Setting {
         Self {
             curve: CurveParams::default(),
             peaks_percent: PeakParams::for_fps(25_000).relative_percent,
-            // The tracker's mean centre speed (see `FLOORS`).
-            floor_q4: -1,
+            // The tracker's energy of the defaults (see `FLOORS`).
+            floor_q4: match CurveParams::default().energy {
+                Energy::Mean => -1,
+                Energy::Excess => -2,
+            } - if CurveParams::default().smooth_energy {
+                2
+            } else {
+                0
+            },
         }
     }
 }
@@ -52,8 +63,9 @@ struct Clip {
 }
 
 /// Noise floors of the person speed to try; −1 stands for the tracker's
-/// mean centre speed instead.
-const FLOORS: [i32; 4] = [-1, 0, 2, 4];
+/// mean centre speed instead, −2 for its excess over the noise floor, −3
+/// and −4 for the same low-passed.
+const FLOORS: [i32; 5] = [-1, -2, -3, -4, 4];
 
 fn record(opts: &SynthOptions, sp: &SegmentParams) -> anyhow::Result<(Recorder, Truth)> {
     let mut scene = SyntheticScene::new(opts)?;
@@ -85,9 +97,18 @@ fn clips(seeds: &[u64], sp: &SegmentParams) -> anyhow::Result<Vec<Clip>> {
                     .map(|&f| {
                         let mut v = Vec::new();
                         if f < 0 {
+                            let energy = if f % 2 != 0 {
+                                Energy::Mean
+                            } else {
+                                Energy::Excess
+                            };
                             rec.streamlines().centre_energy(
                                 rec.frames(),
-                                &CurveParams::default(),
+                                &CurveParams {
+                                    energy,
+                                    smooth_energy: f < -2,
+                                    ..CurveParams::default()
+                                },
                                 &mut v,
                             );
                             return (f, v);
@@ -135,6 +156,7 @@ fn boundaries(c: &Clip, s: &Setting) -> Vec<usize> {
         .map(|v| v.1.as_slice())
         .unwrap_or(&[]);
     refine(speed, &s.curve, peaks.min_gap, &mut b);
+    extrapolate_edges(speed, &s.curve, &mut b);
     b
 }
 
@@ -207,7 +229,19 @@ fn diagnose(clips: &[Clip], s: &Setting, dump: bool) -> anyhow::Result<()> {
                 let mark = if truth.contains(&t) { "T" } else { " " };
                 let pm = if b.contains(&t) { "P" } else { " " };
                 let sp = speed.and_then(|v| v.get(t)).copied().unwrap_or(0);
-                println!("    {t:4} {mark}{pm} curve {v:6} speed {sp:6}");
+                let centre = c.rec.streamlines().params().length / 2;
+                let raw = t
+                    .checked_sub(centre)
+                    .and_then(|s| c.rec.streamlines().raw().get(s))
+                    .copied()
+                    .unwrap_or([0; 4]);
+                println!(
+                    "    {t:4} {mark}{pm} curve {v:6} speed {sp:6} d {:5} moving {:5} mean {:4} excess {:4}",
+                    raw[0],
+                    (raw[1] * 1000) >> 16,
+                    raw[2],
+                    raw[3]
+                );
             }
         }
     }
@@ -225,26 +259,60 @@ fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
         for floor_q4 in FLOORS {
             for refine_percent in [0, 3, 5, 10, 20] {
                 for refine_radius in [4, 6, 8] {
-                    for reject_percent in [30, 40, 50, 60, 80, 100] {
-                        let s = Setting {
-                            floor_q4,
-                            curve: CurveParams {
-                                refine_percent,
-                                refine_radius,
-                                reject_percent,
-                                ..base.curve.clone()
-                            },
-                            ..base.clone()
-                        };
-                        let m = mean_f1(clips, &s)?;
-                        if m > best_f1 {
-                            (best, best_f1) = (s, m);
+                    // Not below 60: the generator holds still at every
+                    // reversal, real motion turns without a hold (its
+                    // reversals keep a third or more of the speed), so a low
+                    // threshold would fit the generator, not the motion.
+                    for reject_percent in [60, 70, 80, 100] {
+                        for refine_base_percent in [0, 25, 50] {
+                            let s = Setting {
+                                floor_q4,
+                                curve: CurveParams {
+                                    refine_percent,
+                                    refine_radius,
+                                    reject_percent,
+                                    refine_base_percent,
+                                    ..base.curve.clone()
+                                },
+                                ..base.clone()
+                            };
+                            let m = mean_f1(clips, &s)?;
+                            if m > best_f1 {
+                                (best, best_f1) = (s, m);
+                            }
                         }
                     }
                 }
             }
         }
         println!("refinement: {best:?} mean F1 {best_f1:.3}");
+        let base = best.clone();
+        for edge_radius in [0, 8, 10, 12] {
+            for edge_low_percent in [10, 20, 30] {
+                for edge_high_percent in [50, 60, 70] {
+                    for edge_quiet_percent in [30, 50] {
+                        for edge_max_shift in [4, 6] {
+                            let s = Setting {
+                                curve: CurveParams {
+                                    edge_radius,
+                                    edge_low_percent,
+                                    edge_high_percent,
+                                    edge_quiet_percent,
+                                    edge_max_shift,
+                                    ..base.curve.clone()
+                                },
+                                ..base.clone()
+                            };
+                            let m = mean_f1(clips, &s)?;
+                            if m > best_f1 {
+                                (best, best_f1) = (s, m);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        println!("edges: {best:?} mean F1 {best_f1:.3}");
         let base = best.clone();
         for peaks_percent in [40, 50, 60, 70] {
             for census_window in [2, 3, 4] {
@@ -273,12 +341,127 @@ fn calibrate(clips: &[Clip]) -> anyhow::Result<Setting> {
     Ok(best)
 }
 
+/// `ablate DIR FPS`: records the image folder `DIR/frames` (with its
+/// `DIR/truth.json`) and prints the boundaries and F1 of the defaults and
+/// of the defaults with one stage at a time set back to the previous
+/// design. A test-clip diagnosis: nothing is chosen by it.
+fn ablate(args: &[String], sp: &SegmentParams) -> anyhow::Result<()> {
+    let dir = std::path::PathBuf::from(args.first().map_or(".", String::as_str));
+    let fps = kinogram_sim::run::parse_fps(args.get(1).map_or("25", String::as_str))?;
+    let mut src = kinogram_sim::imagedir::ImageDirSource::open(&dir.join("frames"), fps)?;
+    let truth = Truth::load(&dir.join("truth.json"))?;
+    let fmt = src.format();
+    let mut rec = Recorder::with_params(&sim_board(), fmt, sp)?;
+    let mut buf = FrameBuf::new(fmt);
+    while let Some(info) = src.read_frame(&mut buf)? {
+        rec.push(&buf, info)?;
+    }
+    let mut clip = Clip {
+        name: dir.display().to_string(),
+        rec,
+        truth,
+        speeds: Vec::new(),
+    };
+    for f in [-1, -2] {
+        let mut v = Vec::new();
+        let energy = if f == -1 {
+            Energy::Mean
+        } else {
+            Energy::Excess
+        };
+        clip.rec.streamlines().centre_energy(
+            clip.rec.frames(),
+            &CurveParams {
+                energy,
+                ..CurveParams::default()
+            },
+            &mut v,
+        );
+        clip.speeds.push((f, v));
+    }
+    let d = Setting::default();
+    let variants: Vec<(&str, Setting)> = vec![
+        ("defaults", d.clone()),
+        (
+            "mean energy",
+            Setting {
+                floor_q4: -1,
+                ..d.clone()
+            },
+        ),
+        (
+            "no edges",
+            Setting {
+                curve: CurveParams {
+                    edge_radius: 0,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "refine 10",
+            Setting {
+                curve: CurveParams {
+                    refine_percent: 10,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "census 3 -2 +3",
+            Setting {
+                curve: CurveParams {
+                    census_window: 3,
+                    onset_shift: -2,
+                    offset_shift: 3,
+                    ..d.curve.clone()
+                },
+                ..d.clone()
+            },
+        ),
+        (
+            "peaks 60",
+            Setting {
+                peaks_percent: 60,
+                ..d.clone()
+            },
+        ),
+    ];
+    println!("truth {:?}", clip.truth.boundaries);
+    for (name, s) in &variants {
+        println!(
+            "{name:16} F1 {:.3} {:?}",
+            f1(&clip, s)?,
+            boundaries(&clip, s)
+        );
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     // `diagnose SEED [dump]`: per-boundary offsets with the defaults;
     // otherwise calibrate on seeds 1 and 2 (`bench/segmentation.sh`
     // measures on seed 0, which the calibration never sees).
-    let args: Vec<String> = std::env::args().collect();
-    let sp = SegmentParams::default();
+    // `--excess-floor P`, `--excess-rank P` override the streamline
+    // parameters of those names (they need a new recording, so the search
+    // below does not cover them).
+    let mut args: Vec<String> = std::env::args().collect();
+    let mut sp = SegmentParams::default();
+    for (flag, field) in [
+        ("--excess-floor", &mut sp.excess_floor_percent),
+        ("--excess-rank", &mut sp.excess_floor_rank_percent),
+    ] {
+        if let Some(i) = args.iter().position(|a| a == flag) {
+            let v = args.get(i + 1).and_then(|v| v.parse().ok());
+            *field = v.ok_or_else(|| anyhow::anyhow!("{flag} needs a percentage"))?;
+            args.drain(i..=i + 1);
+        }
+    }
+    if args.get(1).map(String::as_str) == Some("ablate") {
+        return ablate(&args[2..], &sp);
+    }
     if args.get(1).map(String::as_str) == Some("diagnose") {
         let seed = args.get(2).and_then(|v| v.parse().ok()).unwrap_or(1);
         let clips = clips(&[seed], &sp)?;

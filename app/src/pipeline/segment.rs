@@ -52,46 +52,69 @@
 //!   [`CurveParams::onset_shift`] frames before the centre of the first
 //!   moving set and a fall [`CurveParams::offset_shift`] after the first
 //!   still one; both are calibrated on synthetic clips by
-//!   `simulator/examples/calibrate_segmentation.rs` (−4 and +3 at 25 fps).
+//!   `simulator/examples/calibrate_segmentation.rs` (0 and +3 at 25 fps).
 //!   Frames whose value is not defined — the first `L/2 + 1` and the last
 //!   `L − L/2` — get 0, so no boundary is found there: a clip must be longer
 //!   than `L + 2` frames to be segmented at all.
 //!
+//! - **Motion energy.** Boundaries are placed on a per-frame motion energy
+//!   from the same streamlines ([`StreamlineTracker::centre_energy`]): per
+//!   set, the mean excess of each seed's centre speed over a noise floor,
+//!   twice the set's 25th-percentile centre speed ([`Energy::Excess`]). The
+//!   flow noise of a still background (sensor noise, a shaken camera) adds
+//!   to a plain mean speed ([`Energy::Mean`]) on every frame — a rest then
+//!   looks half as fast as the motion — but hardly to the excess (a rest at
+//!   a fifth of the motion's level). The floor is a low percentile, not the
+//!   median, because a person close to the camera covers most seeds: with
+//!   the median, the person's own speed set the floor and the energy of a
+//!   real jumping-jack clip lost its reversals.
 //! - **Where a boundary sits.** Every sub-action boundary is a speed minimum
 //!   (a reversal, or the edge of a pause). After peak picking, each boundary
 //!   moves to the nearest frame within [`CurveParams::refine_radius`] whose
-//!   motion energy (the tracker's mean centre speed per frame,
-//!   [`StreamlineTracker::centre_energy`]) is near the window's low
-//!   ([`refine`]), which removes most of the lag that depends on how fast a
-//!   motion grows from rest.
+//!   energy is near the window's low ([`refine`]). A boundary between a
+//!   rest and a motion then moves to where the motion's speed extrapolates
+//!   to the rest level ([`extrapolate_edges`]): movements from rest follow
+//!   the minimum-jerk profile closely, whose speed grows as `(t − t₀)²`, so
+//!   the square root of the speed is a line through the onset `t₀`, fitted
+//!   on the edge between 20 % and 50 % of the way to the motion's peak. The
+//!   first frames of a motion are below the flow's noise, and a motion
+//!   foreshortened toward the camera (a front-view squat leaving the
+//!   standing pose) shows almost no image motion for its first 4–5 frames;
+//!   the line recovers most of that (squat onsets from +5 to within ±2).
 //! - **Peaks in the middle of a motion.** A foreshortened motion (a
 //!   front-view curl) turns its streamlines' direction part-way through a
 //!   move, which the shape term reports as a peak. A boundary whose energy
 //!   after refinement is above [`CurveParams::reject_percent`] of the
 //!   highest energy within [`CurveParams::reject_radius`] frames is not at a
 //!   rest or a reversal and is dropped; two that refine to within the peak
-//!   picker's minimum gap merge into the slower one.
+//!   picker's minimum gap merge into the slower one. The calibration's
+//!   search keeps the threshold at 60 % or more: the generator holds still
+//!   at every reversal, real motion turns without a hold, so a lower one
+//!   would fit the generator rather than the motion.
 //! - **Which energy.** [`person_speed`] measures the person's speed from the
 //!   recorder's stored flow grid and foreground mask (relative to the
 //!   camera, above a noise floor); the calibration tries it beside the
-//!   tracker's energy and it loses (mean F1 0.708 against 0.742 on seeds 1
-//!   and 2), so [`crate::summarize`] refines on the tracker's energy.
+//!   tracker's energies (mean and excess, each raw or low-passed by
+//!   [`smooth_121`]) and the raw excess wins, so [`crate::summarize`]
+//!   refines on it.
 //!
 //! Calibrated on synthetic clips of seeds 1 and 2
 //! (`cargo run --release -p kinogram-sim --example calibrate_segmentation`,
-//! mean F1 0.742 there), measured on seed 0 (`bench/segmentation.sh`):
-//! boundary F1 at 0.1 s mean 0.84 (arm-raise 0.96, bicep-curl 0.64, squat
-//! 0.50, jumping-jack 1.00, knee-raise 1.00, side-bend 0.92); with
-//! `--noise 4 --shake 2` mean 0.68 (0.92, 0.40, 0.50, 0.92, 0.58, 0.75); on
-//! the five shared real clips mean 0.45 (bicep_curl 0.80, davis 0.00,
-//! jhmdb 0.00, jumping_jacks_a 0.94, taiji 0.49) against an even-spacing
-//! chance level of 0.38 and the float reference's 0.67. Seed 3
-//! (`bench/segmentation.sh 3`, or `... -- diagnose 3`): mean 0.90 clean
-//! (squat 0.50, the rest 0.92–1.00), 0.72 noisy. Front-view curls and squats
-//! are weakest: their motion foreshortens toward the camera, so the image
-//! motion starts later and ends earlier than the movement itself (squat
-//! onsets +4/+5 frames, rest starts −5; a curl's hold at the top looks up to
-//! 7–9 frames wider), which no refinement on image speed recovers.
+//! mean F1 0.802 there, from 0.742 with the previous design), measured on
+//! seed 0 (`bench/segmentation.sh`): boundary F1 at 0.1 s mean 0.91
+//! (arm-raise 0.89, bicep-curl 0.58, squat 1.00, jumping-jack 1.00,
+//! knee-raise 1.00, side-bend 1.00); with `--noise 4 --shake 2` mean 0.73
+//! (0.89, 0.64, 0.50, 0.92, 0.67, 0.75); on the five shared real clips mean
+//! 0.54 (bicep_curl 0.80, davis 0.33, jhmdb 0.00, jumping_jacks_a 1.00,
+//! taiji 0.57) against an even-spacing chance level of 0.38 and the float
+//! reference's 0.67. Seed 3 (`bench/segmentation.sh 3`): mean 0.95 clean
+//! (0.96, 0.92, 0.92, 1.00, 1.00, 0.92), 0.76 noisy (0.96, 0.74, 0.42,
+//! 0.92, 0.75, 0.75). `... -- ablate DIR FPS` shows each stage's share on
+//! one clip folder. Front-view curls stay weakest: the forearm turns toward
+//! the camera near the top, so the image motion stops 5–9 frames before
+//! the movement does and the hold at the top looks that much wider, which
+//! no estimate from image speed recovers; noisy squats lose the
+//! extrapolated onsets, whose first frames drown in the flow noise.
 
 use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
@@ -145,6 +168,13 @@ pub struct SegmentParams {
     pub still_set_percent: i32,
     /// Distance between a still and a moving streamline, Q12 radians.
     pub still_distance: u32,
+    /// The noise floor of [`Energy::Excess`]: this percentage of the
+    /// [`Self::excess_floor_rank_percent`] percentile of the set's centre
+    /// speeds.
+    pub excess_floor_percent: u32,
+    /// Percentile of the set's centre speeds that measures the flow noise
+    /// of the still background.
+    pub excess_floor_rank_percent: u32,
     /// Seed of the per-frame seed generator.
     pub seed: u64,
 }
@@ -160,6 +190,8 @@ impl Default for SegmentParams {
             still_set_percent: 25,
             // π: a still streamline is as far from a moving one as a reversal.
             still_distance: ANGLE_PI,
+            excess_floor_percent: 200,
+            excess_floor_rank_percent: 25,
             seed: 0x6b69_6e6f_6772_616d,
         }
     }
@@ -181,8 +213,12 @@ pub struct CurveParams {
     /// A boundary moves to the nearest frame within this many frames whose
     /// motion energy is near the window's low (see [`refine`]).
     pub refine_radius: usize,
-    /// "Near the low": within this percentage of the window's range.
+    /// "Near the low": within this percentage of the window's range above
+    /// its rest level.
     pub refine_percent: u32,
+    /// The window's rest level is this percentile of its speeds (0: the
+    /// minimum).
+    pub refine_base_percent: u32,
     /// A refined boundary whose person speed is above this percentage of
     /// the highest speed within [`Self::reject_radius`] frames sits in the
     /// middle of a motion, not at a rest or a reversal, and is dropped
@@ -190,19 +226,58 @@ pub struct CurveParams {
     pub reject_percent: u32,
     /// Half-width of the window of [`Self::reject_percent`], frames.
     pub reject_radius: usize,
+    /// Which per-set motion energy [`StreamlineTracker::centre_energy`]
+    /// gives.
+    pub energy: Energy,
+    /// Whether [`StreamlineTracker::centre_energy`] low-passes the energy
+    /// ([`smooth_121`]) against the flow's noise.
+    pub smooth_energy: bool,
+    /// Half-width of the window of [`extrapolate_edges`], frames (0: off).
+    pub edge_radius: usize,
+    /// The edge's fitted points have a square-root speed between these
+    /// percentages of the way from the rest level to the motion's peak.
+    pub edge_low_percent: u32,
+    /// See [`Self::edge_low_percent`].
+    pub edge_high_percent: u32,
+    /// A side of a boundary is at rest when its highest speed is at most
+    /// this percentage of the other side's.
+    pub edge_quiet_percent: u32,
+    /// Largest move of a boundary by [`extrapolate_edges`], frames.
+    pub edge_max_shift: usize,
+}
+
+/// A set's motion energy, from its streamlines' centre speeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Energy {
+    /// The mean centre speed of all seeds.
+    Mean,
+    /// The mean excess of each seed's centre speed over the set's noise
+    /// floor ([`SegmentParams::excess_floor_percent`] of a low percentile):
+    /// the flow noise of a still background adds to the mean but hardly to
+    /// this.
+    Excess,
 }
 
 impl Default for CurveParams {
     fn default() -> Self {
+        // Calibrated on synthetic clips of seeds 1 and 2 (see module doc).
         Self {
             align: 0,
-            census_window: 3,
-            onset_shift: -2,
+            census_window: 4,
+            onset_shift: 0,
             offset_shift: 3,
-            refine_radius: 6,
+            refine_radius: 8,
             refine_percent: 10,
-            reject_percent: 80,
+            refine_base_percent: 0,
+            reject_percent: 60,
             reject_radius: 15,
+            energy: Energy::Excess,
+            smooth_energy: false,
+            edge_radius: 10,
+            edge_low_percent: 20,
+            edge_high_percent: 50,
+            edge_quiet_percent: 30,
+            edge_max_shift: 6,
         }
     }
 }
@@ -274,11 +349,14 @@ pub struct StreamlineTracker {
     global_x: Vec<i32>,
     global_y: Vec<i32>,
     /// `raw[s] = [d(F_{s−1}, F_s) in Q12 radians, moving fraction of F_s in
-    /// Q16, mean centre speed of F_s in Q8 px per frame]` for `s >= 1`;
-    /// `raw[0]` is zero.
-    raw: Vec<[u32; 3]>,
+    /// Q16, mean centre speed of F_s and its mean excess over the noise
+    /// floor, both in Q8 px per frame]` for `s >= 1`; `raw[0]` is zero.
+    raw: Vec<[u32; 4]>,
     /// Mean centre speed of the set being scored, Q8 px per frame.
     energy: u32,
+    /// Mean excess centre speed of the set being scored over its noise
+    /// floor (see [`Energy::Excess`]), Q8 px per frame.
+    excess: u32,
     max_frames: usize,
     /// Column minima of the angle matrix, `N` entries.
     scratch: Vec<u32>,
@@ -328,6 +406,7 @@ impl StreamlineTracker {
             global_y: vec![0; GLOBAL_GRID.0 * GLOBAL_GRID.1],
             raw: Vec::with_capacity(max_frames),
             energy: 0,
+            excess: 0,
             max_frames,
             scratch: Vec::with_capacity(n),
             speeds: Vec::with_capacity(n),
@@ -357,6 +436,7 @@ impl StreamlineTracker {
         self.global_y.fill(0);
         self.raw.clear();
         self.energy = 0;
+        self.excess = 0;
         self.scratch.clear();
         self.speeds.clear();
         self.ranks.clear();
@@ -388,8 +468,9 @@ impl StreamlineTracker {
     }
 
     /// The per-set record so far: `raw[s] = [d(F_{s−1}, F_s), moving
-    /// fraction of F_s (Q16), mean centre speed of F_s (Q8 px/frame)]`.
-    pub fn raw(&self) -> &[[u32; 3]] {
+    /// fraction of F_s (Q16), mean centre speed of F_s and its mean excess
+    /// over the set's noise floor (both Q8 px/frame)]`.
+    pub fn raw(&self) -> &[[u32; 4]] {
         &self.raw
     }
 
@@ -502,7 +583,29 @@ impl StreamlineTracker {
             .iter()
             .map(|s| isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2)
             .sum();
-        self.energy = u32::try_from(total / self.speeds.len().max(1) as u64).unwrap_or(u32::MAX);
+        let count = self.speeds.len().max(1) as u64;
+        self.energy = u32::try_from(total / count).unwrap_or(u32::MAX);
+        // The noise floor: a low percentile of the set's centre speeds
+        // (`excess_floor_rank_percent`: a quarter of the seeds lie on the
+        // still background even when the person fills most of the frame)
+        // times `excess_floor_percent`.
+        self.ranks.clear();
+        self.ranks.extend(self.speeds.iter().map(|s| {
+            i64::try_from(isqrt_u64(u64::try_from(s.0).unwrap_or(0)) / 2).unwrap_or(i64::MAX)
+        }));
+        let quiet = if self.ranks.is_empty() {
+            0
+        } else {
+            let k = self.ranks.len() * self.params.excess_floor_rank_percent.min(99) as usize / 100;
+            *self.ranks.select_nth_unstable(k).1
+        };
+        let floor = quiet * i64::from(self.params.excess_floor_percent) / 100;
+        let excess_total: u64 = self
+            .ranks
+            .iter()
+            .map(|&v| u64::try_from(v - floor).unwrap_or(0))
+            .sum();
+        self.excess = u32::try_from(excess_total / count).unwrap_or(u32::MAX);
         // The set's fast level: the 90th percentile of the centre speeds
         // above the absolute threshold.
         self.ranks.clear();
@@ -547,7 +650,7 @@ impl StreamlineTracker {
         }
         if self.have_previous {
             if self.raw.is_empty() {
-                self.raw.push([0, 0, 0]);
+                self.raw.push([0; 4]);
             }
             if self.raw.len() < self.max_frames {
                 let d = set_distance(
@@ -559,8 +662,12 @@ impl StreamlineTracker {
                 );
                 let n = (self.current.n_moving + self.current.n_still).max(1) as u64;
                 let moving = (self.current.n_moving as u64) << 16;
-                self.raw
-                    .push([d, u32::try_from(moving / n).unwrap_or(0), self.energy]);
+                self.raw.push([
+                    d,
+                    u32::try_from(moving / n).unwrap_or(0),
+                    self.energy,
+                    self.excess,
+                ]);
             }
         }
         self.have_previous = true;
@@ -633,9 +740,31 @@ impl StreamlineTracker {
         for (s, v) in self.raw.iter().enumerate().skip(1) {
             let t = i64::try_from(s).unwrap_or(i64::MAX).saturating_add(centre);
             if let Some(o) = usize::try_from(t).ok().and_then(|t| out.get_mut(t)) {
-                *o = v[2];
+                *o = match p.energy {
+                    Energy::Mean => v[2],
+                    Energy::Excess => v[3],
+                };
             }
         }
+        if p.smooth_energy {
+            smooth_121(out);
+        }
+    }
+}
+
+/// Low-pass `[1 2 1] / 4` in place, edges replicated.
+pub fn smooth_121(v: &mut [u32]) {
+    let n = v.len();
+    if n < 2 {
+        return;
+    }
+    let mut previous = v[0];
+    for t in 0..n {
+        let here = v[t];
+        let next = v[(t + 1).min(n - 1)];
+        let sum = u64::from(previous) + 2 * u64::from(here) + u64::from(next);
+        v[t] = u32::try_from((sum + 2) / 4).unwrap_or(u32::MAX);
+        previous = here;
     }
 }
 
@@ -727,20 +856,24 @@ pub fn person_speed<M: ClipMotion + ?Sized>(
     }
 }
 
+/// The largest [`CurveParams::refine_radius`] that [`refine`] honours.
+pub const MAX_REFINE_RADIUS: usize = 16;
+
 /// Moves each boundary to where the motion actually rests, and drops those
 /// in the middle of a motion. Every sub-action boundary is a speed minimum
 /// (a reversal, or the edge of a pause), but the curve's peaks lag or lead
 /// it by an amount that depends on how fast the motion grows from rest.
 /// Within `refine_radius` frames of a boundary, the frames whose `speed` is
-/// within `refine_percent` of the window's range above its minimum are at
-/// rest; the boundary moves to the one of them nearest to it (ties: the
+/// within `refine_percent` of the range between the window's rest level
+/// (its `refine_base_percent` percentile) and its maximum above the rest
+/// level are at rest; the boundary moves to the one of them nearest to it (ties: the
 /// earlier). A boundary whose speed is then above `reject_percent` of the
 /// highest speed within `reject_radius` frames is dropped, and of two that
 /// land closer than `min_gap` frames the slower stays. Boundaries stay
 /// ascending and distinct; `speed` has one value per frame.
 pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut Vec<usize>) {
     let frames = speed.len();
-    let r = p.refine_radius;
+    let r = p.refine_radius.min(MAX_REFINE_RADIUS);
     let mut floor = 0;
     for i in 0..boundaries.len() {
         let b = boundaries[i];
@@ -754,9 +887,17 @@ pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut V
             continue;
         }
         let window = &speed[lo..=hi];
-        let emin = window.iter().copied().min().unwrap_or(0);
         let emax = window.iter().copied().max().unwrap_or(0);
-        let limit = u64::from(emin) + u64::from(emax - emin) * u64::from(p.refine_percent) / 100;
+        // The window's rest level: its `refine_base_percent` percentile (the
+        // minimum for 0), so that one quiet frame of a noisy energy does not
+        // set it. The window fits the stack buffer (`r` is clamped).
+        let mut sorted = [0u32; 2 * MAX_REFINE_RADIUS + 1];
+        let sorted = &mut sorted[..window.len().min(2 * MAX_REFINE_RADIUS + 1)];
+        sorted.copy_from_slice(&window[..sorted.len()]);
+        sorted.sort_unstable();
+        let k = (sorted.len() * p.refine_base_percent as usize / 100).min(sorted.len() - 1);
+        let base = sorted[k];
+        let limit = u64::from(base) + u64::from(emax - base) * u64::from(p.refine_percent) / 100;
         let best = (lo..=hi)
             .filter(|&t| u64::from(speed[t]) <= limit)
             .min_by_key(|&t| (t.abs_diff(b), t));
@@ -792,6 +933,106 @@ pub fn refine(speed: &[u32], p: &CurveParams, min_gap: usize, boundaries: &mut V
         kept += 1;
     }
     boundaries.truncate(kept);
+}
+
+/// Places each boundary between a rest and a motion where the motion's
+/// speed extrapolates to the rest level. A movement from rest follows the
+/// minimum-jerk profile closely (Flash & Hogan), whose speed grows as
+/// `(t − t₀)²`: its square root is a line through the onset `t₀`, while the
+/// flow sees the first frames of the motion only as noise. Within
+/// `edge_radius` frames, a boundary whose one side is quiet (its highest
+/// speed at most `edge_quiet_percent` of the other side's) gets a
+/// least-squares line through the square-root speeds of the moving side's
+/// edge — the contiguous run from the motion's peak to the boundary,
+/// between `edge_low_percent` and `edge_high_percent` of the way from the
+/// quiet side's median to the peak — and moves to where that line meets the
+/// quiet side's median, if that is at most `edge_max_shift` frames away and
+/// strictly between its neighbours. Reversals (both sides moving) stay.
+/// Integer only; no allocation.
+pub fn extrapolate_edges(speed: &[u32], p: &CurveParams, boundaries: &mut [usize]) {
+    let frames = speed.len();
+    let r = p.edge_radius.min(MAX_REFINE_RADIUS);
+    if r == 0 || frames < 3 {
+        return;
+    }
+    let root = |v: u32| i64::try_from(isqrt_u64(u64::from(v) << 8)).unwrap_or(i64::MAX);
+    for i in 0..boundaries.len() {
+        let b = boundaries[i];
+        if b == 0 || b + 1 >= frames {
+            continue;
+        }
+        let lo = b.saturating_sub(r);
+        let hi = (b + r).min(frames - 1);
+        let (before, after) = (&speed[lo..b], &speed[b + 1..=hi]);
+        let pb = before.iter().copied().max().unwrap_or(0);
+        let pa = after.iter().copied().max().unwrap_or(0);
+        let quiet = u64::from(p.edge_quiet_percent);
+        // `rest`: the quiet side; the moving side's peak index and the step
+        // from the peak toward the boundary.
+        let (rest, peak_t, onset) = if pa > 0 && u64::from(pb) * 100 <= quiet * u64::from(pa) {
+            let tp = b + 1 + after.iter().position(|&v| v == pa).unwrap_or(0);
+            (before, tp, true)
+        } else if pb > 0 && u64::from(pa) * 100 <= quiet * u64::from(pb) {
+            let tp = lo + before.iter().rposition(|&v| v == pb).unwrap_or(0);
+            (after, tp, false)
+        } else {
+            continue;
+        };
+        let mut sorted = [0u32; MAX_REFINE_RADIUS];
+        let sorted = &mut sorted[..rest.len().min(MAX_REFINE_RADIUS)];
+        sorted.copy_from_slice(&rest[..sorted.len()]);
+        sorted.sort_unstable();
+        let s_rest = root(sorted.get(sorted.len() / 2).copied().unwrap_or(0));
+        let s_peak = root(speed[peak_t]);
+        if s_peak <= s_rest {
+            continue;
+        }
+        let s_lo = s_rest + (s_peak - s_rest) * i64::from(p.edge_low_percent) / 100;
+        let s_hi = s_rest + (s_peak - s_rest) * i64::from(p.edge_high_percent) / 100;
+        // Least squares of s = α + β·t over the edge's points.
+        let (mut n, mut st, mut ss, mut sts, mut stt) = (0i64, 0i64, 0i64, 0i64, 0i64);
+        let mut t = peak_t;
+        loop {
+            let v = root(speed[t]);
+            if v < s_lo {
+                break;
+            }
+            if v <= s_hi {
+                let ti = i64::try_from(t).unwrap_or(0);
+                n += 1;
+                st += ti;
+                ss += v;
+                sts += ti * v;
+                stt += ti * ti;
+            }
+            if t == b {
+                break;
+            }
+            t = if onset { t - 1 } else { t + 1 };
+        }
+        let num = n * sts - st * ss;
+        let den = n * stt - st * st;
+        if n < 2 || den == 0 || (onset && num <= 0) || (!onset && num >= 0) {
+            continue;
+        }
+        // t₀ = t̄ + (s_rest − s̄)/β, rounded to the nearest frame.
+        let top = st * num + (n * s_rest - ss) * den;
+        let bottom = n * num;
+        let (top, bottom) = if bottom < 0 {
+            (-top, -bottom)
+        } else {
+            (top, bottom)
+        };
+        let t0 = (2 * top + bottom).div_euclid(2 * bottom);
+        let Ok(t0) = usize::try_from(t0) else {
+            continue;
+        };
+        let prev = if i > 0 { boundaries[i - 1] } else { 0 };
+        let next = boundaries.get(i + 1).copied().unwrap_or(frames);
+        if t0.abs_diff(b) <= p.edge_max_shift && t0 > prev && t0 < next {
+            boundaries[i] = t0;
+        }
+    }
 }
 
 /// Point `k` (0..=L) of a streamline's shape; point 0 is the origin.
@@ -962,7 +1203,7 @@ impl PeakParams {
             min_gap: usize::try_from(fps_milli / 4000).unwrap_or(1).max(2),
             // 0.005 rad.
             floor: 20,
-            relative_percent: 60,
+            relative_percent: 50,
         }
     }
 }
@@ -1023,7 +1264,11 @@ pub fn segments_from_boundaries(boundaries: &[usize], frames: usize) -> Vec<Segm
 }
 
 #[cfg(test)]
-#[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+#[allow(
+    clippy::float_arithmetic,
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 
@@ -1131,12 +1376,14 @@ mod tests {
             &mut Vec::new(),
         );
         let mut b = Vec::new();
-        find_boundaries(
-            &smooth,
-            &PeakParams::for_fps(25_000),
-            &mut Vec::new(),
-            &mut b,
-        );
+        let peaks = PeakParams::for_fps(25_000);
+        find_boundaries(&smooth, &peaks, &mut Vec::new(), &mut b);
+        // As `summarize` does: refine on the energy, then extrapolate edges.
+        let p = CurveParams::default();
+        let mut energy = Vec::new();
+        tr.centre_energy(frames, &p, &mut energy);
+        refine(&energy, &p, peaks.min_gap, &mut b);
+        extrapolate_edges(&energy, &p, &mut b);
         b
     }
 
@@ -1304,6 +1551,144 @@ mod tests {
         refine(&speed, &keep, 6, &mut b);
         assert_eq!(b, [100]);
         refine(&[], &keep, 6, &mut b);
+    }
+
+    /// Minimum-jerk speed of a move over `start..start + n` with peak
+    /// `peak`, zero elsewhere, plus `noise` on every frame.
+    fn min_jerk_speed(frames: usize, start: usize, n: usize, peak: f64, noise: u32) -> Vec<u32> {
+        (0..frames)
+            .map(|t| {
+                let u = (t as f64 - start as f64) / n as f64;
+                let v = if (0.0..=1.0).contains(&u) {
+                    16.0 * u * u * (1.0 - u) * (1.0 - u) * peak
+                } else {
+                    0.0
+                };
+                v.round().max(0.0) as u32 + noise * u32::from(t % 3 == 0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn edges_extrapolate_to_the_onset_and_the_end_of_a_move() {
+        let p = CurveParams {
+            edge_radius: 10,
+            ..CurveParams::default()
+        };
+        for noise in [0, 2] {
+            let speed = min_jerk_speed(100, 30, 30, 60.0, noise);
+            // Late onset and early end, as a thresholded speed sees them
+            // (inside the edge: the fitted run starts at the boundary).
+            let mut b = vec![32, 58];
+            extrapolate_edges(&speed, &p, &mut b);
+            assert!(b[0].abs_diff(30) <= 1 && b[1].abs_diff(60) <= 1, "{b:?}");
+        }
+        // A reversal (moving on both sides) stays; so does a boundary the
+        // line would move further than `edge_max_shift`.
+        let mut speed = min_jerk_speed(100, 30, 30, 60.0, 0);
+        let back = min_jerk_speed(100, 60, 30, 60.0, 0);
+        for (s, b) in speed.iter_mut().zip(back) {
+            *s += b;
+        }
+        let mut b = vec![60];
+        extrapolate_edges(&speed, &p, &mut b);
+        assert_eq!(b, [60]);
+        let speed = min_jerk_speed(100, 30, 30, 60.0, 0);
+        let mut b = vec![24];
+        extrapolate_edges(
+            &speed,
+            &CurveParams {
+                edge_max_shift: 2,
+                ..p.clone()
+            },
+            &mut b,
+        );
+        assert_eq!(b, [24]);
+        // Nothing to do on empty or short input.
+        extrapolate_edges(&[], &p, &mut b);
+        extrapolate_edges(&[1, 2], &p, &mut b);
+        assert_eq!(b, [24]);
+    }
+
+    /// A rectangle moving right at `vel` over a background whose flow is
+    /// noise of up to ±`noise` Q8 px per axis, hashed from the position and
+    /// the frame.
+    struct NoisyScene {
+        rect: (i32, i32, i32, i32),
+        vel: i32,
+        noise: i32,
+        frame: u64,
+    }
+
+    impl MotionField for NoisyScene {
+        fn displacement_q8(&self, x: i32, y: i32) -> (i32, i32) {
+            let (x0, y0, x1, y1) = self.rect;
+            if x >= x0 * 256 && x < x1 * 256 && y >= y0 * 256 && y < y1 * 256 {
+                return (self.vel, 0);
+            }
+            let mut h = SplitMix(
+                (u64::from(x.unsigned_abs()) << 32 | u64::from(y.unsigned_abs())) ^ self.frame,
+            );
+            let span = u32::try_from(2 * self.noise + 1).unwrap_or(1);
+            let n = |h: &mut SplitMix| i32::try_from(h.below(span)).unwrap_or(0) - self.noise;
+            (n(&mut h), n(&mut h))
+        }
+    }
+
+    #[test]
+    fn excess_energy_ignores_background_noise() {
+        // At rest for 40 frames, then moving at 2 px per frame for 40.
+        let frames = 80;
+        let mut tr = StreamlineTracker::new(160, 120, &SegmentParams::default(), frames);
+        for t in 0..frames - 1 {
+            tr.push_field(&NoisyScene {
+                rect: (60, 40, 100, 80),
+                vel: if t >= 40 { 512 } else { 0 },
+                noise: 60,
+                frame: t as u64,
+            });
+        }
+        let (mut mean, mut excess) = (Vec::new(), Vec::new());
+        let p = CurveParams::default();
+        tr.centre_energy(
+            frames,
+            &CurveParams {
+                energy: Energy::Mean,
+                ..p.clone()
+            },
+            &mut mean,
+        );
+        tr.centre_energy(
+            frames,
+            &CurveParams {
+                energy: Energy::Excess,
+                ..p
+            },
+            &mut excess,
+        );
+        let avg = |v: &[u32]| v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64;
+        let (rest_mean, rest_excess) = (avg(&mean[10..35]), avg(&excess[10..35]));
+        let (move_mean, move_excess) = (avg(&mean[50..65]), avg(&excess[50..65]));
+        assert!(rest_mean > 0.0, "the noise must show in the mean");
+        // The rest-to-motion contrast is at least twice as strong.
+        assert!(
+            rest_excess * move_mean * 2.0 <= rest_mean * move_excess,
+            "rest {rest_mean}/{rest_excess}, motion {move_mean}/{move_excess}"
+        );
+    }
+
+    #[test]
+    fn smoothing_keeps_a_constant_and_spreads_a_spike() {
+        let mut v = [5u32; 6];
+        smooth_121(&mut v);
+        assert_eq!(v, [5; 6]);
+        let mut v = [0, 0, 8, 0, 0];
+        smooth_121(&mut v);
+        assert_eq!(v, [0, 2, 4, 2, 0]);
+        let mut v = [7u32];
+        smooth_121(&mut v);
+        assert_eq!(v, [7]);
+        smooth_121(&mut []);
     }
 
     #[test]
