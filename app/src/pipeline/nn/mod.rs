@@ -47,6 +47,12 @@
 //!   in the same rounds; sum of per-operator bests 40.8 → 27.6 ms (1.48×;
 //!   table in [`engine`]). The least loaded round gave 51.0 against
 //!   31.3 ms (1.63). The speed gate (≤ 1.5×) is still not met;
+//! - with the convolutions through `wide`'s `i16x8::dot` (`pmaddwd` on
+//!   SSE2, `smull` + pairwise add on aarch64; same bits), two side-by-side
+//!   runs of the same command: 41.5 ms against MediaPipe lite's 31.1 ms
+//!   (**1.33×**, load ≈ 5.5; the build before it 57.2 ms, 1.84×) and
+//!   73.4 against 56.2 ms (**1.31×**, load ≈ 7.2; before 96.6 ms, 1.72×).
+//!   The speed gate (≤ 1.5×) is met;
 //! - one inference 47.3 ms against MediaPipe lite's 28.0 ms in the same
 //!   rounds: ratio 1.69 (gate 1.5, not met); the engine before the
 //!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
