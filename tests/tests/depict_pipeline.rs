@@ -16,27 +16,27 @@
 //!
 //! | arrows from | arrows | within 30° | on still parts | moving parts without |
 //! |---|---|---|---|---|
-//! | point trajectories (§2.2.2) | 372 | 340 (91.4 %) | 14 | 210 |
-//! | stand-in samples on the segments | 401 | 361 (90.0 %) | 19 | 176 |
+//! | point trajectories (§2.2.2) | 384 | 350 (91.1 %) | 14 | 199 |
+//! | stand-in samples on the segments | 399 | 364 (91.2 %) | 20 | 178 |
 //!
 //! Both with the flow check of `depict.rs` (an arrow the image motion does
-//! not confirm is dropped; without it: 420 arrows, 91.4 %, 31 on still
-//! parts). 13 of the 14 arrows on still parts are on the legs of side
-//! views, where the legs overlap in the image. They come from the
-//! detections, not the depiction: on the knee-raise side view of seed 3
-//! the raw landmark detections put both knees near the middle of a raised
-//! thigh (knee PCK 0.66–0.69 raw and after association, `assoc_vs_raw
-//! --synth --seeds 3 --views side --clip knee-raise --joints`), so the
-//! standing leg's track follows the raised one, and its points, which at
-//! the start lie on both overlapping legs, are carried up by the raised
-//! leg's flow. The other two (side bend, seed 2) follow a 3-frame, 30 px
-//! jump of the detected knees that the trajectories keep. Neither the flow
-//! direction, nor the points' distance to the foreground, nor merging
-//! coinciding paired arrows tells these from true arrows (each, measured
-//! on these 24 clips, drops more true arrows than false ones). Many short true motions get
-//! no arrow: the clutter threshold is a fifth of the torso, and the coarse
-//! flow under-reports a thin limb's motion. The quick test runs three
-//! clips.
+//! not confirm is dropped; without it, before the last segmentation
+//! change: 420 arrows, 91.4 %, 31 on still parts). 12 of the 14 arrows on
+//! still parts are on the legs of knee-raise side views, 2 on the thighs
+//! of a side bend seen from the side. They come from the detections, not
+//! the depiction: on the knee-raise side view of seed 3 the raw landmark
+//! detections put both knees near the middle of a raised thigh (knee PCK
+//! 0.66–0.69 raw and after association, `assoc_vs_raw --synth --seeds 3
+//! --views side --clip knee-raise --joints`), so the standing leg's track
+//! follows the raised one, and its points, which at the start lie on both
+//! overlapping legs, are carried up by the raised leg's flow. The side
+//! bend's follow a 3-frame, 30 px jump of the detected knees that the
+//! trajectories keep. Neither the flow direction, nor the points' distance
+//! to the foreground, nor merging coinciding paired arrows tells these
+//! from true arrows (each, measured on these 24 clips, drops more true
+//! arrows than false ones). Many short true motions get no arrow: the
+//! clutter threshold is a fifth of the torso, and the coarse flow
+//! under-reports a thin limb's motion. The quick test runs three clips.
 
 #![allow(clippy::unwrap_used, clippy::float_arithmetic)]
 
