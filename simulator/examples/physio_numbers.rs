@@ -27,13 +27,6 @@ use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
 
 const EXERCISES: &str = "arm-raise,bicep-curl,squat,jumping-jack,knee-raise,side-bend";
-const REAL: [&str; 5] = [
-    "bicep_curl",
-    "jumping_jacks_a",
-    "taiji_hybrik",
-    "davis_dance-twirl",
-    "jhmdb_catch_goalkeeping",
-];
 
 fn arg(args: &[String], name: &str) -> Option<String> {
     args.iter()
@@ -378,7 +371,7 @@ fn real(cache: &Path, p: &PhysioParams, detail: bool) {
     println!(
         "clip                     pipeline            truth               sides  all min/max err°"
     );
-    for name in REAL {
+    for name in kinogram_sim::REAL_CLIPS {
         let dir = data.join(name);
         let Ok(truth) = Truth::load(&dir.join("truth.json")) else {
             println!("{name}: no truth.json");

@@ -1138,14 +1138,7 @@ mod tests {
             eprintln!("skipping: {} is absent", root.display());
             return;
         }
-        let clips = [
-            "bicep_curl",
-            "davis_dance-twirl",
-            "jhmdb_catch_goalkeeping",
-            "jumping_jacks_a",
-            "taiji_hybrik",
-        ];
-        for clip in clips {
+        for clip in crate::REAL_CLIPS {
             let path = root.join(clip).join("truth.json");
             if !path.is_file() {
                 eprintln!("skipping {clip}: {} is absent", path.display());

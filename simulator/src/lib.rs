@@ -28,6 +28,16 @@ pub mod y4m;
 
 pub use error::SimError;
 
+/// The shared real clips under `shared_dir()/data/real`, each a folder
+/// with `frames/` and `truth.json`, in the order figures are printed.
+pub const REAL_CLIPS: [&str; 5] = [
+    "jumping_jacks_a",
+    "taiji_hybrik",
+    "bicep_curl",
+    "jhmdb_catch_goalkeeping",
+    "davis_dance-twirl",
+];
+
 /// The shared data folder beside the repository (`../shared`), which tests
 /// and benchmarks read in place; `KINOGRAM_SHARED` overrides it.
 pub fn shared_dir() -> std::path::PathBuf {

@@ -14,20 +14,11 @@ use kinogram::pipeline::nn::crop::Crop;
 use kinogram_hal::{Fps, FrameBuf, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
 
-/// The shared real clips, in the order the figures are printed.
-pub const CLIPS: [&str; 5] = [
-    "jumping_jacks_a",
-    "taiji_hybrik",
-    "bicep_curl",
-    "jhmdb_catch_goalkeeping",
-    "davis_dance-twirl",
-];
-
 /// The frames folder of each shared real clip that exists; a missing one
 /// is named on stderr and left out.
 pub fn clip_dirs() -> Vec<(&'static str, PathBuf)> {
     let real = kinogram_sim::shared_dir().join("data/real");
-    CLIPS
+    kinogram_sim::REAL_CLIPS
         .iter()
         .filter_map(|&clip| {
             let dir = real.join(clip).join("frames");

@@ -15,13 +15,7 @@ use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::truth::Truth;
 
 /// The shared real clips with frames and truth, in a fixed order.
-pub const CLIPS: [&str; 5] = [
-    "jumping_jacks_a",
-    "taiji_hybrik",
-    "bicep_curl",
-    "jhmdb_catch_goalkeeping",
-    "davis_dance-twirl",
-];
+pub use kinogram_sim::REAL_CLIPS as CLIPS;
 
 /// Folder of clip `name`, `None` (test skips) when the shared data is absent.
 pub fn clip_dir(name: &str) -> Option<PathBuf> {
