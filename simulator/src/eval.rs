@@ -61,9 +61,12 @@
 //! - `pck` uses the clip mappings. `pck_per_frame_mapping` is the same score
 //!   with the mapping chosen again in every frame, per chain, by the same least
 //!   error (a tie in a frame keeps the clip's mapping).
-//! - `side_swap_rate`, per chain: among the counted frames with at least one
-//!   present truth joint in that chain, the fraction whose own mapping differs
-//!   from the clip's; `overall` pools both chains' frames.
+//! - `side_swap_rate`, per chain: among the counted frames where a swap of
+//!   that chain is observable — some joint of the chain has both truth sides
+//!   present and more than two PCK radii apart, so no prediction is correct
+//!   for both (in a side view the two arms at rest are not) — the fraction
+//!   whose own mapping differs from the clip's; `overall` pools both chains'
+//!   frames.
 //! - `per_joint` gives the PCK of each truth joint name under the clip
 //!   mappings, with its counts. A rate over zero items is `null`.
 
@@ -460,6 +463,18 @@ impl FrameData {
         }
         (cost, any)
     }
+
+    /// Whether a swap of `chain` is observable in this frame: some joint of
+    /// the chain has both truth sides present and more than two PCK radii
+    /// apart, so no prediction can be correct for both.
+    fn sides_apart(&self, chain: usize) -> bool {
+        let radius = PCK_FRACTION * self.torso;
+        let base = CHAIN_BASE[chain];
+        (0..3).any(|k| match (self.truth[base + k], self.truth[base + 3 + k]) {
+            (Some(l), Some(r)) => dist(l, r) > 2.0 * radius,
+            _ => false,
+        })
+    }
 }
 
 /// The lower-cost mapping; `tie` when equal.
@@ -547,7 +562,7 @@ fn pose_eval(report: &Report, truth: &Truth) -> PoseEval {
             let (left, any) = fd.chain_cost(c, Mapping::OneLeft);
             let (right, _) = fd.chain_cost(c, Mapping::OneRight);
             own[c] = best(left, right, clip[c]);
-            if any {
+            if any && fd.sides_apart(c) {
                 eligible[c] += 1;
                 if own[c] != clip[c] {
                     swapped[c] += 1;
@@ -788,6 +803,30 @@ mod tests {
         assert_eq!(e.pose.mapping.arms, Mapping::OneRight);
         assert_eq!(e.pose.mapping.legs, Mapping::OneLeft);
         assert!(close(e.pose.pck, 1.0));
+    }
+
+    #[test]
+    fn swap_where_the_sides_coincide_is_not_counted() {
+        // In frames 0-3 the truth's right arm lies 1 px from its left arm
+        // (a side view at rest); the report swaps the arms in frames 0-5.
+        let mut t = truth10();
+        for f in 0..4 {
+            for (l, r) in [
+                ("shoulder_l", "shoulder_r"),
+                ("elbow_l", "elbow_r"),
+                ("wrist_l", "wrist_r"),
+            ] {
+                let p = t.joints[l][f].unwrap();
+                t.joints.get_mut(r).unwrap()[f] = Some([p[0] + 1.0, p[1]]);
+            }
+        }
+        let e = evaluate(&report_from_truth(&t, |c, f| c == 0 && f < 6), &t).unwrap();
+        let s = &e.pose.side_swap_rate;
+        assert_eq!(e.pose.mapping.arms, Mapping::OneLeft);
+        // Frames 4 and 5 are swapped where the sides are apart; 0-3 are
+        // not observable.
+        assert_eq!((s.arms.swapped, s.arms.frames), (2, 6));
+        assert_eq!((s.legs.swapped, s.legs.frames), (0, 10));
     }
 
     #[test]

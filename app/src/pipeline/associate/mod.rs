@@ -133,14 +133,20 @@
 //! # Run stitching
 //!
 //! After a frame where both limbs of a pair are missing (the person left,
-//! or both detections dropped) the objective is symmetric in the index of
-//! the returning limbs, and the DP's tie-break would pick one at random.
-//! For the root pairs (upper arms, upper legs), each such run is flipped,
-//! if that brings each limb's first position nearer to where the same
-//! index was last seen; the objective is unchanged (a run bounded by
-//! all-missing frames shares no term with its neighbours that depends on
-//! the index), so the result is still an optimum. The lower limbs follow
-//! through their anchors.
+//! or both detections dropped) no term of the objective joins the
+//! returning limbs to the earlier ones, and a run bounded by all-missing
+//! frames can swap its two indices without changing its motion terms
+//! (they are summed over both limbs). Only its unary terms change — the
+//! hints, the side term, the evidence of a missing limb — and the DP's
+//! run is the optimum of those, so swapping costs `du ≥ 0`. For the root
+//! pairs (upper arms, upper legs) each run is swapped when the first-order
+//! term across the gap, `w_pos · N(last − first)` per limb and end from
+//! where each index was last seen, saves more than `du`: the objective
+//! with that one term added, decided run by run in order. Without hints
+//! or a torso (`du` = 0) this is the nearest rule. The lower limbs follow
+//! through their anchors. (Swapping whenever it is nearer, whatever `du`,
+//! handed jhmdb_catch_goalkeeping's arms over against correct hints after
+//! its one-frame gap, frames 32–39.)
 //!
 //! # Chains (choice)
 //!
@@ -188,14 +194,15 @@
 //! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
 //! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
 //! | bicep_curl | 0.981 | 0.981 | 0.983 |
-//! | jhmdb_catch_goalkeeping | 0.352 | 0.335 | 0.348 |
+//! | jhmdb_catch_goalkeeping | 0.352 | 0.333 | 0.352 |
 //! | davis_dance-twirl | 0.255 | 0.250 | 0.266 |
 //!
-//! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248.)
+//! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
+//! before the stitching weighed the hints, jhmdb 0.335 / 0.348.)
 //! What is left on jhmdb is side choice: where the network's two
 //! shoulders overlap (a side view) the smoothness terms outweigh the
-//! 1600-per-limb hint and the DP hands the arms over against the hints
-//! for several frames; on davis it is two-frame runs of detections 120 px
+//! 1600-per-limb hint and the DP hands the arms over, sometimes against
+//! the hints, for a few frames; on davis it is two-frame runs of detections 120 px
 //! from their neighbours, dropped as a person leaving and returning would
 //! be. On synthetic clips (seed 1, every exercise, front and side) the
 //! association is at or above the raw detections on the front views and
@@ -260,7 +267,12 @@
 //! with the yardstick `bench/flow_vs_opencv.sh 200 3` at DIS-FAST 5.75 ms
 //! before and 3.77 ms after the bench (2.95 ms on a quiet machine), i.e.
 //! the machine ran 1.3–2× slow: the 50 ms gate is met in CPU time (35–43
-//! ms) but not shown in wall time at this load. Profile of the bench
+//! ms) but not shown in wall time at this load. On a quieter machine
+//! (load ≈ 1), `bench/flow_vs_opencv.sh 200 3`, then `taskset -c 1 cargo
+//! bench -p kinogram --bench associate`, then the yardstick again: typical
+//! **43.8 ms** criterion median (41.3–46.3 ms, CPU 40.0 ms), four
+//! candidates 187 ms, DIS-FAST 2.45 ms before and 1.68 ms after — the gate
+//! met in wall time. Profile of the bench
 //! before (`perf record` on the bench binary, `--profile-time 8 typical`):
 //! the DP step 77 % (its min-adds about a third of that, the rest loop,
 //! index and bounds-check overhead over per-frame trip counts and the
@@ -675,49 +687,62 @@ impl Associator {
     }
 
     /// Run stitching (see the module doc): after a frame where both limbs
-    /// are missing, the DP's objective does not care which index the
-    /// returning limbs take; keep the index whose last position (before
-    /// the gap) is nearer. Flipping a run bounded by all-missing frames
-    /// leaves the objective unchanged.
+    /// are missing, each run of the DP's solution up to the next such
+    /// frame keeps its indices or swaps them, whichever costs less under
+    /// the objective plus one first-order term across the gap,
+    /// `w_pos · N(last − first)` per limb and end: swapping a run changes
+    /// only its unary terms (`du`, ≥ 0 because the DP's run is optimal),
+    /// and the gap term is what the DP could not see. Runs are decided in
+    /// order, each against the positions the indices were last seen at.
     fn stitch(&mut self) {
         let cap = self.params.norm_cap;
+        let w_pos = i64::from(self.params.w_pos);
         let mut last: [Option<Ends>; 2] = [None; 2];
-        let (mut flip, mut in_gap) = (false, false);
-        for m in 0..self.states.len() {
-            let d = &self.data[m];
-            let s = usize::from(self.states[m]);
-            let (mut a, mut b) = (s / NS, s % NS);
-            if a == 0 && b == 0 {
-                in_gap = true;
+        let t_len = self.states.len();
+        let mut m = 0;
+        while m < t_len {
+            let both_missing = |s: u8| usize::from(s) == 0;
+            if both_missing(self.states[m]) {
+                m += 1;
                 continue;
             }
-            if flip {
-                std::mem::swap(&mut a, &mut b);
+            let start = m;
+            while m < t_len && !both_missing(self.states[m]) {
+                m += 1;
             }
+            let ab = |s: u8| (usize::from(s) / NS, usize::from(s) % NS);
+            let du: i64 = (start..m)
+                .map(|k| {
+                    let (a, b) = ab(self.states[k]);
+                    i64::from(self.unary(k, b, a)) - i64::from(self.unary(k, a, b))
+                })
+                .sum();
+            let (a, b) = ab(self.states[start]);
+            let d = &self.data[start];
             let cur = [a, b].map(|c| (c > 0).then(|| d.ends[c - 1]));
-            if in_gap {
-                let dist = |x: &Option<Ends>, y: &Option<Ends>| -> i64 {
-                    match (x, y) {
-                        (Some(x), Some(y)) => (0..2)
-                            .map(|e| i64::from(norm(x.e[e].x - y.e[e].x, x.e[e].y - y.e[e].y, cap)))
-                            .sum(),
-                        _ => 0,
-                    }
-                };
-                let same = dist(&last[0], &cur[0]) + dist(&last[1], &cur[1]);
-                let cross = dist(&last[0], &cur[1]) + dist(&last[1], &cur[0]);
-                if cross < same {
-                    flip = !flip;
+            let dist = |x: &Option<Ends>, y: &Option<Ends>| -> i64 {
+                match (x, y) {
+                    (Some(x), Some(y)) => (0..2)
+                        .map(|e| i64::from(norm(x.e[e].x - y.e[e].x, x.e[e].y - y.e[e].y, cap)))
+                        .sum(),
+                    _ => 0,
+                }
+            };
+            let keep = w_pos * (dist(&last[0], &cur[0]) + dist(&last[1], &cur[1]));
+            let swap = w_pos * (dist(&last[0], &cur[1]) + dist(&last[1], &cur[0])) + du;
+            let flip = swap < keep;
+            for k in start..m {
+                let (mut a, mut b) = ab(self.states[k]);
+                if flip {
                     std::mem::swap(&mut a, &mut b);
+                    self.states[k] = state_u8(js(a, b));
                 }
-                in_gap = false;
-            }
-            for (l, c) in [a, b].into_iter().enumerate() {
-                if c > 0 {
-                    last[l] = Some(d.ends[c - 1]);
+                for (l, c) in [a, b].into_iter().enumerate() {
+                    if c > 0 {
+                        last[l] = Some(self.data[k].ends[c - 1]);
+                    }
                 }
             }
-            self.states[m] = state_u8(js(a, b));
         }
     }
 

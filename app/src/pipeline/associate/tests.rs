@@ -750,3 +750,42 @@ fn geometry_outweighs_a_run_of_flipped_hints() {
         }
     }
 }
+
+#[test]
+fn stitching_across_a_gap_weighs_the_hints() {
+    // Upper arms at x 90 (limb 1, hinted left) and 40 before an empty gap;
+    // after it, the left-hinted arm at 62 and the right-hinted one at 68.
+    // Across the gap, swapping is 19,200 nearer; keeping the hints saves
+    // 2 × 1600 a frame over 8 frames. Without hints, nearer wins.
+    let t_len = 14;
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    for hinted in [true, false] {
+        let side = |s: SideHint| if hinted { s } else { SideHint::Unknown };
+        let parts: Vec<FrameParts> = (0..t_len)
+            .map(|m| {
+                let mut fp = FrameParts::default();
+                let arms = match m {
+                    0..=3 => [(90, SideHint::Left), (40, SideHint::Right)],
+                    4..=5 => return fp,
+                    _ => [(62, SideHint::Left), (68, SideHint::Right)],
+                };
+                for (x, s) in arms {
+                    let mut c = cand(Pt::px(x, 50), Pt::px(x, 80), SCORE_ONE);
+                    c.side = side(s);
+                    fp.list_mut(PartType::UpperArm).insert(c);
+                }
+                fp
+            })
+            .collect();
+        let got = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+        let x1 = |m: usize| got.tracks[m][Part::UpperArm1.index()].unwrap().0.x;
+        assert_eq!(x1(0), Pt::px(90, 0).x);
+        let want = if hinted { 62 } else { 68 };
+        for m in 6..t_len {
+            assert_eq!(x1(m), Pt::px(want, 0).x, "hinted {hinted}, frame {m}");
+        }
+    }
+}
