@@ -2,11 +2,12 @@
 //! GHUM lite, run by the integer engine of [`super::nn`]): the default
 //! [`PartDetector`], feeding the association of §2.2.1.
 //!
-//! Per frame: choose a square crop (the previous frame's landmarks while
-//! tracking, MediaPipe's rule, as long as their hip centre stays near the
-//! foreground box — the followed person, [`super::follow`]; else the
-//! foreground box; else — or when the
-//! box crop holds no person — the whole frame letterboxed), resample it to 256×256 RGB in integer arithmetic
+//! Per frame: choose a square crop — the previous frame's landmarks while
+//! tracking (MediaPipe's rule) as long as their hip centre stays near the
+//! foreground box, the followed person ([`super::follow`]); else the
+//! foreground box; else the tracked person off the box (a panning camera
+//! puts the box on the background); else the whole frame letterboxed; else
+//! a search tile — and resample it to 256×256 RGB in integer arithmetic
 //! ([`super::nn::crop`]), run the network, map its 33 body landmarks back
 //! to working pixels in Q4, and turn them into the parts of DESIGN.md:
 //! shoulders, elbows, wrists, hips, knees and ankles directly; neck and
@@ -19,14 +20,33 @@
 //! "where the network is unsure" are the caller's to add (a visibility
 //! below ½ is the signal); this detector only reports the network.
 //!
+//! # Search tiles (choice)
+//!
+//! MediaPipe finds the person with a detector network; the vendored
+//! package's detector needs sparse tensors, so this detector searches with
+//! the landmark network itself. A person a third to a half of the frame
+//! tall is too small for it in the letterboxed frame: in
+//! jhmdb_catch_goalkeeping's first frames (a goalkeeper at the right edge,
+//! the camera panning, the foreground box on the goal) the letterbox gives
+//! presence 0.01–0.33 and the box crop nothing. [`search_tiles`] squares of
+//! two thirds of the frame's shorter side, overlapping by half (6 on
+//! 320×240), give the person presence 0.59–1.00 — and a torso in the
+//! trees 0.87, whose legs are at 0.03–0.07. So a tile is taken only for a
+//! whole body (`whole_body`), and the first search of a clip tries every
+//! tile at once (the most body-like wins); when none passes, the most
+//! body-like one (`body_score`: ankles at 0.39) is tried first in the
+//! next frame, then one tile a frame in turn. That costs 6 extra
+//! inferences once and one a frame while nobody is found.
+//!
 //! Measured with the foreground in front of it, on every frame of the
 //! shared clips (`cargo test --release -p kinogram-sim --test
-//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.993,
-//! taiji_hybrik 0.986, bicep_curl 0.938 (agreement with MediaPipe heavy,
-//! whose output is their truth), jhmdb_catch_goalkeeping 0.342 (accuracy
-//! against human labels; the target 0.45 is not met),
-//! davis_dance-twirl 0.288 (agreement; a twirling dancer under a panning
-//! camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
+//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.996,
+//! taiji_hybrik 0.989, bicep_curl 0.981 (agreement with MediaPipe heavy,
+//! whose output is their truth), jhmdb_catch_goalkeeping 0.388 (accuracy
+//! against human labels; 0.352 before the search tiles, the person found
+//! in 39 of 40 frames instead of 32; after the association 0.422, short of
+//! the 0.45), davis_dance-twirl 0.257 (agreement; a twirling
+//! dancer under a panning camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
 
 use super::background::{BBox, ForegroundFrame};
 use super::image::Plane;
@@ -172,6 +192,51 @@ pub fn on_followed(l: &Landmarks, fg: &ForegroundFrame) -> bool {
     (x0 - gx..=x1 + gx).contains(&c.x) && (y0 - gy..=y1 + gy).contains(&c.y)
 }
 
+/// Search tiles per frame size: the squares of side `2/3 · min(w, h)` on a
+/// grid of half-side steps (the last one flush with the far edge), 6 on a
+/// 320×240 frame. A person a third to a half of the frame tall is too
+/// small for the network in the letterboxed frame (jhmdb_catch_goalkeeping's
+/// first frames: presence 0.01) and fills such a tile (0.59–1.00).
+pub fn search_tiles(w: usize, h: usize) -> usize {
+    let (nx, ny) = tile_grid(w, h);
+    nx * ny
+}
+
+/// Tile `k` (modulo [`search_tiles`]) of the `w`×`h` frame, rows first.
+pub fn search_tile(w: usize, h: usize, k: usize) -> Crop {
+    let (nx, ny) = tile_grid(w, h);
+    let k = k % (nx * ny).max(1);
+    let side = tile_side(w, h);
+    let at = |i: usize, n: usize, len: usize| {
+        let step = (side / 2).max(1);
+        if i + 1 == n {
+            len.saturating_sub(side)
+        } else {
+            i * step
+        }
+    };
+    let q = |v: usize| i32::try_from(v).unwrap_or(i32::MAX / 64) * COORD_ONE;
+    let (x, y) = (at(k % nx, nx, w), at(k / nx, ny, h));
+    Crop::centred(Pt::new(q(x) + q(side) / 2, q(y) + q(side) / 2), q(side))
+}
+
+fn tile_side(w: usize, h: usize) -> usize {
+    (w.min(h) * 2 / 3).max(1)
+}
+
+/// Tiles across and down: half-side steps until one reaches the far edge.
+fn tile_grid(w: usize, h: usize) -> (usize, usize) {
+    let side = tile_side(w, h);
+    let n = |len: usize| {
+        if len <= side {
+            1
+        } else {
+            (len - side).div_ceil((side / 2).max(1)) + 1
+        }
+    };
+    (n(w), n(h))
+}
+
 /// Whether shoulders and hips, one knee and one ankle are each visible at
 /// ½ or more.
 fn whole_body(l: &Landmarks) -> bool {
@@ -180,6 +245,28 @@ fn whole_body(l: &Landmarks) -> bool {
     [L_SHOULDER, R_SHOULDER, L_HIP, R_HIP].into_iter().all(seen)
         && (seen(L_KNEE) || seen(R_KNEE))
         && (seen(L_ANKLE) || seen(R_ANKLE))
+}
+
+/// How much `l` looks like a whole person (Q15): the least of the
+/// presence, the shoulders' and hips' visibilities, the better knee's and
+/// the better ankle's — [`whole_body`] with presence ≥ ½ made a grade, so
+/// a torso in the trees (legs at 0.03–0.07) ranks below a small person
+/// whose ankles are not yet sure (0.39).
+fn body_score(l: &Landmarks) -> u16 {
+    use idx::*;
+    let v = |i: usize| l.vis[i];
+    [
+        l.presence,
+        v(L_SHOULDER),
+        v(R_SHOULDER),
+        v(L_HIP),
+        v(R_HIP),
+        v(L_KNEE).max(v(R_KNEE)),
+        v(L_ANKLE).max(v(R_ANKLE)),
+    ]
+    .into_iter()
+    .min()
+    .unwrap_or(0)
 }
 
 /// Clamps a Q15 score.
@@ -217,6 +304,10 @@ pub struct LandmarkDetector {
     tracked: Option<Landmarks>,
     last: Option<Landmarks>,
     inferences: u64,
+    /// The next [`search_tile`] to try while nobody is found.
+    search_next: usize,
+    /// Whether the clip's first search (every tile at once) is done.
+    searched: bool,
 }
 
 impl LandmarkDetector {
@@ -235,6 +326,8 @@ impl LandmarkDetector {
             tracked: None,
             last: None,
             inferences: 0,
+            search_next: 0,
+            searched: false,
         }
     }
 
@@ -243,8 +336,9 @@ impl LandmarkDetector {
         self.last.as_ref()
     }
 
-    /// Network runs so far (one per frame while tracking; up to three when
-    /// the person is lost: tracking crop, foreground box, whole frame).
+    /// Network runs so far (one per frame while tracking; when the person
+    /// is lost, the tracking crop, the foreground box, the whole frame and
+    /// one search tile — every tile on the clip's first search).
     pub fn inferences(&self) -> u64 {
         self.inferences
     }
@@ -294,31 +388,65 @@ impl PartDetector for LandmarkDetector {
         };
         // Crops in order until one holds a person: the tracking crop, the
         // foreground box, the whole frame letterboxed (a wrong box — a
-        // ball, a moving background — must not hide the person).
+        // ball, a moving background — must not hide the person), then one
+        // search tile. The tracking crop must stay on the followed person:
+        // off the foreground box, the box crop takes over if it holds a
+        // person, else the tracked one is kept (a panning camera moves the
+        // box onto the background).
         let (w, h) = (input.foreground.width, input.foreground.height);
-        let crops = [
-            self.tracked.as_ref().map(crop_from_landmarks),
-            input
-                .foreground
-                .bbox
-                .map(|_| self.fresh_crop(input.foreground)),
-            Some(Crop::letterbox(w, h)),
-        ];
-        let mut l = Landmarks::default();
-        for (k, crop) in crops.iter().enumerate() {
-            let Some(crop) = crop else { continue };
-            l = self.infer(rgb, crop);
-            // The tracking crop must stay on the followed person: when the
-            // foreground moved to someone else, the box crop takes over.
-            let followed = k != 0 || on_followed(&l, input.foreground);
-            if l.presence >= self.params.min_presence && followed {
-                break;
+        let min = self.params.min_presence;
+        let mut found = None;
+        let mut off_box = None;
+        if let Some(t) = self.tracked {
+            let l = self.infer(rgb, &crop_from_landmarks(&t));
+            if l.presence >= min {
+                if on_followed(&l, input.foreground) {
+                    found = Some(l);
+                } else {
+                    off_box = Some(l);
+                }
             }
         }
-        if l.presence < self.params.min_presence {
+        if found.is_none() && input.foreground.bbox.is_some() {
+            let l = self.infer(rgb, &self.fresh_crop(input.foreground));
+            found = (l.presence >= min).then_some(l);
+        }
+        found = found.or(off_box);
+        if found.is_none() {
+            let l = self.infer(rgb, &Crop::letterbox(w, h));
+            found = (l.presence >= min).then_some(l);
+        }
+        if found.is_none() {
+            // Every tile on the first search of a clip (the best whole
+            // body wins; without one, the most body-like tile is tried
+            // first next frame), one tile a frame after that.
+            let n = if self.searched { 1 } else { search_tiles(w, h) };
+            let first = self.search_next;
+            let mut likest = (0u16, first);
+            for k in first..first + n {
+                let l = self.infer(rgb, &search_tile(w, h, k));
+                let b = body_score(&l);
+                if b > likest.0 {
+                    likest = (b, k);
+                }
+                if l.presence >= min
+                    && whole_body(&l)
+                    && found.is_none_or(|f: Landmarks| body_score(&f) < b)
+                {
+                    found = Some(l);
+                }
+            }
+            self.search_next = if self.searched || found.is_some() {
+                first.wrapping_add(n)
+            } else {
+                likest.1
+            };
+            self.searched = true;
+        }
+        let Some(l) = found else {
             self.tracked = None;
             return;
-        }
+        };
         self.tracked = Some(l);
         self.last = Some(l);
         parts_from_landmarks(&l, out);
@@ -335,6 +463,8 @@ impl PartDetector for LandmarkDetector {
     fn reset(&mut self) {
         self.tracked = None;
         self.last = None;
+        self.search_next = 0;
+        self.searched = false;
     }
 
     /// One inference on each side of the frame beside `followed` (when at
@@ -386,5 +516,74 @@ impl PartDetector for LandmarkDetector {
             }
         }
         Some(false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn search_tiles_cover_a_320_by_240_frame_in_six_squares() {
+        assert_eq!(search_tiles(320, 240), 6);
+        let px = |v: i32| v * COORD_ONE;
+        let at: Vec<(i32, i32, i32)> = (0..6)
+            .map(|k| {
+                let c = search_tile(320, 240, k);
+                (c.left, c.top, c.side)
+            })
+            .collect();
+        for (k, (x, y)) in [(0, 0), (80, 0), (160, 0), (0, 80), (80, 80), (160, 80)]
+            .into_iter()
+            .enumerate()
+        {
+            assert_eq!(at[k], (px(x), px(y), px(160)), "tile {k}");
+        }
+        // Indices wrap.
+        assert_eq!(search_tile(320, 240, 7), search_tile(320, 240, 1));
+    }
+
+    #[test]
+    fn search_tiles_of_odd_and_tiny_frames_stay_inside() {
+        let q = |v: usize| i32::try_from(v).unwrap() * COORD_ONE;
+        for (w, h) in [(1, 1), (2, 3), (240, 320), (1280, 720), (17, 400)] {
+            let n = search_tiles(w, h);
+            assert!(n >= 1, "{w}x{h}");
+            for k in 0..n {
+                let c = search_tile(w, h, k);
+                let (wq, hq) = (q(w), q(h));
+                assert!(c.left >= 0 && c.top >= 0, "{w}x{h} tile {k}: {c:?}");
+                assert!(
+                    c.left + c.side <= wq && c.top + c.side <= hq,
+                    "{w}x{h} tile {k}: {c:?}"
+                );
+            }
+            // The last tile reaches the far corner.
+            let c = search_tile(w, h, n - 1);
+            let s = tile_side(w, h);
+            assert_eq!((c.left, c.top), (q(w - s), q(h - s)), "{w}x{h}");
+        }
+    }
+
+    #[test]
+    fn body_score_ranks_a_small_person_above_a_torso_without_legs() {
+        let mut person = Landmarks::default();
+        let mut torso = Landmarks::default();
+        person.presence = 19_300; // 0.59
+        torso.presence = 28_500; // 0.87
+        for i in [idx::L_SHOULDER, idx::R_SHOULDER, idx::L_HIP, idx::R_HIP] {
+            person.vis[i] = 31_000;
+            torso.vis[i] = 30_000;
+        }
+        person.vis[idx::R_KNEE] = 18_700;
+        person.vis[idx::R_ANKLE] = 12_800;
+        torso.vis[idx::L_KNEE] = 2_300;
+        torso.vis[idx::L_ANKLE] = 1_000;
+        assert_eq!(body_score(&person), 12_800);
+        assert_eq!(body_score(&torso), 1_000);
+        assert!(!whole_body(&person) && !whole_body(&torso));
+        person.vis[idx::R_ANKLE] = 20_000;
+        assert!(whole_body(&person));
+        assert_eq!(body_score(&person), 18_700);
     }
 }
