@@ -194,11 +194,13 @@
 //! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
 //! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
 //! | bicep_curl | 0.981 | 0.981 | 0.983 |
-//! | jhmdb_catch_goalkeeping | 0.352 | 0.333 | 0.352 |
-//! | davis_dance-twirl | 0.255 | 0.250 | 0.266 |
+//! | jhmdb_catch_goalkeeping | 0.388 | 0.422 | 0.440 |
+//! | davis_dance-twirl | 0.257 | 0.250 | 0.266 |
 //!
 //! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
-//! before the stitching weighed the hints, jhmdb 0.335 / 0.348.)
+//! before the stitching weighed the hints, jhmdb 0.335 / 0.348; with
+//! it, before the landmark detector's search tiles found the goalkeeper
+//! in frames 0–6, 0.352 / 0.333 / 0.352.)
 //! What is left on jhmdb is side choice: where the network's two
 //! shoulders overlap (a side view) the smoothness terms outweigh the
 //! 1600-per-limb hint and the DP hands the arms over, sometimes against
