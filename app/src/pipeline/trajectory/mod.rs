@@ -197,8 +197,32 @@ pub fn end_point_seeds() -> Vec<PointSeed> {
         .collect()
 }
 
-/// Up to `count` points on the foreground of the first frame that has an
-/// associated torso, each hung on the nearest part of that frame; drawn by
+/// The frame points are seeded in: the first with an associated torso
+/// whose middle lies on the foreground (the person is seen there and the
+/// mask agrees), else the first with a torso at all. Under a panning
+/// camera the mask can sit on the background while the detector already
+/// has the person (jhmdb_catch_goalkeeping's frames 0–11, where seeding
+/// in frame 0 hung no point on any part).
+pub fn seed_frame<M: ClipMotion + ?Sized>(tracks: &[FrameTrack], motion: &M) -> Option<usize> {
+    let torso = |m: usize| tracks[m][Part::Torso.index()];
+    let first = (0..tracks.len()).find(|&m| torso(m).is_some())?;
+    let on_mask = (first..tracks.len()).find(|&m| {
+        torso(m).is_some_and(|(a, b)| {
+            let c = |v: i32| usize::try_from(v.div_euclid(COORD_ONE)).ok();
+            match (c((a.x + b.x) / 2), c((a.y + b.y) / 2)) {
+                (Some(x), Some(y)) => {
+                    let (w, h) = motion.size();
+                    x < w && y < h && motion.is_foreground(m, x, y)
+                }
+                _ => false,
+            }
+        })
+    });
+    Some(on_mask.unwrap_or(first))
+}
+
+/// Up to `count` points on the foreground of the [`seed_frame`], each hung
+/// on the nearest part of that frame; drawn by
 /// a SplitMix64 seeded with `seed` (at most `64 · count` draws). "On the
 /// person" is the foreground within a quarter of the torso's length of a
 /// part (about half a body's width): a mask that also holds a shadow, a
@@ -210,7 +234,7 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
     count: usize,
     seed: u64,
 ) -> Vec<PointSeed> {
-    let Some(first) = tracks.iter().position(|t| t[Part::Torso.index()].is_some()) else {
+    let Some(first) = seed_frame(tracks, motion) else {
         return Vec::new();
     };
     let (w, h) = motion.size();
@@ -473,7 +497,7 @@ impl TrajectoryDp {
 }
 
 /// Up to `per_part` points on each part: drawn on the foreground of the
-/// first frame with an associated torso (as [`seed_points`], SplitMix64
+/// [`seed_frame`] (as [`seed_points`], SplitMix64
 /// seeded with `seed`, at most `640 · per_part` draws), hung on the nearest
 /// part, and kept only on the **distal half** of that part (`u ≥ ½`) until
 /// the part has `per_part` of them.

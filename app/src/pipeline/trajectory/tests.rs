@@ -281,3 +281,48 @@ fn clip_points_follow_each_sub_action() {
     assert_eq!(w.flow(3, Pt::px(0, 0)), Pt::px(1, 0));
     assert_eq!(w.flow(4, Pt::px(0, 0)), Pt::default());
 }
+
+/// The mask of [`ConstFlow`] from frame `from` on, on the left of the
+/// frame (x < 40) before it: a panning camera's mask on the background.
+struct LateMask {
+    from: usize,
+}
+
+impl ClipMotion for LateMask {
+    fn frames(&self) -> usize {
+        10
+    }
+    fn size(&self) -> (usize, usize) {
+        (160, 120)
+    }
+    fn flow(&self, _t: usize, _p: Pt) -> Pt {
+        Pt::default()
+    }
+    fn g_plane(&self, _t: usize, out: &mut [u16]) {
+        out.fill(0);
+    }
+    fn is_foreground(&self, t: usize, x: usize, y: usize) -> bool {
+        if t < self.from {
+            x < 40
+        } else {
+            (70..100).contains(&x) && (20..100).contains(&y)
+        }
+    }
+}
+
+#[test]
+fn points_are_seeded_where_the_mask_agrees_with_the_torso() {
+    let mut tracks = moving_torso(10);
+    tracks[0][Part::Torso.index()] = None;
+    // The torso from frame 1, the mask on it from frame 4.
+    let late = LateMask { from: 4 };
+    assert_eq!(seed_frame(&tracks, &late), Some(4));
+    let seeds = seed_points(&tracks, &late, 20, 7);
+    assert_eq!(seeds.len(), 20);
+    // Never agreeing: the first frame with a torso, where no foreground
+    // pixel is near a part and no point is hung.
+    let never = LateMask { from: 10 };
+    assert_eq!(seed_frame(&tracks, &never), Some(1));
+    assert!(seed_points(&tracks, &never, 20, 7).is_empty());
+    assert_eq!(seed_frame(&vec![[None; 10]; 3], &never), None);
+}
