@@ -147,6 +147,9 @@ fn main() {
                 if args.iter().any(|a| a == "--joints") {
                     joint_errors(&clip, scene.truth());
                 }
+                if let Some(j) = arg(&args, "--trace") {
+                    trace(&clip, scene.truth(), &j);
+                }
             }
         }
         per_ex.push(sum);
@@ -347,6 +350,56 @@ fn joint_errors(clip: &ClipTracks, truth: &Truth) {
     }
     let n: Vec<usize> = (0..3).map(|b| dist[1][0][b].len()).collect();
     println!("        (limb-frames per bin: {n:?})");
+}
+
+/// Per frame, joint `name`'s signal (both slots, pipeline's then the
+/// truth's, the truth side mapped to the pipeline's index), with each
+/// frame's distal part length in working px: where a pipeline angle
+/// departs from the truth's, and whether the part was seen end-on.
+fn trace(clip: &ClipTracks, truth: &Truth, name: &str) {
+    use kinogram::pipeline::parts::Part;
+    use kinogram::pipeline::physio::{clip_angles, orient_pairs, Joint};
+    let Some(j) = Joint::ALL
+        .iter()
+        .position(|x| x.name() == name || short(x.name()) == name)
+    else {
+        println!("      no joint {name}");
+        return;
+    };
+    let tracks = orient_pairs(&clip.frame_tracks());
+    let truth_tracks = kinogram_sim::cards::tracks_from_truth(truth, clip.scale);
+    let (pa, ta) = (clip_angles(&tracks), clip_angles(&truth_tracks));
+    let limb = match j {
+        0 | 6 => [Part::UpperArm1, Part::UpperArm2],
+        1 | 7 => [Part::LowerArm1, Part::LowerArm2],
+        2 | 8 => [Part::UpperLeg1, Part::UpperLeg2],
+        _ => [Part::LowerLeg1, Part::LowerLeg2],
+    };
+    let len = |f: &kinogram::pipeline::parts::FrameTrack, k: usize| {
+        f[limb[k].index()].map_or(-1.0, |(a, b)| (a.dist2(b) as f64).sqrt() / 16.0)
+    };
+    let v = |x: Option<i32>| {
+        x.map_or("     -".to_string(), |v| {
+            format!("{:6.1}", f64::from(v) / 10.0)
+        })
+    };
+    let starts: Vec<usize> = clip.segments.iter().map(|s| s.0).collect();
+    println!("      frame  pipe1  len  pipe2  len | true1  len  true2  len");
+    for (t, (p, q)) in pa.iter().zip(&ta).enumerate() {
+        let (f, g) = (&tracks[t], &truth_tracks[t]);
+        println!(
+            "      {t:4}{} {} {:4.1} {} {:4.1} | {} {:4.1} {} {:4.1}",
+            if starts.contains(&t) { "|" } else { " " },
+            v(p[j][0]),
+            len(f, 0),
+            v(p[j][1]),
+            len(f, 1),
+            v(q[j][0]),
+            len(g, 0),
+            v(q[j][1]),
+            len(g, 1)
+        );
+    }
 }
 
 fn fmt_counts(c: &[(&str, usize)]) -> String {

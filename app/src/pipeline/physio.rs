@@ -74,7 +74,7 @@
 //! noise (`noise_halves`); limb pairs are oriented alike before naming
 //! ([`orient_pairs`]: the association orders arms and legs independently,
 //! which made most front views "A/B"); image angles of a part shorter than
-//! 70 % of its length are not measured.
+//! 50 % of its length are not measured.
 //!
 //! # Measured through the pipeline (landmark detector)
 //!
@@ -558,8 +558,13 @@ fn root(v: i64) -> i64 {
 }
 
 /// A limb part shorter than this share of its full length (percent) points
-/// too much toward the camera for an image-plane angle: 70 % is a 45° tilt.
-const MIN_LENGTH_PCT: i64 = 70;
+/// too much toward the camera for an image-plane angle: 50 % is a 60° tilt.
+/// The landmark network reads a part pointing at the camera short: at the
+/// top of a curl seen from the front the forearm's true projection is
+/// 80 % of its length, the network's 30–65 % (bicep-curl, seed 2), with
+/// its direction right; at 70 % (the earlier cut) every top frame was
+/// dropped and a repetition's elbow maximum was its rest angle (175° off).
+const MIN_LENGTH_PCT: i64 = 50;
 
 /// The image-plane angles (joint indices) each limb part of
 /// `[upper arm, lower arm, upper leg, lower leg]` takes part in.
@@ -567,7 +572,7 @@ const ANGLES_OF_LIMB: [&[usize]; 4] = [&[0, 1], &[1], &[2, 3], &[3]];
 
 /// Every signal of the clip per frame, before filtering: the joint angles
 /// of [`joint_angles`] where the parts they are measured between are not
-/// seen end-on (at least 70 % of their full length, the clip's 95th
+/// seen end-on (at least 50 % of their full length, the clip's 95th
 /// percentile), the pelvis height and the limb tilts. The angles the
 /// physio numbers are made of, in the convention of the module doc: a
 /// reference computed on other tracks (the truth) must use this too.
@@ -1258,6 +1263,46 @@ mod tests {
         assert_eq!(p.sides, Sides::OneIsLeft);
         let side = analyse(&tracks, &segments, 25_000, false, &PhysioParams::default());
         assert_eq!(side.sides, Sides::Unknown);
+    }
+
+    #[test]
+    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    fn a_curl_seen_from_the_front_keeps_its_peak() {
+        // Curls seen from the front: the upper arm hangs, the forearm
+        // swings toward the camera and up, so its image shortens, passes
+        // through end-on and points up. At the top the landmark network
+        // reads it at 30-65 % of its full length where the true projection
+        // is 80 % (bicep-curl seed 2); at 55 % (a 57° tilt) its direction is
+        // still clear. The repetition's elbow maximum is the top (180° in
+        // the image), not the rest angle left once the top is cut.
+        let mut tracks = Vec::new();
+        let rest = |n: usize, tracks: &mut Vec<FrameTrack>| {
+            tracks.extend((0..n).map(|_| figure(0.0, 0.0)));
+        };
+        rest(12, &mut tracks);
+        for _ in 0..3 {
+            for t in 0..50 {
+                // c: the forearm's image length over its full length,
+                // signed (negative: pointing up), 1 → −0.55 → 1.
+                let u = f64::from(t) / 49.0;
+                let c = 1.0 - 1.55 * (std::f64::consts::PI * u).sin();
+                let mut f = figure(0.0, 0.0);
+                let (ex, ey) = (120, 105);
+                f[Part::LowerArm1.index()] = seg((ex, ey), (ex, ey + (40.0 * c).round() as i32));
+                tracks.push(f);
+            }
+            rest(10, &mut tracks);
+        }
+        let n = tracks.len();
+        let segments = [Segment { start: 0, end: n }];
+        let p = analyse(&tracks, &segments, 25_000, true, &PhysioParams::default());
+        assert_eq!(p.movements.len(), 1, "{p:?}");
+        let m = &p.movements[0];
+        assert_eq!(m.repetitions.len(), 3, "{m:?}");
+        for r in &m.repetitions {
+            let e = r.rom[1][0].unwrap();
+            assert!(e.min <= 20 && e.max >= 1750, "{e:?}");
+        }
     }
 
     #[test]
