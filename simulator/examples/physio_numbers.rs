@@ -89,7 +89,7 @@ fn main() {
     );
     println!("errors: worst |pipeline − truth| over the clip's repetitions, degrees (min / max of each rep)");
     println!(
-        "exercise      reps seed  pipeline            truth               sides    counted min/max  moving min/max   all"
+        "exercise      reps seed  pipeline            truth               sides    counted min/max  moving min/max   all  unmeasured"
     );
     let mut per_ex: Vec<Summary> = Vec::new();
     for ex in exercises.split(',') {
@@ -125,15 +125,16 @@ fn main() {
                 let counted = w(&|e: &RepError| e.counted);
                 let moving = w(&|e: &RepError| e.moving);
                 let all = w(&|_: &RepError| true);
-                sum.add(ok, s.sides_right, counted, moving);
+                sum.add(ok, s.sides_right, counted, moving, s.unmeasured);
                 println!(
-                    "{ex:13} {r:4} {seed:4}  {:19} {:19} {:7} {:>16} {:>16} {:>11}{}{}",
+                    "{ex:13} {r:4} {seed:4}  {:19} {:19} {:7} {:>16} {:>16} {:>11} {:3}{}{}",
                     fmt_counts(&s.counts),
                     fmt_counts(&s.truth_counts),
                     s.sides.kind(),
                     pair(counted),
                     pair(moving),
                     pair(all),
+                    s.unmeasured,
                     if ok { "" } else { "  <- count" },
                     if s.sides_right {
                         ""
@@ -155,16 +156,17 @@ fn main() {
         per_ex.push(sum);
     }
     println!();
-    println!("exercise      exact  wrong-sides  counted min/max (worst)  moving min/max (worst)");
+    println!("exercise      exact  wrong-sides  counted min/max (worst)  moving min/max (worst)  unmeasured");
     for e in &per_ex {
         println!(
-            "{:13} {:>2}/{:<2}  {:11}  {:>23}  {:>22}",
+            "{:13} {:>2}/{:<2}  {:11}  {:>23}  {:>22}  {:10}",
             e.name,
             e.exact,
             e.clips,
             e.wrong_sides,
             pair(e.counted),
-            pair(e.moving)
+            pair(e.moving),
+            e.unmeasured
         );
     }
     let exact: usize = per_ex.iter().map(|e| e.exact).sum();
@@ -182,6 +184,7 @@ struct Summary {
     wrong_sides: usize,
     counted: (Option<f64>, Option<f64>),
     moving: (Option<f64>, Option<f64>),
+    unmeasured: usize,
 }
 
 impl Summary {
@@ -191,6 +194,7 @@ impl Summary {
         sides_right: bool,
         counted: (Option<f64>, Option<f64>),
         moving: (Option<f64>, Option<f64>),
+        unmeasured: usize,
     ) {
         let m = |a: Option<f64>, b: Option<f64>| match (a, b) {
             (Some(a), Some(b)) => Some(a.max(b)),
@@ -201,21 +205,23 @@ impl Summary {
         self.wrong_sides += usize::from(!sides_right);
         self.counted = (m(self.counted.0, counted.0), m(self.counted.1, counted.1));
         self.moving = (m(self.moving.0, moving.0), m(self.moving.1, moving.1));
+        self.unmeasured += unmeasured;
     }
 }
 
-/// Every moving angle of every repetition.
+/// Every moving angle and the counted one of every repetition.
 fn print_detail(s: &kinogram_sim::physio_eval::Score) {
-    for e in s.reps.iter().filter(|e| e.moving) {
+    for e in s.reps.iter().filter(|e| e.moving || e.counted) {
         println!(
-            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}",
+            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}{}",
             e.joint.name(),
             e.slot,
             e.truth.0,
             e.truth.1,
             e.min_err,
             e.max_err,
-            if e.counted { "  (counted)" } else { "" }
+            if e.counted { "  (counted)" } else { "" },
+            if e.moving { "" } else { "  (not moving)" }
         );
     }
 }

@@ -191,6 +191,10 @@ pub struct Score {
     pub sides_right: bool,
     /// Every image-plane angle of every repetition found.
     pub reps: Vec<RepError>,
+    /// Angles of a repetition that move in the truth (by at least
+    /// [`kinogram::pipeline::session::ROM_MIN_RANGE`]) but that the
+    /// pipeline does not report (its part seen end-on at the top).
+    pub unmeasured: usize,
 }
 
 impl Score {
@@ -269,6 +273,7 @@ pub fn score_tracks(
     };
     let map = if one_is_left { [0, 1] } else { [1, 0] };
     let mut reps = Vec::new();
+    let mut unmeasured = 0;
     for m in &phys.movements {
         for rep in &m.repetitions {
             for (j, &joint) in Joint::ALL.iter().enumerate() {
@@ -276,9 +281,17 @@ pub fn score_tracks(
                     continue;
                 }
                 for (k, cell) in rep.rom[j].iter().enumerate() {
-                    let Some(r) = cell else { continue };
+                    if (j == 4 || j == 5) && k == 1 {
+                        continue;
+                    }
                     let tk = if joint.is_paired() { map[k] } else { k };
                     let Some((lo, hi)) = truth_range(&angles, j, tk, rep.start, rep.end) else {
+                        continue;
+                    };
+                    let Some(r) = cell else {
+                        if hi - lo >= kinogram::pipeline::session::ROM_MIN_RANGE {
+                            unmeasured += 1;
+                        }
                         continue;
                     };
                     reps.push(RepError {
@@ -300,6 +313,7 @@ pub fn score_tracks(
         sides: phys.sides,
         sides_right,
         reps,
+        unmeasured,
     }
 }
 

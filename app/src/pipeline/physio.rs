@@ -679,7 +679,11 @@ fn count_sides_tagged(
     let overlaps = |x: &(usize, usize, usize)| b.iter().any(|y| x.0 < y.1 && y.0 < x.1);
     let shared = a.iter().filter(|x| overlaps(x)).count();
     if 2 * shared >= a.len().min(b.len()) {
-        if a.len() >= b.len() {
+        // Equal counts: the side measured in more frames, whose
+        // repetitions reach rest (a forearm read end-on through a curl's
+        // transitions leaves a few frames, and windows that miss rest).
+        let seen = |k: usize| sig[j][k][r.start..r.end].iter().flatten().count();
+        if a.len() > b.len() || (a.len() == b.len() && seen(0) >= seen(1)) {
             a
         } else {
             b
@@ -1082,15 +1086,21 @@ pub fn analyse(
             let counted = count_sides_tagged(&sig, j, frames, min_frames, p);
             let reps: Vec<Repetition> = rest_to_rest(&sig, j, frames, &counted)
                 .into_iter()
-                .map(|(a, b)| {
+                .zip(&counted)
+                .map(|((a, b), &(s, e, _))| {
                     let (a, b) = (start + a, start + b);
                     Repetition {
                         start: a,
                         end: b,
-                        rom: rom_over(&sig, a, b),
+                        rom: rom_of_rep(&sig, a, b, start + s, start + e),
                     }
                 })
                 .collect();
+            let rom = if reps.is_empty() {
+                rom_over(&sig, start, end)
+            } else {
+                merged_rom(&reps)
+            };
             // Tempo on the departure windows: the time away from rest, not
             // the holds between repetitions.
             let tempo_ms = if counted.is_empty() {
@@ -1106,7 +1116,7 @@ pub fn analyse(
                 segments: members,
                 frames,
                 repetitions: reps,
-                rom: rom_over(&sig, start, end),
+                rom,
                 tempo_ms,
                 peak_speed,
                 features,
@@ -1124,6 +1134,57 @@ fn rom_over(sig: &[[Vec<Option<Deci>>; 2]], a: usize, b: usize) -> [[Option<Rang
                 continue;
             }
             *cell = range_of(&sig[j][k][a.min(b)..b]);
+        }
+    }
+    out
+}
+
+/// Share of a repetition's top (the middle half of its departure window)
+/// in which an angle must be measured, percent, for the repetition to
+/// report its range: an angle whose part is seen end-on through the top
+/// (a curl's forearm pointing at the camera) would otherwise report the
+/// rest angle as its maximum. On the calibration seed (bicep-curl ×5,
+/// seed 1) the network's forearm is measured in 28 % of the top's frames
+/// on one arm, in none on the other, where it reads it end-on.
+const TOP_MEASURED_PCT: usize = 20;
+
+/// [`rom_over`] frames `[a, b)` of one repetition, leaving out each angle
+/// that is measured in less than [`TOP_MEASURED_PCT`] of the middle half
+/// of its departure window `[s, e)`.
+fn rom_of_rep(
+    sig: &[[Vec<Option<Deci>>; 2]],
+    a: usize,
+    b: usize,
+    s: usize,
+    e: usize,
+) -> [[Option<Range>; 2]; 10] {
+    let mut out = rom_over(sig, a, b);
+    for (j, row) in out.iter_mut().enumerate() {
+        for (k, cell) in row.iter_mut().enumerate() {
+            let q = e.saturating_sub(s) / 4;
+            let top = sig[j][k].get(s + q..e - q).unwrap_or(&[]);
+            let seen = top.iter().flatten().count();
+            if seen == 0 || seen * 100 < top.len() * TOP_MEASURED_PCT {
+                *cell = None;
+            }
+        }
+    }
+    out
+}
+
+/// A movement's range per angle: the union of its repetitions' (the
+/// angles a repetition does not report stay out).
+fn merged_rom(reps: &[Repetition]) -> [[Option<Range>; 2]; 10] {
+    let mut out: [[Option<Range>; 2]; 10] = [[None; 2]; 10];
+    for r in reps {
+        for (o, c) in out.iter_mut().flatten().zip(r.rom.iter().flatten()) {
+            *o = match (*o, *c) {
+                (Some(x), Some(y)) => Some(Range {
+                    min: x.min.min(y.min),
+                    max: x.max.max(y.max),
+                }),
+                (x, y) => x.or(y),
+            };
         }
     }
     out
@@ -1303,6 +1364,41 @@ mod tests {
             let e = r.rom[1][0].unwrap();
             assert!(e.min <= 20 && e.max >= 1750, "{e:?}");
         }
+    }
+
+    #[test]
+    #[allow(clippy::float_arithmetic, clippy::cast_possible_truncation)]
+    fn an_end_on_forearm_reports_no_elbow_range() {
+        // The same curls with the forearm read end-on at the top (its image
+        // 1 → 0.3 → 1 of its length, never pointing up): the image-plane
+        // elbow angle is not measured there, and a repetition reports no
+        // elbow range rather than its rest angle as the maximum.
+        let mut tracks: Vec<FrameTrack> = (0..12).map(|_| figure(0.0, 0.0)).collect();
+        for _ in 0..3 {
+            for t in 0..50 {
+                let u = f64::from(t) / 49.0;
+                let c = 1.0 - 0.7 * (std::f64::consts::PI * u).sin();
+                let mut f = figure(0.0, 0.0);
+                f[Part::LowerArm1.index()] =
+                    seg((120, 105), (120, 105 + (40.0 * c).round() as i32));
+                tracks.push(f);
+            }
+            tracks.extend((0..10).map(|_| figure(0.0, 0.0)));
+        }
+        let segments = [Segment {
+            start: 0,
+            end: tracks.len(),
+        }];
+        let p = analyse(&tracks, &segments, 25_000, true, &PhysioParams::default());
+        assert_eq!(p.movements.len(), 1, "{p:?}");
+        let m = &p.movements[0];
+        assert_eq!(m.joint, Joint::LowerArmTilt);
+        assert_eq!(m.repetitions.len(), 3, "{m:?}");
+        for r in &m.repetitions {
+            assert_eq!(r.rom[1][0], None, "{r:?}");
+            assert!(r.rom[0][0].is_some(), "the upper arm is seen throughout");
+        }
+        assert_eq!(m.rom[1][0], None);
     }
 
     #[test]
