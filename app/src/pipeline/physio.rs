@@ -78,19 +78,47 @@
 //!
 //! # Measured through the pipeline (landmark detector)
 //!
-//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 2 --reps 2-9`
+//! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 2 --reps 2-10`
 //! (add `--noise 4 --shake 2`, `--view side`, `--joints`, `--refined`,
-//! `--reps-detail`, `--real`; seed 1 is the calibration seed). Counts,
-//! seed 2 front view: arm raise 2–9 all exact; at 2 and 10 reps squat and
-//! jumping jack exact, bicep curl ×10 counted 15, knee raise ×10 counted
-//! 12, side bend ×2 and ×10 counted 1 and 5 (on the lower-arm tilt, not the
-//! trunk). Noisy (`--noise 4 --shake 2`, 3 reps): 5/6 exact (side bend
-//! again on the lower-arm tilt). Seed 1: 12/12 clean (3 and 6 reps), 6/6
-//! noisy. No wrong side name on any clip; side views always say A/B.
+//! `--reps-detail`, `--trace JOINT` for a per-frame pipeline/truth trace,
+//! `--real`; seed 1 is the calibration seed, seed 2 held out). Counts,
+//! seed 2, front view, 2–10 repetitions: 48/54 exact — arm raise, bicep
+//! curl, squat and jumping jack 9/9 each, knee raise 8/9 (×10 counted 11),
+//! side bend 4/9 (×2, 3, 4, 6, 9 counted on the shoulder angle or the
+//! lower-arm tilt, not the trunk). Seed 1: 33/36 on arm raise, curl, knee
+//! raise and side bend (side bend 6/9, the misses again a wrong joint:
+//! shoulder angle or upper-leg tilt). No wrong side name on any clip; side
+//! views always say A/B.
+//!
+//! The side bend's trunk signal counts every bend when it is chosen; the
+//! choice goes wrong because the network's torso tilts 12° where the
+//! figure's tilts 30°, while the hanging arms change the shoulder angle by
+//! the full tilt and the thigh's length swings (its tilt from
+//! foreshortening changes by 80°): the joint is chosen on each signal's
+//! change over a fixed noise scale (`noise_halves`), and a clip's median
+//! frame-to-frame jitter does not tell these apart (tried: 0.3° trunk,
+//! 1.3° thigh tilt, both near their floors). Open.
+//!
+//! Curls seen from the front (fixed): the forearm swings toward the
+//! camera, passes end-on and points up, so its image-plane elbow angle is
+//! 0° at rest and 180° at the top. The network reads the forearm at the
+//! top 30–65 % of its length (the truth's projection: 80 %) with its
+//! direction right; the earlier 70 % end-on cut dropped every top frame and
+//! each repetition's elbow maximum was its rest angle, 170–175° off. Now
+//! parts are end-on below 50 % (`MIN_LENGTH_PCT`); a repetition reports
+//! no range for an angle measured in less than 20 % of its top
+//! (`TOP_MEASURED_PCT`, where the network reads the forearm end-on, as on
+//! one arm of seed 1) rather than its rest angle as the maximum; and sides
+//! that move together with equal counts count on the side measured in more
+//! frames, whose windows reach rest. Bicep curl worst counted min/max
+//! error, seed 2: 179.4 / 175.4° before, 7.4 / 15.5° after (16 moving angle
+//! rows of repetitions left unmeasured); seed 1: 5.3 / 19.5° (43 unmeasured). The
+//! remaining 13–19° is the network's raised forearm, read at 160–165°
+//! where the figure's points straight up.
 //!
 //! Per-repetition min/max error of the counted angle against the truth
-//! joints: min within 3.0–8.3° (the rest angle), max 21–34° off on arm
-//! raises and jumping jacks, 15–17° on side bends; not the ≤ 5° target.
+//! joints: min within 4.4–7.4° (the rest angle), max 21–33° off on arm
+//! raises and jumping jacks, 18–27° on side bends; not the ≤ 5° target.
 //! The error is the detector's, not this stage's (`--joints`): with the
 //! arms overhead the landmark network places elbows 10 px, wrists 9 px and
 //! shoulders 7 px (median, 320×240) from the synthetic figure's joints —
@@ -689,8 +717,20 @@ fn count_sides_tagged(
             b
         }
     } else {
-        let mut all = a;
-        all.extend(b);
+        // Sides that take turns do not move at once: a repetition mostly
+        // inside one of the other side's is the standing limb following
+        // (its thigh shortening as the weight shifts), not a turn of its
+        // own (knee raise ×10, seed 2: an 11th, 20 frames, 16 of them
+        // inside the last raise of the other leg).
+        let inside = |x: &(usize, usize, usize), other: &[(usize, usize, usize)]| {
+            other.iter().any(|y| {
+                let o = x.1.min(y.1).saturating_sub(x.0.max(y.0));
+                2 * o > x.1 - x.0 && y.1 - y.0 > x.1 - x.0
+            })
+        };
+        let mut all: Vec<(usize, usize, usize)> =
+            a.iter().filter(|x| !inside(x, &b)).copied().collect();
+        all.extend(b.iter().filter(|x| !inside(x, &a)).copied());
         all.sort_unstable();
         all
     }
@@ -1399,6 +1439,33 @@ mod tests {
             assert!(r.rom[0][0].is_some(), "the upper arm is seen throughout");
         }
         assert_eq!(m.rom[1][0], None);
+    }
+
+    #[test]
+    fn a_follower_inside_a_turn_is_no_repetition() {
+        // Alternating raises: side 0 at 20, 140, 260; side 1 at 80, 200,
+        // and a short rise of side 1 inside side 0's last raise (the
+        // standing limb following). Five turns, not six.
+        let n = 340;
+        let mut sig: Vec<[Vec<Option<Deci>>; 2]> = (0..10)
+            .map(|_| [vec![Some(0); n], vec![Some(0); n]])
+            .collect();
+        let raise = |x: &mut Vec<Option<Deci>>, at: usize, len: usize, top: Deci| {
+            for t in 0..len {
+                let u = Deci::try_from(t.min(len - 1 - t)).unwrap_or(0);
+                x[at + t] = Some((top * u * 2 / Deci::try_from(len).unwrap_or(1)).min(top));
+            }
+        };
+        for at in [20, 140, 260] {
+            raise(&mut sig[0][0], at, 50, 900);
+        }
+        for at in [80, 200] {
+            raise(&mut sig[0][1], at, 50, 900);
+        }
+        raise(&mut sig[0][1], 280, 20, 900);
+        let p = PhysioParams::default();
+        let reps = count_sides(&sig, 0, Segment { start: 0, end: n }, 10, &p);
+        assert_eq!(reps.len(), 5, "{reps:?}");
     }
 
     #[test]
