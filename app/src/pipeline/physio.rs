@@ -85,10 +85,28 @@
 //! seed 2, front view, 2–10 repetitions: 48/54 exact — arm raise, bicep
 //! curl, squat and jumping jack 9/9 each, knee raise 8/9 (×10 counted 11),
 //! side bend 4/9 (×2, 3, 4, 6, 9 counted on the shoulder angle or the
-//! lower-arm tilt, not the trunk). Seed 1: 33/36 on arm raise, curl, knee
-//! raise and side bend (side bend 6/9, the misses again a wrong joint:
-//! shoulder angle or upper-leg tilt). No wrong side name on any clip; side
-//! views always say A/B.
+//! lower-arm tilt, not the trunk); before this round 48/54 (knee raise ×10
+//! counted 11: the standing leg's thigh following a raise of the other,
+//! now dropped as no turn of its own). Seed 1: 33/36 on arm raise, curl,
+//! knee raise and side bend (side bend 6/9, the misses again a wrong joint:
+//! shoulder angle or upper-leg tilt). Noisy (`--noise 4 --shake 2`, seed 2,
+//! 2/3/5/10 repetitions): 21/24 (was 20/24), side bend 1/4, every other
+//! exercise 4/4; counted min/max worst 7.3 / 15.0° on curls (was 179.5 /
+//! 174.0°), 6.4 / 31.7° on arm raises. No wrong side name on any clip;
+//! side views always say A/B.
+//!
+//! Real clips (`--real`; pipeline vs the same stage on the clip's
+//! truth.json joints with the pipeline's sub-actions): jumping_jacks_a
+//! shoulder×4 / ×4, worst min/max 5.8 / 7.8°; bicep_curl elbow×1 / ×1:
+//! its 67 frames hold one curl of both arms together (17° → 159° → 16°),
+//! the four sub-actions are rest, up, down, rest, and sides moving
+//! together count once, so ×1 is right; its max is 31.6° short of the
+//! truth's 163° (the network's forearm toward the camera again) and it
+//! says A/B (the arms' shoulders are not a tenth of a torso apart in 80 %
+//! of frames); taiji_hybrik elbow×10 / ×9 (no exercise: slow continuous
+//! arm motion, counted on both); jhmdb_catch_goalkeeping ×0 / ×1 and
+//! davis_dance-twirl ×0 / ×1 (one movement each, too short or too fast for
+//! a full cycle on the pipeline's tracks).
 //!
 //! The side bend's trunk signal counts every bend when it is chosen; the
 //! choice goes wrong because the network's torso tilts 12° where the
