@@ -102,11 +102,10 @@
 //! the four sub-actions are rest, up, down, rest, and sides moving
 //! together count once, so ×1 is right; its max is 31.6° short of the
 //! truth's 163° (the network's forearm toward the camera again) and it
-//! says A/B (the arms' shoulders are not a tenth of a torso apart in 80 %
-//! of frames); taiji_hybrik elbow×10 / ×9 (no exercise: slow continuous
+//! says A/B (the side votes fall short of
+//! [`PhysioParams::side_agreement_pct`]); taiji_hybrik elbow×10 / ×9 (no exercise: slow continuous
 //! arm motion, counted on both); jhmdb_catch_goalkeeping ×0 / ×1 and
-//! davis_dance-twirl ×0 / ×1 (one movement each, too short or too fast for
-//! a full cycle on the pipeline's tracks).
+//! davis_dance-twirl ×0 / ×1 (no exercise; not diagnosed further).
 //!
 //! The side bend's trunk signal counts every bend when it is chosen; the
 //! choice goes wrong because the network's torso tilts 12° where the
