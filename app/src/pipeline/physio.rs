@@ -92,8 +92,12 @@
 //! shoulder angle or upper-leg tilt). Noisy (`--noise 4 --shake 2`, seed 2,
 //! 2/3/5/10 repetitions): 21/24 (was 20/24), side bend 1/4, every other
 //! exercise 4/4; counted min/max worst 7.3 / 15.0° on curls (was 179.5 /
-//! 174.0°), 6.4 / 31.7° on arm raises. No wrong side name on any clip;
-//! side views always say A/B.
+//! 174.0°), 6.4 / 31.7° on arm raises. Side view (`--view side`, seed 2,
+//! 2/3/5/10): 18/24 (was 19/24): curl, squat, jumping jack 4/4, arm raise
+//! 3/4 (×3 counted 6 on the upper-arm tilt, the truth 4), knee raise 3/4
+//! (×3 now counted 4 on the hip; not diagnosed), side bend 0/4 (it bends
+//! toward the camera; the truth joints count none either). No wrong side
+//! name on any clip; side views always say A/B.
 //!
 //! Real clips (`--real`; pipeline vs the same stage on the clip's
 //! truth.json joints with the pipeline's sub-actions): jumping_jacks_a
