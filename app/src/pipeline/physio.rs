@@ -95,7 +95,8 @@
 //! 174.0°), 6.4 / 31.7° on arm raises. Side view (`--view side`, seed 2,
 //! 2/3/5/10): 18/24 (was 19/24): curl, squat, jumping jack 4/4, arm raise
 //! 3/4 (×3 counted 6 on the upper-arm tilt, the truth 4), knee raise 3/4
-//! (×3 now counted 4 on the hip; not diagnosed), side bend 0/4 (it bends
+//! (×3 counted 4 on the hip: its first raise splits in two; before, that
+//! split and a missed second raise cancelled to 3), side bend 0/4 (it bends
 //! toward the camera; the truth joints count none either). No wrong side
 //! name on any clip; side views always say A/B.
 //!
