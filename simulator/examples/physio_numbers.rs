@@ -89,7 +89,7 @@ fn main() {
     );
     println!("errors: worst |pipeline − truth| over the clip's repetitions, degrees (min / max of each rep)");
     println!(
-        "exercise      reps seed  pipeline            truth               sides    counted min/max  moving min/max   all"
+        "exercise      reps seed  pipeline            truth               sides    counted min/max  moving min/max   all  unmeasured"
     );
     let mut per_ex: Vec<Summary> = Vec::new();
     for ex in exercises.split(',') {
@@ -125,15 +125,16 @@ fn main() {
                 let counted = w(&|e: &RepError| e.counted);
                 let moving = w(&|e: &RepError| e.moving);
                 let all = w(&|_: &RepError| true);
-                sum.add(ok, s.sides_right, counted, moving);
+                sum.add(ok, s.sides_right, counted, moving, s.unmeasured);
                 println!(
-                    "{ex:13} {r:4} {seed:4}  {:19} {:19} {:7} {:>16} {:>16} {:>11}{}{}",
+                    "{ex:13} {r:4} {seed:4}  {:19} {:19} {:7} {:>16} {:>16} {:>11} {:3}{}{}",
                     fmt_counts(&s.counts),
                     fmt_counts(&s.truth_counts),
                     s.sides.kind(),
                     pair(counted),
                     pair(moving),
                     pair(all),
+                    s.unmeasured,
                     if ok { "" } else { "  <- count" },
                     if s.sides_right {
                         ""
@@ -147,21 +148,25 @@ fn main() {
                 if args.iter().any(|a| a == "--joints") {
                     joint_errors(&clip, scene.truth());
                 }
+                if let Some(j) = arg(&args, "--trace") {
+                    trace(&clip, scene.truth(), &j);
+                }
             }
         }
         per_ex.push(sum);
     }
     println!();
-    println!("exercise      exact  wrong-sides  counted min/max (worst)  moving min/max (worst)");
+    println!("exercise      exact  wrong-sides  counted min/max (worst)  moving min/max (worst)  unmeasured");
     for e in &per_ex {
         println!(
-            "{:13} {:>2}/{:<2}  {:11}  {:>23}  {:>22}",
+            "{:13} {:>2}/{:<2}  {:11}  {:>23}  {:>22}  {:10}",
             e.name,
             e.exact,
             e.clips,
             e.wrong_sides,
             pair(e.counted),
-            pair(e.moving)
+            pair(e.moving),
+            e.unmeasured
         );
     }
     let exact: usize = per_ex.iter().map(|e| e.exact).sum();
@@ -179,6 +184,7 @@ struct Summary {
     wrong_sides: usize,
     counted: (Option<f64>, Option<f64>),
     moving: (Option<f64>, Option<f64>),
+    unmeasured: usize,
 }
 
 impl Summary {
@@ -188,6 +194,7 @@ impl Summary {
         sides_right: bool,
         counted: (Option<f64>, Option<f64>),
         moving: (Option<f64>, Option<f64>),
+        unmeasured: usize,
     ) {
         let m = |a: Option<f64>, b: Option<f64>| match (a, b) {
             (Some(a), Some(b)) => Some(a.max(b)),
@@ -198,21 +205,23 @@ impl Summary {
         self.wrong_sides += usize::from(!sides_right);
         self.counted = (m(self.counted.0, counted.0), m(self.counted.1, counted.1));
         self.moving = (m(self.moving.0, moving.0), m(self.moving.1, moving.1));
+        self.unmeasured += unmeasured;
     }
 }
 
-/// Every moving angle of every repetition.
+/// Every moving angle and the counted one of every repetition.
 fn print_detail(s: &kinogram_sim::physio_eval::Score) {
-    for e in s.reps.iter().filter(|e| e.moving) {
+    for e in s.reps.iter().filter(|e| e.moving || e.counted) {
         println!(
-            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}",
+            "      {:9} slot {} true {:6.1}..{:6.1}  err min {:+6.1} max {:+6.1}{}{}",
             e.joint.name(),
             e.slot,
             e.truth.0,
             e.truth.1,
             e.min_err,
             e.max_err,
-            if e.counted { "  (counted)" } else { "" }
+            if e.counted { "  (counted)" } else { "" },
+            if e.moving { "" } else { "  (not moving)" }
         );
     }
 }
@@ -347,6 +356,56 @@ fn joint_errors(clip: &ClipTracks, truth: &Truth) {
     }
     let n: Vec<usize> = (0..3).map(|b| dist[1][0][b].len()).collect();
     println!("        (limb-frames per bin: {n:?})");
+}
+
+/// Per frame, joint `name`'s signal (both slots, pipeline's then the
+/// truth's, the truth side mapped to the pipeline's index), with each
+/// frame's distal part length in working px: where a pipeline angle
+/// departs from the truth's, and whether the part was seen end-on.
+fn trace(clip: &ClipTracks, truth: &Truth, name: &str) {
+    use kinogram::pipeline::parts::Part;
+    use kinogram::pipeline::physio::{clip_angles, orient_pairs, Joint};
+    let Some(j) = Joint::ALL
+        .iter()
+        .position(|x| x.name() == name || short(x.name()) == name)
+    else {
+        println!("      no joint {name}");
+        return;
+    };
+    let tracks = orient_pairs(&clip.frame_tracks());
+    let truth_tracks = kinogram_sim::cards::tracks_from_truth(truth, clip.scale);
+    let (pa, ta) = (clip_angles(&tracks), clip_angles(&truth_tracks));
+    let limb = match j {
+        0 | 6 => [Part::UpperArm1, Part::UpperArm2],
+        1 | 7 => [Part::LowerArm1, Part::LowerArm2],
+        2 | 8 => [Part::UpperLeg1, Part::UpperLeg2],
+        _ => [Part::LowerLeg1, Part::LowerLeg2],
+    };
+    let len = |f: &kinogram::pipeline::parts::FrameTrack, k: usize| {
+        f[limb[k].index()].map_or(-1.0, |(a, b)| (a.dist2(b) as f64).sqrt() / 16.0)
+    };
+    let v = |x: Option<i32>| {
+        x.map_or("     -".to_string(), |v| {
+            format!("{:6.1}", f64::from(v) / 10.0)
+        })
+    };
+    let starts: Vec<usize> = clip.segments.iter().map(|s| s.0).collect();
+    println!("      frame  pipe1  len  pipe2  len | true1  len  true2  len");
+    for (t, (p, q)) in pa.iter().zip(&ta).enumerate() {
+        let (f, g) = (&tracks[t], &truth_tracks[t]);
+        println!(
+            "      {t:4}{} {} {:4.1} {} {:4.1} | {} {:4.1} {} {:4.1}",
+            if starts.contains(&t) { "|" } else { " " },
+            v(p[j][0]),
+            len(f, 0),
+            v(p[j][1]),
+            len(f, 1),
+            v(q[j][0]),
+            len(g, 0),
+            v(q[j][1]),
+            len(g, 1)
+        );
+    }
 }
 
 fn fmt_counts(c: &[(&str, usize)]) -> String {
