@@ -240,23 +240,15 @@ fn tile_grid(w: usize, h: usize) -> (usize, usize) {
 /// Whether shoulders and hips, one knee and one ankle are each visible at
 /// ½ or more.
 fn whole_body(l: &Landmarks) -> bool {
-    use idx::*;
-    let seen = |i: usize| l.vis[i] >= SCORE_ONE / 2;
-    [L_SHOULDER, R_SHOULDER, L_HIP, R_HIP].into_iter().all(seen)
-        && (seen(L_KNEE) || seen(R_KNEE))
-        && (seen(L_ANKLE) || seen(R_ANKLE))
+    body_visibility(l) >= SCORE_ONE / 2
 }
 
-/// How much `l` looks like a whole person (Q15): the least of the
-/// presence, the shoulders' and hips' visibilities, the better knee's and
-/// the better ankle's — [`whole_body`] with presence ≥ ½ made a grade, so
-/// a torso in the trees (legs at 0.03–0.07) ranks below a small person
-/// whose ankles are not yet sure (0.39).
-fn body_score(l: &Landmarks) -> u16 {
+/// The least of the shoulders' and hips' visibilities, the better knee's
+/// and the better ankle's (Q15): [`whole_body`] as a grade.
+fn body_visibility(l: &Landmarks) -> u16 {
     use idx::*;
     let v = |i: usize| l.vis[i];
     [
-        l.presence,
         v(L_SHOULDER),
         v(R_SHOULDER),
         v(L_HIP),
@@ -267,6 +259,13 @@ fn body_score(l: &Landmarks) -> u16 {
     .into_iter()
     .min()
     .unwrap_or(0)
+}
+
+/// How much `l` looks like a whole person (Q15): the lower of its presence
+/// and [`body_visibility`], so a torso in the trees (legs at 0.03–0.07)
+/// ranks below a small person whose ankles are not yet sure (0.39).
+fn body_score(l: &Landmarks) -> u16 {
+    l.presence.min(body_visibility(l))
 }
 
 /// Clamps a Q15 score.
@@ -420,24 +419,24 @@ impl PartDetector for LandmarkDetector {
             // Every tile on the first search of a clip (the best whole
             // body wins; without one, the most body-like tile is tried
             // first next frame), one tile a frame after that.
-            let n = if self.searched { 1 } else { search_tiles(w, h) };
+            let tiles = search_tiles(w, h);
+            let n = if self.searched { 1 } else { tiles };
             let first = self.search_next;
             let mut likest = (0u16, first);
-            for k in first..first + n {
+            let mut best: Option<(u16, Landmarks)> = None;
+            for k in (first..first + n).map(|k| k % tiles) {
                 let l = self.infer(rgb, &search_tile(w, h, k));
                 let b = body_score(&l);
                 if b > likest.0 {
                     likest = (b, k);
                 }
-                if l.presence >= min
-                    && whole_body(&l)
-                    && found.is_none_or(|f: Landmarks| body_score(&f) < b)
-                {
-                    found = Some(l);
+                if l.presence >= min && whole_body(&l) && best.is_none_or(|f| f.0 < b) {
+                    best = Some((b, l));
                 }
             }
+            found = best.map(|b| b.1);
             self.search_next = if self.searched || found.is_some() {
-                first.wrapping_add(n)
+                (first + n) % tiles
             } else {
                 likest.1
             };

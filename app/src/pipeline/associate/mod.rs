@@ -701,18 +701,26 @@ impl Associator {
         let w_pos = i64::from(self.params.w_pos);
         let mut last: [Option<Ends>; 2] = [None; 2];
         let t_len = self.states.len();
+        let ab = |s: u8| (usize::from(s) / NS, usize::from(s) % NS);
+        let dist = |x: &Option<Ends>, y: &Option<Ends>| -> i64 {
+            match (x, y) {
+                (Some(x), Some(y)) => (0..2)
+                    .map(|e| i64::from(norm(x.e[e].x - y.e[e].x, x.e[e].y - y.e[e].y, cap)))
+                    .sum(),
+                _ => 0,
+            }
+        };
         let mut m = 0;
         while m < t_len {
-            let both_missing = |s: u8| usize::from(s) == 0;
-            if both_missing(self.states[m]) {
+            // State 0 is both limbs missing.
+            if self.states[m] == 0 {
                 m += 1;
                 continue;
             }
             let start = m;
-            while m < t_len && !both_missing(self.states[m]) {
+            while m < t_len && self.states[m] != 0 {
                 m += 1;
             }
-            let ab = |s: u8| (usize::from(s) / NS, usize::from(s) % NS);
             let du: i64 = (start..m)
                 .map(|k| {
                     let (a, b) = ab(self.states[k]);
@@ -722,14 +730,6 @@ impl Associator {
             let (a, b) = ab(self.states[start]);
             let d = &self.data[start];
             let cur = [a, b].map(|c| (c > 0).then(|| d.ends[c - 1]));
-            let dist = |x: &Option<Ends>, y: &Option<Ends>| -> i64 {
-                match (x, y) {
-                    (Some(x), Some(y)) => (0..2)
-                        .map(|e| i64::from(norm(x.e[e].x - y.e[e].x, x.e[e].y - y.e[e].y, cap)))
-                        .sum(),
-                    _ => 0,
-                }
-            };
             let keep = w_pos * (dist(&last[0], &cur[0]) + dist(&last[1], &cur[1]));
             let swap = w_pos * (dist(&last[0], &cur[1]) + dist(&last[1], &cur[0])) + du;
             let flip = swap < keep;
