@@ -33,7 +33,10 @@ pub fn sim_board() -> BoardConfig {
         .expect("the built-in sim board config is validated by a unit test")
 }
 
-/// Parses a frame rate: `25`, `29.97`, `23.976` or `24000/1001`.
+/// Parses a frame rate: `25`, `29.97`, `23.976`, `23.976024` (up to six
+/// decimals, as `truth.json` writes them) or `24000/1001`. A decimal that
+/// is an NTSC rate `k · 1000/1001` rounded to its own number of digits is
+/// taken as that ratio.
 pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
     let bad = || SimError::format("--fps", format!("'{text}' is not a frame rate"));
     let fps = if let Some((n, d)) = text.split_once('/') {
@@ -42,7 +45,7 @@ pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
         Fps::new(n, d)
     } else {
         let (int, frac) = text.split_once('.').unwrap_or((text, ""));
-        if frac.len() > 3 || !frac.bytes().all(|b| b.is_ascii_digit()) {
+        if frac.len() > 6 || !frac.bytes().all(|b| b.is_ascii_digit()) {
             return Err(bad());
         }
         let int: u32 = int.parse().map_err(|_| bad())?;
@@ -53,13 +56,16 @@ pub fn parse_fps(text: &str) -> Result<Fps, SimError> {
             frac.parse().map_err(|_| bad())?
         };
         let num = int.checked_mul(scale).and_then(|v| v.checked_add(frac));
-        match num {
-            // 29.97 and 23.976 are the NTSC rates 30000/1001 and 24000/1001.
-            Some(2997) if scale == 100 => Fps::new(30000, 1001),
-            Some(23976) if scale == 1000 => Fps::new(24000, 1001),
-            Some(n) => Fps::new(n, scale),
-            None => None,
-        }
+        num.and_then(|n| {
+            // 23.976, 29.97, 59.94…: k · 1000 / 1001 rounded to `scale`.
+            let ntsc = (24..=240u64)
+                .step_by(6)
+                .find(|&k| frac != 0 && (k * 1000 * u64::from(scale) + 500) / 1001 == u64::from(n));
+            match ntsc {
+                Some(k) => Fps::new(u32::try_from(k * 1000).ok()?, 1001),
+                None => Fps::new(n, scale),
+            }
+        })
     };
     fps.filter(|f| f.num / f.den <= 240).ok_or_else(bad)
 }
@@ -278,10 +284,18 @@ mod tests {
         assert_eq!(parse_fps("23.976").unwrap(), Fps::new(24000, 1001).unwrap());
         assert_eq!(parse_fps("12.5").unwrap(), Fps::new(125, 10).unwrap());
         assert_eq!(
+            parse_fps("23.976024").unwrap(),
+            Fps::new(24000, 1001).unwrap()
+        );
+        assert_eq!(parse_fps("59.94").unwrap(), Fps::new(60000, 1001).unwrap());
+        assert_eq!(parse_fps("23.98").unwrap(), Fps::new(24000, 1001).unwrap());
+        assert_eq!(parse_fps("24.0").unwrap(), Fps::new(240, 10).unwrap());
+        assert_eq!(parse_fps("24.5").unwrap(), Fps::new(245, 10).unwrap());
+        assert_eq!(
             parse_fps("24000/1001").unwrap(),
             Fps::new(24000, 1001).unwrap()
         );
-        for bad in ["", "0", "x", "1/0", "-3", "2.5.1", "1000"] {
+        for bad in ["", "0", "x", "1/0", "-3", "2.5.1", "1000", "25.1234567"] {
             let e = parse_fps(bad).unwrap_err();
             assert!(e.to_string().starts_with("--fps: "), "{e}");
         }
