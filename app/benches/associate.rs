@@ -11,6 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use kinogram::pipeline::associate::{AssocParams, Associator};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{Candidate, FrameParts, PartType, Pt, SideHint};
+use kinogram::pipeline::rng::{mix, GOLDEN};
 
 const FRAMES: usize = 10_000;
 
@@ -39,11 +40,8 @@ struct Rng(u64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0 = self.0.wrapping_add(GOLDEN);
+        mix(self.0)
     }
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64

@@ -45,6 +45,7 @@
 
 use kinogram::patient::{module_px, CAMERA_HFOV_DEG, CARD_QR_MM};
 use kinogram::pipeline::image::luma_of;
+use kinogram::pipeline::rng::{mix, GOLDEN};
 use kinogram_hal::error::ErrorType;
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, FrameSource};
 use qrcode::{EcLevel, QrCode, Version};
@@ -207,7 +208,7 @@ impl PatientCard {
                 let gx = (((ux - left) - 7.0 * k as f64) / 7.0 * 6.0) as u32;
                 let gy = ((uy - top) / 10.0 * 8.0) as u32;
                 if gx < 5 && gy < 7 {
-                    let bits = u64::from(*ch).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 29;
+                    let bits = u64::from(*ch).wrapping_mul(GOLDEN) >> 29;
                     return if (bits >> (gy * 5 + gx)) & 1 == 1 {
                         0.15
                     } else {
@@ -358,11 +359,8 @@ struct Rng(u64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0 = self.0.wrapping_add(GOLDEN);
+        mix(self.0)
     }
 
     fn unit(&mut self) -> f64 {

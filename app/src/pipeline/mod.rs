@@ -21,6 +21,7 @@ pub mod landmark;
 pub mod nn;
 pub mod parts;
 pub mod physio;
+pub mod rng;
 pub mod segment;
 pub mod session;
 pub mod store;

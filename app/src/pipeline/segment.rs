@@ -120,6 +120,7 @@ use crate::pipeline::clip::ClipMotion;
 use crate::pipeline::flow::FlowField;
 use crate::pipeline::fx::Px;
 use crate::pipeline::parts::{Pt, COORD_ONE};
+use crate::pipeline::rng::SplitMix64;
 use crate::summarize::Segment;
 
 /// Q12 radians: 4096 = 1 rad.
@@ -279,26 +280,6 @@ impl Default for CurveParams {
             edge_quiet_percent: 30,
             edge_max_shift: 6,
         }
-    }
-}
-
-/// SplitMix64: a small, well-mixed deterministic generator for seed positions.
-#[derive(Debug, Clone)]
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0), by the multiply-shift method.
-    fn below(&mut self, n: u32) -> u32 {
-        let r = (self.next() >> 32) * u64::from(n);
-        u32::try_from(r >> 32).unwrap_or(0)
     }
 }
 
@@ -517,7 +498,7 @@ impl StreamlineTracker {
 
     fn seed_set(&mut self, slot: usize, frame: u64) {
         let (gx, gy) = self.grid;
-        let mut rng = SplitMix(self.params.seed ^ frame.wrapping_mul(0xA24B_AED4_963E_E407));
+        let mut rng = SplitMix64::new(self.params.seed ^ frame.wrapping_mul(0xA24B_AED4_963E_E407));
         let set = &mut self.sets[slot];
         set.start = frame;
         set.steps = 0;
@@ -1626,11 +1607,11 @@ mod tests {
             if x >= x0 * 256 && x < x1 * 256 && y >= y0 * 256 && y < y1 * 256 {
                 return (self.vel, 0);
             }
-            let mut h = SplitMix(
+            let mut h = SplitMix64::new(
                 (u64::from(x.unsigned_abs()) << 32 | u64::from(y.unsigned_abs())) ^ self.frame,
             );
             let span = u32::try_from(2 * self.noise + 1).unwrap_or(1);
-            let n = |h: &mut SplitMix| i32::try_from(h.below(span)).unwrap_or(0) - self.noise;
+            let n = |h: &mut SplitMix64| i32::try_from(h.below(span)).unwrap_or(0) - self.noise;
             (n(&mut h), n(&mut h))
         }
     }

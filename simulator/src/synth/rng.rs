@@ -8,8 +8,7 @@
 #[derive(Debug, Clone)]
 pub(crate) struct SplitMix64(u64);
 
-/// The SplitMix64 increment (the golden ratio in 64-bit fixed point).
-const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+pub(crate) use kinogram::pipeline::rng::{mix, GOLDEN};
 
 impl SplitMix64 {
     /// A generator started at `seed`.
@@ -58,14 +57,6 @@ impl SplitMix64 {
         // Mean 2 * 65535, variance 4 * 65536^2 / 12.
         (s as f32 - 131_070.0) * (1.732_050_8 / 65_536.0)
     }
-}
-
-/// The SplitMix64 output function: a strong 64-bit mixer.
-pub(crate) fn mix(x: u64) -> u64 {
-    let mut z = x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// A hash of a lattice point, uniform in `[0, 1)`.

@@ -34,7 +34,7 @@
 //!
 //! U_m(l, c)   = miss + w_present · score(evid_m(l))     if c is missing
 //!             = ⌊w_score · (1 − score(c))⌋ + w_attach · N(p(c) − anchor_m(l))
-//!               + w_hint · [side(c) is the other limb's side]
+//!               + w_hint · [side(c) is known and ≠ named_m(l)]
 //!               + w_side · min(lateral_m(l, c), cap)        (root limbs)
 //! P_m(i, j)   = Σ_{e ∈ {p,d}} w_pos · N(e_i − e_j) + w_flow · N(e_i + f_m(e_i) − e_j)
 //! P_m(i, ∅)   = gap if frame m + 1 has a candidate of the type, else 0
@@ -64,7 +64,8 @@
 //! The hint term is not in the paper either: a trained network (the
 //! landmark detector) says which side it believes a limb is on, the
 //! paper's detector and the classical one do not ([`SideHint::Unknown`]
-//! costs nothing). Limb 1 is the side the network calls left. The hint is
+//! costs nothing). Limb 1 is the side the network calls left
+//! (`named_m(l)`; for a lower limb see Chains below). The hint is
 //! soft — `w_hint` = 1600, what a score-0 candidate costs, about the
 //! position term of 10 px — so a network that flips sides for a few frames
 //! (a side view, a turn) is overruled by the smoothness terms, while over a
@@ -162,6 +163,19 @@
 //! practical, while the conditional one keeps the index of a lower limb
 //! tied to the upper limb it hangs from — a swap of the lower pair alone
 //! costs two attachment distances in every frame.
+//!
+//! A trained network names a whole side: its left knee ends the left
+//! thigh and starts the left shin. So a lower limb's `named_m(l)` is the
+//! side of the candidate its parent limb `l` took in frame `m` (the
+//! network's left or right when the DP followed the hints, the other one
+//! where it overruled them), and limb 1's own side only when that
+//! candidate has no hint or the parent is missing. Naming it by the limb
+//! index alone made the shin pay the hint exactly where the DP had
+//! overruled the thigh's, and in a side view, where the two knees lie a
+//! few pixels apart and the attachment term cannot tell them, the shins
+//! then left the network's skeleton: jhmdb_catch_goalkeeping's lower legs
+//! took the other side's shin in 9 of its 40 frames (6 with the rule,
+//! where the ankles' own motion outweighs the hint).
 //!
 //! # Cost of the DP
 //!
@@ -532,18 +546,41 @@ impl Associator {
     /// associated distal end (the torso's neck for the head).
     fn anchors(t: PartType, m: usize, tracks: &[FrameTrack]) -> [Option<Pt>; 2] {
         let tr = &tracks[m];
-        match t {
-            PartType::Head => [tr[Part::Torso.index()].map(|s| s.0), None],
-            PartType::LowerArm | PartType::LowerLeg => {
-                let parent = if t == PartType::LowerArm {
-                    PartType::UpperArm
-                } else {
-                    PartType::UpperLeg
-                };
+        match (t, t.parent()) {
+            (PartType::Head, _) => [tr[Part::Torso.index()].map(|s| s.0), None],
+            (PartType::LowerArm | PartType::LowerLeg, Some(parent)) => {
                 [0, 1].map(|slot| tr[Part::of(parent, slot).index()].map(|s| s.1))
             }
             _ => [None, None],
         }
+    }
+
+    /// The side each limb of type `t` is named for in frame `m` (see the
+    /// module doc's chains): limb 1 the network's left, limb 2 its right —
+    /// except that a lower limb takes the side of the candidate its parent
+    /// limb was associated with, when that candidate has one.
+    fn named_sides(
+        t: PartType,
+        m: usize,
+        parts: &[FrameParts],
+        tracks: &[FrameTrack],
+    ) -> [SideHint; 2] {
+        let mut named = [SideHint::Left, SideHint::Right];
+        if let (PartType::LowerArm | PartType::LowerLeg, Some(parent)) = (t, t.parent()) {
+            for (slot, side) in named.iter_mut().enumerate() {
+                let Some(seg) = tracks[m][Part::of(parent, slot).index()] else {
+                    continue;
+                };
+                let taken = parts[m]
+                    .of(parent)
+                    .iter()
+                    .find(|c| (c.proximal, c.distal) == seg);
+                if let Some(c) = taken.filter(|c| c.side != SideHint::Unknown) {
+                    *side = c.side;
+                }
+            }
+        }
+        named
     }
 
     /// Fills `self.data` for type `t`.
@@ -570,6 +607,7 @@ impl Associator {
                 ..FrameData::default()
             };
             let anchors = Self::anchors(t, m, tracks);
+            let named = Self::named_sides(t, m, parts, tracks);
             let axis = if t.is_paired() && t.parent() == Some(PartType::Torso) {
                 tracks[m][Part::Torso.index()].map(|(neck, pelvis)| Axis::of(neck, pelvis))
             } else {
@@ -584,7 +622,7 @@ impl Associator {
                 let extra = i32::try_from(extra).unwrap_or(INF);
                 d.u[0][0] = p.miss.saturating_add(extra).min(INF);
             } else {
-                for (limb, side) in [SideHint::Left, SideHint::Right].into_iter().enumerate() {
+                for (limb, side) in named.into_iter().enumerate() {
                     let named = cands.iter().take(k).filter(|c| c.side == side);
                     let s = named.map(|c| c.score).max().unwrap_or(0);
                     let extra = (i64::from(p.w_present) * i64::from(s)) >> 15;
@@ -605,8 +643,8 @@ impl Associator {
                             p.norm_cap,
                         ))
                     });
-                    let wrong_side = t.is_paired()
-                        && matches!((c.side, limb), (SideHint::Right, 0) | (SideHint::Left, 1));
+                    let wrong_side =
+                        t.is_paired() && c.side != SideHint::Unknown && c.side != named[limb];
                     let hint = if wrong_side { p.w_hint } else { 0 };
                     // Facing away (orient −1) mirrors the sides; hinted
                     // candidates pay only where the hints' own majority

@@ -5,6 +5,7 @@
 
 use super::*;
 use crate::pipeline::parts::{SideHint, SCORE_ONE};
+use crate::pipeline::rng::{mix, GOLDEN};
 
 /// A uniform flow field over a `w × h` clip.
 pub(crate) struct ConstFlow {
@@ -39,11 +40,8 @@ pub(crate) struct Rng(pub u64);
 
 impl Rng {
     pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0 = self.0.wrapping_add(GOLDEN);
+        mix(self.0)
     }
     /// Uniform in `lo..=hi`.
     pub fn range(&mut self, lo: i32, hi: i32) -> i32 {
@@ -496,6 +494,59 @@ fn side_hints_decide_the_index() {
             let (p, _) = tr[Part::UpperArm1.index()].unwrap();
             assert_eq!(p.x, Pt::px(want_x, 0).x, "limb 1 is the hinted left");
         }
+    }
+}
+
+#[test]
+fn a_lower_limb_takes_the_side_its_upper_limb_was_given() {
+    // A side view: two thighs from hips 50 px apart meet at one knee, and
+    // the two shins below it coincide. The network flips both sides in
+    // frames 6–7; the thighs keep their index by geometry, so limb 1's
+    // thigh is then the one hinted right, and its shin must be the one
+    // hinted right too (the network's own knee joins them), not the one
+    // hinted left.
+    let t_len = 8;
+    let motion = ConstFlow {
+        frames: t_len,
+        f: Pt::default(),
+    };
+    let other = |s: SideHint| match s {
+        SideHint::Left => SideHint::Right,
+        _ => SideHint::Left,
+    };
+    let parts: Vec<FrameParts> = (0..t_len)
+        .map(|m| {
+            let mut fp = FrameParts::default();
+            for (x, side) in [(90, SideHint::Left), (40, SideHint::Right)] {
+                let side = if m >= 6 { other(side) } else { side };
+                let mut up = cand(Pt::px(x, 50), Pt::px(65, 80), SCORE_ONE);
+                up.side = side;
+                fp.list_mut(PartType::UpperLeg).insert(up);
+                let mut low = cand(Pt::px(65, 80), Pt::px(65, 110), SCORE_ONE);
+                low.side = side;
+                fp.list_mut(PartType::LowerLeg).insert(low);
+            }
+            fp
+        })
+        .collect();
+    let got = Associator::new(AssocParams::default(), t_len).run(&parts, &motion);
+    for (m, fp) in parts.iter().enumerate() {
+        let side_of = |t: PartType| {
+            let pick = got.picks[m][t.index()][0].expect("limb 1 present");
+            fp.of(t)[usize::from(pick)].side
+        };
+        let thigh = fp.of(PartType::UpperLeg)
+            [usize::from(got.picks[m][PartType::UpperLeg.index()][0].unwrap())];
+        assert_eq!(
+            thigh.proximal.x,
+            Pt::px(90, 0).x,
+            "frame {m}: the thigh keeps its index"
+        );
+        assert_eq!(
+            side_of(PartType::LowerLeg),
+            side_of(PartType::UpperLeg),
+            "frame {m}"
+        );
     }
 }
 

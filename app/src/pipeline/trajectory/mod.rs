@@ -79,6 +79,7 @@ pub mod refine;
 use super::clip::{ClipMotion, ClipWindow};
 use super::depict::PartPoints;
 use super::parts::{FrameTrack, Part, PartSeg, Pt, COORD_ONE};
+use super::rng::SplitMix64;
 
 /// Q12: `u = 1` (the distal end).
 pub const U_ONE: i32 = 1 << 12;
@@ -238,14 +239,7 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
         return Vec::new();
     };
     let (w, h) = motion.size();
-    let mut state = seed;
-    let mut next = || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
+    let mut rng = SplitMix64::new(seed);
     let mut out = Vec::with_capacity(count);
     if w == 0 || h == 0 {
         return out;
@@ -260,7 +254,7 @@ pub fn seed_points<M: ClipMotion + ?Sized>(
         if out.len() == count {
             break;
         }
-        let r = next();
+        let r = rng.next_u64();
         let (x, y) = (
             usize::try_from(r % wu).unwrap_or(0),
             usize::try_from((r >> 32) % hu).unwrap_or(0),
