@@ -502,7 +502,13 @@ mod tests {
         assert_eq!(parts.len(), 12);
         assert!(s.parts_source.unwrap().starts_with("box-top"));
         let last = parts[11][0].unwrap();
-        assert_eq!(last.0.y, 20 * 16, "top of the square");
+        // The end-point refinement (§2.2.2) may move it by a fraction of a
+        // pixel, not off the square's top.
+        assert!(
+            (last.0.y - 20 * 16).abs() <= 16,
+            "top of the square: {}",
+            last.0.y
+        );
     }
 
     #[test]

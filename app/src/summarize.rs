@@ -9,7 +9,7 @@ use crate::pipeline::physio::{analyse, PhysioParams};
 use crate::pipeline::segment::{
     extrapolate_edges, find_boundaries, refine, segments_from_boundaries, CurveParams, PeakParams,
 };
-use crate::pipeline::trajectory::{ClipPoints, TrajParams};
+use crate::pipeline::trajectory::{refine_parts, ClipPoints, TrajParams};
 use crate::recorder::Recorder;
 
 /// A half-open range of frames `[start, end)`.
@@ -41,8 +41,8 @@ pub struct Summary {
     /// Point trajectories on the parts, one block per sub-action (§2.2.2),
     /// which the cards' arrows and particles are drawn from.
     pub points: Option<ClipPoints>,
-    /// The physio numbers, from associated tracks only (best candidates
-    /// swap sides from frame to frame).
+    /// The physio numbers, from the parts of [`Self::parts`] (associated,
+    /// so sides do not swap from frame to frame as best candidates do).
     pub physio: Option<crate::pipeline::physio::Physio>,
 }
 
@@ -81,9 +81,12 @@ pub fn summarize(rec: &Recorder) -> Summary {
         // and the stored motion.
         let store = rec.store();
         let assoc = Associator::new(AssocParams::default(), frames).run(store.parts(), store);
+        // §2.2.2: the parts' end points corrected as trajectories (DP over
+        // detections and flow predictions, then the energy refinement).
+        let refined = refine_parts(&assoc.tracks, store, TrajParams::default());
         let segments = summary.segments.as_deref().unwrap_or(&[]);
         summary.physio = Some(analyse(
-            &assoc.tracks,
+            &refined,
             segments,
             rec.input().fps.millis(),
             rec.faces_patient(),
@@ -98,8 +101,10 @@ pub fn summarize(rec: &Recorder) -> Summary {
             POINTS_PER_PART,
             TrajParams::default(),
         ));
-        summary.parts = Some(assoc.tracks);
-        summary.parts_source = Some(format!("{d}: associated over time (§2.2.1)"));
+        summary.parts = Some(refined);
+        summary.parts_source = Some(format!(
+            "{d}: associated over time (§2.2.1), end points refined as trajectories (§2.2.2)"
+        ));
     }
     summary
 }

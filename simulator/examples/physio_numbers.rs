@@ -6,7 +6,7 @@
 //! cargo run --release -p kinogram-sim --example physio_numbers -- \
 //!     [--exercises arm-raise,squat] [--reps 2,3,5,10] [--seeds 2] \
 //!     [--noise 4 --shake 2] [--view front|side] [--real] [--cache DIR] \
-//!     [--refined] [--reps-detail] [--joints]
+//!     [--reps-detail] [--joints]
 //! ```
 //!
 //! Each clip's pipeline tracks are cached under `--cache` (default
@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use kinogram::pipeline::parts::Pt;
 use kinogram::pipeline::physio::PhysioParams;
 use kinogram_sim::imagedir::ImageDirSource;
-use kinogram_sim::physio_eval::{pipeline_tracks, score, score_tracks, ClipTracks, RepError};
+use kinogram_sim::physio_eval::{pipeline_tracks, score, ClipTracks, RepError};
 use kinogram_sim::run::{sim_board, DetectorChoice};
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
@@ -75,15 +75,7 @@ fn main() {
         real(&cache, &p, args.iter().any(|a| a == "--reps-detail"));
         return;
     }
-    let refined = args.iter().any(|a| a == "--refined");
-    println!(
-        "{}",
-        if refined {
-            "tracks: associated, refined by end-point trajectories (§2.2.2)"
-        } else {
-            "tracks: associated (§2.2.1)"
-        }
-    );
+    println!("tracks: the pipeline's parts (associated §2.2.1, end points refined §2.2.2)");
     println!(
         "counted = the angle the movement counts on; moving = every angle whose true range in the rep is ≥ 10°;"
     );
@@ -114,11 +106,7 @@ fn main() {
                     pipeline_tracks(&mut scene, &board, DetectorChoice::Landmark).unwrap()
                 });
                 let scene = SyntheticScene::new(&opts).unwrap();
-                let s = if refined {
-                    score_tracks(&clip.refined_tracks(), &clip, scene.truth(), front, &p)
-                } else {
-                    score(&clip, scene.truth(), front, &p)
-                };
+                let s = score(&clip, scene.truth(), front, &p);
                 let ok = s.counts.len() == 1 && s.counts[0].1 == r as usize;
                 let w =
                     |keep: &dyn Fn(&RepError) -> bool| (s.worst(keep, false), s.worst(keep, true));

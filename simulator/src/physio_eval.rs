@@ -29,7 +29,8 @@ use crate::SimError;
 /// What the physio stage reads of one run.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ClipTracks {
-    /// Associated tracks per frame, Q4 working pixels `[x1, y1, x2, y2]`.
+    /// The pipeline's parts per frame (associated, end points refined as
+    /// trajectories), Q4 working pixels `[x1, y1, x2, y2]`.
     pub tracks: Vec<[Option<[i32; 4]>; 10]>,
     /// Sub-actions `[start, end)`.
     pub segments: Vec<(usize, usize)>,
@@ -42,24 +43,12 @@ pub struct ClipTracks {
     /// `[x1, y1, x2, y2, score]`: what the association chose from.
     #[serde(default)]
     pub raw: Vec<Vec<Vec<[i32; 5]>>>,
-    /// The associated tracks refined by their end points' trajectories
-    /// (§2.2.2, `run --tracks`), same layout as [`Self::tracks`].
-    #[serde(default)]
-    pub refined: Vec<[Option<[i32; 4]>; 10]>,
 }
 
 impl ClipTracks {
     /// The tracks as the pipeline's type.
     pub fn frame_tracks(&self) -> Vec<FrameTrack> {
         self.tracks
-            .iter()
-            .map(|f| f.map(|s| s.map(|[a, b, c, d]| (Pt::new(a, b), Pt::new(c, d)))))
-            .collect()
-    }
-
-    /// The refined tracks as the pipeline's type (empty when not kept).
-    pub fn refined_tracks(&self) -> Vec<FrameTrack> {
-        self.refined
             .iter()
             .map(|f| f.map(|s| s.map(|[a, b, c, d]| (Pt::new(a, b), Pt::new(c, d)))))
             .collect()
@@ -111,11 +100,6 @@ pub fn pipeline_tracks<S: FrameSource<Error = SimError> + ?Sized>(
             .map(|f| f.map(|p| p.map(|(a, b)| [a.x, a.y, b.x, b.y])))
             .collect()
     };
-    let refined = kinogram::pipeline::trajectory::refine_parts(
-        &parts,
-        rec.store(),
-        kinogram::pipeline::trajectory::TrajParams::default(),
-    );
     let raw = rec
         .store()
         .parts()
@@ -143,7 +127,6 @@ pub fn pipeline_tracks<S: FrameSource<Error = SimError> + ?Sized>(
     Ok(ClipTracks {
         tracks: as_json(&parts),
         raw,
-        refined: as_json(&refined),
         segments: s
             .segments
             .unwrap_or_default()
@@ -226,14 +209,14 @@ fn truth_range(
     Some((*v.iter().min()?, *v.iter().max()?))
 }
 
-/// Scores the physio numbers of `clip` (its associated tracks) against
+/// Scores the physio numbers of `clip` (its tracks) against
 /// `truth` (index 1 of the truth tracks is the patient's left); `front` is
 /// the camera orientation.
 pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) -> Score {
     score_tracks(&clip.frame_tracks(), clip, truth, front, p)
 }
 
-/// [`score`] on other tracks of the same clip (e.g. [`ClipTracks::refined`]).
+/// [`score`] on other tracks of the same clip.
 pub fn score_tracks(
     tracks: &[FrameTrack],
     clip: &ClipTracks,

@@ -135,8 +135,8 @@ pub struct RunOptions {
     pub print: bool,
     /// The recording's date and time for the card headers (`--time`).
     pub time: Option<String>,
-    /// Write the point trajectories under `tracks` and `parts` refined by
-    /// the trajectories of each part's end points (`--tracks`, §2.2.2).
+    /// Also write the point trajectories of every sub-action under
+    /// `tracks` (`--tracks`, §2.2.2).
     pub tracks: bool,
 }
 
@@ -198,17 +198,7 @@ pub fn run_source_with<S: FrameSource<Error = SimError> + ?Sized>(
         },
     );
     if opts.tracks {
-        if let (Some(parts), Some(points)) = (summary.parts.as_ref(), summary.points.as_ref()) {
-            let refined = kinogram::pipeline::trajectory::refine_parts(
-                parts,
-                rec.store(),
-                kinogram::pipeline::trajectory::TrajParams::default(),
-            );
-            report.parts = Some(kinogram::report::parts_json(&refined, summary.scale));
-            report.parts_source = summary
-                .parts_source
-                .as_ref()
-                .map(|s| format!("{s}, refined by end-point trajectories (§2.2.2)"));
+        if let Some(points) = summary.points.as_ref() {
             report.tracks = Some(kinogram::report::TrackBlockJson::all(points, summary.scale));
         }
     }

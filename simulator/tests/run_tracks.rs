@@ -1,6 +1,6 @@
 //! `kinogram-sim run --tracks` (§2.2.2 in report.json): the point
-//! trajectories of every sub-action under `tracks`, and `parts` refined by
-//! the trajectories of each part's end points; without the flag, neither.
+//! trajectories of every sub-action under `tracks`; without the flag none.
+//! `parts` are refined by their end points' trajectories either way.
 
 #![allow(clippy::unwrap_used, clippy::float_arithmetic)]
 
@@ -37,7 +37,7 @@ fn seg_dist(p: [f64; 2], s: [f64; 4]) -> f64 {
 }
 
 #[test]
-fn tracks_flag_writes_point_tracks_and_refined_parts() {
+fn tracks_flag_writes_point_tracks_on_the_refined_parts() {
     let tmp = tempfile::tempdir().unwrap();
     let plain = run(false, &tmp.path().join("plain"));
     assert!(plain.tracks.is_none());
@@ -46,11 +46,11 @@ fn tracks_flag_writes_point_tracks_and_refined_parts() {
     let blocks = r.tracks.as_ref().expect("tracks written");
     let segments = r.segments.as_ref().unwrap();
     assert!(!blocks.is_empty());
-    assert!(r
-        .parts_source
-        .as_deref()
-        .unwrap()
-        .contains("refined by end-point trajectories"));
+    for rep in [&plain, &r] {
+        let source = rep.parts_source.as_deref().unwrap();
+        assert!(source.contains("refined as trajectories"), "{source}");
+    }
+    assert_eq!(plain.parts, r.parts);
     let assoc = plain.parts.as_ref().unwrap();
     let (mut near, mut all) = (0usize, 0usize);
     for b in blocks {
@@ -78,8 +78,8 @@ fn tracks_flag_writes_point_tracks_and_refined_parts() {
         }
     }
     assert!(all > 0);
-    // The points ride on their (associated) part: flow and refinement may
-    // pull them off a noisy detection by a few pixels, not away from it.
+    // The points ride on their part: flow and refinement may pull them
+    // off a noisy detection by a few pixels, not away from it.
     assert!(
         near * 10 >= all * 9,
         "{near} of {all} point positions within 12 px of their part"

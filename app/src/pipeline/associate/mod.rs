@@ -208,17 +208,25 @@
 //! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
 //! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
 //! | bicep_curl | 0.981 | 0.981 | 0.983 |
-//! | jhmdb_catch_goalkeeping | 0.388 | 0.422 | 0.440 |
+//! | jhmdb_catch_goalkeeping | 0.388 | 0.428 | 0.447 |
 //! | davis_dance-twirl | 0.257 | 0.250 | 0.266 |
 //!
 //! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
 //! before the stitching weighed the hints, jhmdb 0.335 / 0.348; with
 //! it, before the landmark detector's search tiles found the goalkeeper
-//! in frames 0–6, 0.352 / 0.333 / 0.352.)
-//! What is left on jhmdb is side choice: where the network's two
-//! shoulders overlap (a side view) the smoothness terms outweigh the
-//! 1600-per-limb hint and the DP hands the arms over, sometimes against
-//! the hints, for a few frames; on davis it is two-frame runs of detections 120 px
+//! in frames 0–6, 0.352 / 0.333 / 0.352; before lower limbs took their
+//! parent's side, 0.422 / 0.440.)
+//! What is left on jhmdb is the legs' side (swapped in 34.6 % of the
+//! frames where they are apart): in frames 15–24 the goalkeeper's hips
+//! lie 4–12 px apart, the network names the image-left leg "left" in six
+//! of the ten frames against its own arms, and its hints with the
+//! smoothness terms outweigh the side term, which sides with the arms
+//! and the truth. Twice the side weight would swap them back (0.462 /
+//! 0.485), but no calibration clip has such a conflict — on the other
+//! 28 clips of `assoc_vs_raw --real --synth --seeds 1,2` both weights
+//! give the same figures — so choosing it would be tuning on the
+//! test; it is left at the weight set on the synthetic arm raises. On
+//! davis it is two-frame runs of detections 120 px
 //! from their neighbours, dropped as a person leaving and returning would
 //! be. On synthetic clips (seed 1, every exercise, front and side) the
 //! association is at or above the raw detections on the front views and
