@@ -16,8 +16,8 @@
 //!
 //! | arrows from | arrows | within 30° | on still parts | moving parts without |
 //! |---|---|---|---|---|
-//! | point trajectories (§2.2.2) | 384 | 350 (91.1 %) | 14 | 199 |
-//! | stand-in samples on the segments | 399 | 364 (91.2 %) | 20 | 178 |
+//! | point trajectories (§2.2.2) | 384 | 351 (91.4 %) | 14 | 198 |
+//! | stand-in samples on the segments | 399 | 363 (91.0 %) | 15 | 175 |
 //!
 //! Both with the flow check of `depict.rs` (an arrow the image motion does
 //! not confirm is dropped; without it, before the last segmentation

@@ -44,8 +44,8 @@
 //! taiji_hybrik 0.989, bicep_curl 0.981 (agreement with MediaPipe heavy,
 //! whose output is their truth), jhmdb_catch_goalkeeping 0.388 (accuracy
 //! against human labels; 0.352 before the search tiles, the person found
-//! in 39 of 40 frames instead of 32; after the association 0.422, short of
-//! the 0.45), davis_dance-twirl 0.257 (agreement; a twirling
+//! in 39 of 40 frames instead of 32; in report.json, after the association
+//! and the end-point trajectories, 0.447, short of the 0.45), davis_dance-twirl 0.257 (agreement; a twirling
 //! dancer under a panning camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
 
 use super::background::{BBox, ForegroundFrame};

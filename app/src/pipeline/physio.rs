@@ -79,9 +79,15 @@
 //! # Measured through the pipeline (landmark detector)
 //!
 //! `cargo run --release -p kinogram-sim --example physio_numbers -- --seeds 2 --reps 2-10`
-//! (add `--noise 4 --shake 2`, `--view side`, `--joints`, `--refined`,
+//! (add `--noise 4 --shake 2`, `--view side`, `--joints`,
 //! `--reps-detail`, `--trace JOINT` for a per-frame pipeline/truth trace,
-//! `--real`; seed 1 is the calibration seed, seed 2 held out). Counts,
+//! `--real`; seed 1 is the calibration seed, seed 2 held out). On the
+//! pipeline's parts — the association's segments with their end points
+//! refined as trajectories (§2.2.2) — seed 2, front view, 2–10
+//! repetitions: 53/54 exact, side bend 8/9 (×2 counted on the lower-leg
+//! tilt, none); worst counted min/max error 6.8 / 32.6° on arm raises, 6.2
+//! / 16.1° on curls. The figures below are on the bare association,
+//! before the physio stage read the refined parts. Counts,
 //! seed 2, front view, 2–10 repetitions: 48/54 exact — arm raise, bicep
 //! curl, squat and jumping jack 9/9 each, knee raise 8/9 (×10 counted 11),
 //! side bend 4/9 (×2, 3, 4, 6, 9 counted on the shoulder angle or the

@@ -58,7 +58,8 @@
 //! [`refine_parts`] runs the DP for the two end points of every part, then
 //! the energy refinement, and returns the segments between them; frames
 //! where the part was missing but a prediction bridges the gap get a
-//! segment too. On the synthetic clips of `tests/tests/associate.rs`
+//! segment too. These are the parts the pipeline reports (`parts` in
+//! report.json) and measures the physio numbers on. On the synthetic clips of `tests/tests/associate.rs`
 //! (seeds 2–3, noisy candidates, exact skeleton flow) the mean PCK@0.2 goes
 //! from 0.829 (association) to 0.942 (DP trajectories) and 0.943
 //! (refined). Through the whole pipeline (landmark detector, recorder
@@ -66,7 +67,7 @@
 //! raw → associated → refined: jumping_jacks_a 0.996 / 0.996 / 0.996
 //! (0.948 refined before the noise weighting), taiji_hybrik 0.989 / 0.989
 //! / 0.991 (0.953), bicep_curl 0.981 / 0.981 / 0.983 (0.998),
-//! jhmdb_catch_goalkeeping 0.388 / 0.422 / 0.440 (0.285, raw 0.352),
+//! jhmdb_catch_goalkeeping 0.388 / 0.428 / 0.447 (0.285, raw 0.352),
 //! davis_dance-twirl 0.257 / 0.250 / 0.266 (0.223); synthetic seed 1,
 //! six exercises × front/side: mean 0.895 / 0.900 / 0.909, refined at or
 //! above raw on all twelve (before: mean 0.923 but two below raw). The
