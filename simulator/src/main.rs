@@ -180,8 +180,7 @@ struct RunArgs {
     /// Also write the 58 mm thermal prints of the cards as PNG.
     #[arg(long)]
     print: bool,
-    /// Write the point trajectories under `tracks` and `parts` refined by
-    /// the trajectories of each part's end points.
+    /// Also write the point trajectories of every sub-action under `tracks`.
     #[arg(long)]
     tracks: bool,
     /// Date and time of the recording for the card headers (default:
