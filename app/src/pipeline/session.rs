@@ -221,6 +221,13 @@ pub fn summarize_session(
                 .to_string(),
         );
     }
+    if physio.movements.iter().any(|m| m.joint == Joint::Height) {
+        notes.push(
+            "A squat seen from the front bends hips and knees toward the camera: it is counted \
+             from how low the pelvis goes, and those angles are not measured in the image plane."
+                .to_string(),
+        );
+    }
     SessionSummary {
         title: "Session summary".to_string(),
         time: match time {
@@ -301,5 +308,22 @@ mod tests {
         assert_eq!(s.rom[1].change, None, "no earlier right shoulder");
         assert_eq!(s.compared.as_deref(), Some("Changes since session 1."));
         assert_eq!(tenths(-25), "-2.5");
+    }
+
+    #[test]
+    fn a_squat_counted_on_the_pelvis_says_why_knees_have_no_angle() {
+        let mut p = physio();
+        assert!(summarize_session(&p, 200, 25_000, None, None, None)
+            .notes
+            .is_empty());
+        p.movements[0].joint = Joint::Height;
+        let s = summarize_session(&p, 200, 25_000, None, None, None);
+        assert_eq!(s.movements[0].name, "squat / rise");
+        assert_eq!(s.notes.len(), 1);
+        assert!(
+            s.notes[0].contains("how low the pelvis goes"),
+            "{:?}",
+            s.notes
+        );
     }
 }
