@@ -11,7 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use kinogram::pipeline::associate::{AssocParams, Associator};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{Candidate, FrameParts, PartType, Pt, SideHint};
-use kinogram::pipeline::rng::{mix, GOLDEN};
+use kinogram::pipeline::rng::SplitMix64;
 
 const FRAMES: usize = 10_000;
 
@@ -36,12 +36,11 @@ impl ClipMotion for Still {
     }
 }
 
-struct Rng(u64);
+struct Rng(SplitMix64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(GOLDEN);
-        mix(self.0)
+        self.0.next_u64()
     }
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
@@ -84,7 +83,7 @@ fn figure(m: usize) -> Vec<(PartType, [f64; 4])> {
 }
 
 fn clip(four: bool) -> Vec<FrameParts> {
-    let mut rng = Rng(1);
+    let mut rng = Rng(SplitMix64::new(1));
     (0..FRAMES)
         .map(|m| {
             let mut fp = FrameParts::default();

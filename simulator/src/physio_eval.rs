@@ -213,19 +213,9 @@ fn truth_range(
 /// `truth` (index 1 of the truth tracks is the patient's left); `front` is
 /// the camera orientation.
 pub fn score(clip: &ClipTracks, truth: &Truth, front: bool, p: &PhysioParams) -> Score {
-    score_tracks(&clip.frame_tracks(), clip, truth, front, p)
-}
-
-/// [`score`] on other tracks of the same clip.
-pub fn score_tracks(
-    tracks: &[FrameTrack],
-    clip: &ClipTracks,
-    truth: &Truth,
-    front: bool,
-    p: &PhysioParams,
-) -> Score {
+    let tracks = clip.frame_tracks();
     let segments = clip.segment_list();
-    let phys = analyse(tracks, &segments, clip.fps_milli, front, p);
+    let phys = analyse(&tracks, &segments, clip.fps_milli, front, p);
     if std::env::var_os("PHYSIO_DEBUG").is_some() {
         for m in &phys.movements {
             eprintln!(
@@ -248,7 +238,7 @@ pub fn score_tracks(
     let angles = clip_angles(&truth_tracks);
     // Which truth side the pipeline's index 1 is: the nearer one in most
     // frames, over the upper arms' and upper legs' proximal ends.
-    let oriented = kinogram::pipeline::physio::orient_pairs(tracks);
+    let oriented = kinogram::pipeline::physio::orient_pairs(&tracks);
     let one_is_left = index_one_is_left(&oriented, &truth_tracks);
     let sides_right = match phys.sides {
         Sides::Unknown => true,

@@ -45,7 +45,7 @@
 
 use kinogram::patient::{module_px, CAMERA_HFOV_DEG, CARD_QR_MM};
 use kinogram::pipeline::image::luma_of;
-use kinogram::pipeline::rng::{mix, GOLDEN};
+use kinogram::pipeline::rng::{SplitMix64, GOLDEN};
 use kinogram_hal::error::ErrorType;
 use kinogram_hal::{FrameBuf, FrameFormat, FrameInfo, FrameSource};
 use qrcode::{EcLevel, QrCode, Version};
@@ -287,7 +287,7 @@ impl PatientCard {
             }
         }
         let blurred = blur(&sharp, bw, bh, channels);
-        let mut rng = Rng(seed ^ 0x5152_4341_5244);
+        let mut rng = Rng(SplitMix64::new(seed ^ 0x5152_4341_5244));
         for y in y0..y1 {
             for x in x0..x1 {
                 let i = y * w + x;
@@ -355,12 +355,11 @@ fn blur(img: &[f64], w: usize, h: usize, channels: usize) -> Vec<f64> {
 
 /// SplitMix64 with the synthesiser's approximate normal (Irwin–Hall of
 /// four 16-bit uniforms).
-struct Rng(u64);
+struct Rng(SplitMix64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(GOLDEN);
-        mix(self.0)
+        self.0.next_u64()
     }
 
     fn unit(&mut self) -> f64 {
@@ -379,7 +378,9 @@ impl Rng {
 /// frame is big enough), rolled up to ±15°, turned up to ±20° and tilted
 /// up to ±15° out of the image plane.
 pub fn random_pose(width: u32, height: u32, distance_m: f64, seed: u64) -> CardPose {
-    let mut rng = Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x706F_7365);
+    let mut rng = Rng(SplitMix64::new(
+        seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x706F_7365,
+    ));
     let mut pose = CardPose::at_distance(width, distance_m, [0.0, 0.0]);
     // Keep the symbol (the card's upper 148 mm) inside the frame.
     let half = 0.5 * CARD_W_MM * pose.scale * 1.2;

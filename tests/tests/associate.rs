@@ -13,7 +13,7 @@
 use kinogram::pipeline::associate::{AssocParams, Associator};
 use kinogram::pipeline::clip::ClipMotion;
 use kinogram::pipeline::parts::{Candidate, FrameParts, FrameTrack, Part, PartType, Pt, SideHint};
-use kinogram::pipeline::rng::{mix, GOLDEN};
+use kinogram::pipeline::rng::SplitMix64;
 use kinogram::pipeline::trajectory::{refine_parts, TrajParams};
 use kinogram::report::{InputInfo, MemoryJson, Report};
 use kinogram_sim::eval::{evaluate, Evaluation};
@@ -49,12 +49,11 @@ fn true_segments(truth: &Truth) -> Vec<[Option<[f64; 4]>; 10]> {
         .collect()
 }
 
-struct Rng(u64);
+struct Rng(SplitMix64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(GOLDEN);
-        mix(self.0)
+        self.0.next_u64()
     }
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
@@ -92,7 +91,7 @@ const NOISE: Noise = Noise {
 /// Candidates from the truth with `noise`, scored so that the true ones
 /// mostly score higher; sides in random order.
 fn candidates(segs: &[[Option<[f64; 4]>; 10]], noise: Noise, seed: u64) -> Vec<FrameParts> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng(SplitMix64::new(seed));
     segs.iter()
         .map(|frame| {
             let mut fp = FrameParts::default();

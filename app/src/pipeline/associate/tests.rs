@@ -5,7 +5,7 @@
 
 use super::*;
 use crate::pipeline::parts::{SideHint, SCORE_ONE};
-use crate::pipeline::rng::{mix, GOLDEN};
+use crate::pipeline::rng::SplitMix64;
 
 /// A uniform flow field over a `w × h` clip.
 pub(crate) struct ConstFlow {
@@ -36,12 +36,11 @@ impl ClipMotion for ConstFlow {
 }
 
 /// SplitMix64, for reproducible random instances.
-pub(crate) struct Rng(pub u64);
+pub(crate) struct Rng(SplitMix64);
 
 impl Rng {
     pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(GOLDEN);
-        mix(self.0)
+        self.0.next_u64()
     }
     /// Uniform in `lo..=hi`.
     pub fn range(&mut self, lo: i32, hi: i32) -> i32 {
@@ -134,7 +133,7 @@ fn picks_of(a: &Association, t: PartType) -> Vec<[Option<u8>; 2]> {
 
 #[test]
 fn dp_equals_brute_force_with_missing_and_k_above_two() {
-    let mut rng = Rng(7);
+    let mut rng = Rng(SplitMix64::new(7));
     let motion = ConstFlow {
         frames: 5,
         f: Pt::px(2, 0),
@@ -171,7 +170,7 @@ fn dp_equals_brute_force_with_missing_and_k_above_two() {
 fn lower_limbs_follow_their_upper_limb_exactly() {
     // Lower arms conditioned on the associated upper arms: brute force with
     // the same anchors agrees with the DP.
-    let mut rng = Rng(11);
+    let mut rng = Rng(SplitMix64::new(11));
     let motion = ConstFlow {
         frames: 4,
         f: Pt::default(),
@@ -199,7 +198,7 @@ fn lower_limbs_follow_their_upper_limb_exactly() {
 fn lower_arm_index_follows_the_upper_arm() {
     // Two arms hanging at x = 40 and x = 100; the lower arms come in random
     // order and with the worse score on the right one half the time.
-    let mut rng = Rng(3);
+    let mut rng = Rng(SplitMix64::new(3));
     let t_len = 30;
     let mut parts = Vec::new();
     for _ in 0..t_len {
@@ -329,7 +328,7 @@ fn paper_lp(a: &Associator, t_len: usize) -> (f64, f64) {
 #[test]
 #[allow(clippy::float_arithmetic)]
 fn paper_lp_relaxation_is_integral_and_equals_the_dp() {
-    let mut rng = Rng(5);
+    let mut rng = Rng(SplitMix64::new(5));
     for trial in 0..30 {
         let t_len = 2 + trial % 6;
         let parts = random_clip(&mut rng, PartType::UpperArm, &vec![2; t_len]);
@@ -668,7 +667,7 @@ fn reference_dp(a: &mut Associator, t: PartType, parts: &[FrameParts], motion: &
 
 #[test]
 fn dp_equals_brute_force_with_four_candidates() {
-    let mut rng = Rng(11);
+    let mut rng = Rng(SplitMix64::new(11));
     let motion = ConstFlow {
         frames: 4,
         f: Pt::px(1, 1),
@@ -705,7 +704,7 @@ fn dp_equals_brute_force_with_four_candidates() {
 
 #[test]
 fn dp_equals_a_plain_dp_on_long_clips_with_varying_candidate_counts() {
-    let mut rng = Rng(23);
+    let mut rng = Rng(SplitMix64::new(23));
     let motion = ConstFlow {
         frames: 80,
         f: Pt::px(2, -1),
