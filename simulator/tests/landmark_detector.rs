@@ -19,7 +19,7 @@ use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
 
 /// Lower bounds per clip (PCK@0.2). The first three are issue 5's targets
 /// (measured 0.993, 0.986, 0.938). jhmdb_catch_goalkeeping's target is 0.45
-/// and is NOT met (measured 0.342): the bound here is a regression bound
+/// (measured 0.430 here, 0.485 in report.json): the bound here is a regression bound
 /// below the measurement, not the target.
 const TARGETS: [(&str, f64); 4] = [
     ("jumping_jacks_a", 0.9),

@@ -34,19 +34,30 @@
 //! trees 0.87, whose legs are at 0.03–0.07. So a tile is taken only for a
 //! whole body (`whole_body`), and the first search of a clip tries every
 //! tile at once (the most body-like wins); when none passes, the most
-//! body-like one (`body_score`: ankles at 0.39) is tried first in the
-//! next frame, then one tile a frame in turn. That costs 6 extra
-//! inferences once and one a frame while nobody is found.
+//! body-like one (`body_score`) is tried first in the next frame, then
+//! one tile a frame in turn.
+//!
+//! A tile is a coarse detection, not a person-centred crop: where it holds
+//! a person (presence ≥ [`LandmarkParams::min_presence`]) the network is
+//! run again on the crop its landmarks give ([`crop_from_landmarks`]), as
+//! MediaPipe's detector box only leads to the landmark network's first
+//! crop, and the second answer is kept when it is at least as body-like.
+//! In jhmdb_catch_goalkeeping's frame 0 the best tile sees the goalkeeper
+//! at body score 0.39 (ankles unsure, so no whole body and no parts); its
+//! landmarks' crop sees her at 0.99. A search costs up to 12 extra
+//! inferences once and up to two a frame while nobody is found.
 //!
 //! Measured with the foreground in front of it, on every frame of the
 //! shared clips (`cargo test --release -p kinogram-sim --test
 //! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.996,
 //! taiji_hybrik 0.989, bicep_curl 0.981 (agreement with MediaPipe heavy,
-//! whose output is their truth), jhmdb_catch_goalkeeping 0.388 (accuracy
-//! against human labels; 0.352 before the search tiles, the person found
-//! in 39 of 40 frames instead of 32; in report.json, after the association
-//! and the end-point trajectories, 0.447, short of the 0.45), davis_dance-twirl 0.257 (agreement; a twirling
-//! dancer under a panning camera). Heap 3,996,348 bytes (engine, weights, crop buffer).
+//! whose output is their truth), jhmdb_catch_goalkeeping 0.430 (accuracy
+//! against human labels, the person found in 40 of 40 frames; 0.388
+//! without the second look at a tile, 0.352 without the tiles; in
+//! report.json, after the association and the end-point trajectories,
+//! 0.485 — MediaPipe's own runtime with the same lite model gets 0.497
+//! there), davis_dance-twirl 0.264 (agreement; a twirling dancer under a
+//! panning camera). Heap 4,888,172 bytes (engine, weights, crop buffer).
 
 use super::background::{BBox, ForegroundFrame};
 use super::image::Plane;
@@ -425,7 +436,16 @@ impl PartDetector for LandmarkDetector {
             let mut likest = (0u16, first);
             let mut best: Option<(u16, Landmarks)> = None;
             for k in (first..first + n).map(|k| k % tiles) {
-                let l = self.infer(rgb, &search_tile(w, h, k));
+                let mut l = self.infer(rgb, &search_tile(w, h, k));
+                if l.presence >= min {
+                    // A tile is a coarse detection: the network sees the
+                    // person again in the crop its landmarks give, as
+                    // MediaPipe's detector box leads to its first crop.
+                    let r = self.infer(rgb, &crop_from_landmarks(&l));
+                    if r.presence >= min && body_score(&r) >= body_score(&l) {
+                        l = r;
+                    }
+                }
                 let b = body_score(&l);
                 if b > likest.0 {
                     likest = (b, k);
