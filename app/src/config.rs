@@ -382,6 +382,25 @@ pub enum LandmarkModel {
     Full,
 }
 
+impl LandmarkModel {
+    /// The vendored network this names.
+    pub fn net(self) -> crate::pipeline::nn::Net {
+        match self {
+            Self::Lite => crate::pipeline::nn::Net::Lite,
+            Self::Full => crate::pipeline::nn::Net::Full,
+        }
+    }
+
+    /// Parses `lite` or `full` (a CLI's `--model`).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "lite" => Some(Self::Lite),
+            "full" => Some(Self::Full),
+            _ => None,
+        }
+    }
+}
+
 /// The landmark network's settings.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields)]

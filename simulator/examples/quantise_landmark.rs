@@ -10,7 +10,8 @@
 //! - 16 frames each of three synthetic clips (seed 1: arm-raise + squat
 //!   front view; side view; clutter and noise), cropped the same two ways.
 //!
-//! `cargo run --release -p kinogram-sim --example quantise_landmark [OUT]`
+//! `cargo run --release -p kinogram-sim --example quantise_landmark -- [--model lite|full] [OUT]`
+//! (default lite; OUT defaults to the model's `.kgq` under `models/`)
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +21,7 @@ use kinogram::pipeline::image::{Downscaler, WorkingFrame};
 use kinogram::pipeline::landmark::crop_from_landmarks;
 use kinogram::pipeline::nn::crop::CROP;
 use kinogram::pipeline::nn::engine::Engine;
-use kinogram::pipeline::nn::LITE_TFLITE;
+use kinogram::pipeline::nn::Net;
 use kinogram_hal::{FrameBuf, FrameSource};
 
 mod nnlab;
@@ -38,13 +39,26 @@ fn observe(net: &mut FloatNet, cal: &mut Calibration, f: &WorkingFrame, buf: &mu
 }
 
 fn main() -> anyhow::Result<()> {
-    let out = std::env::args()
-        .nth(1)
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let model = match args.iter().position(|a| a == "--model") {
+        Some(i) => {
+            let m = args.get(i + 1).cloned().unwrap_or_default();
+            args.drain(i..(i + 2).min(args.len()));
+            match m.as_str() {
+                "lite" => Net::Lite,
+                "full" => Net::Full,
+                _ => anyhow::bail!("--model '{m}': expected lite or full"),
+            }
+        }
+        None => Net::Lite,
+    };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = args
+        .first()
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pose_landmark_lite.kgq")
-        });
-    let mut net = FloatNet::new("pose_landmark_lite.tflite", LITE_TFLITE)?;
+        .unwrap_or_else(|| root.join(model.kgq().0));
+    let (name, tflite) = model.tflite();
+    let mut net = FloatNet::new(name, tflite)?;
     let mut cal = Calibration::new(&net);
     let mut buf = vec![0u8; CROP * CROP * 3];
     // KINOGRAM_CALIB_CACHE=FILE keeps the ranges between runs (the float

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use kinogram::config::BoardConfig;
+use kinogram::config::{BoardConfig, LandmarkModel};
 use kinogram::firmware::present::CardPresenter;
 use kinogram_hal::{ErrorKind, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
@@ -13,6 +13,15 @@ use kinogram_sim::run::{parse_fps, run_source_with, sim_board, DetectorChoice, R
 use kinogram_sim::synth::{parse_exercises, write_clip, SynthOptions};
 use kinogram_sim::y4m::Y4mSource;
 use kinogram_sim::{eval, SimError};
+
+/// `println!` that ignores a closed stdout (`kinogram-sim eval … | head`):
+/// the reader has what it wanted, so the command neither panics nor fails.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
 
 /// Kinogram simulator: synthetic clips, runs of the pipeline, scoring.
 #[derive(Parser)]
@@ -151,9 +160,12 @@ struct DeviceArgs {
     /// so cards say "time unknown").
     #[arg(long)]
     time: Option<String>,
-    /// Body-part detector: landmark, classical or none.
+    /// Body-part detector: landmark, classical, both or none.
     #[arg(long, default_value = "landmark")]
     detector: String,
+    /// Landmark network: lite or full (default: the board's).
+    #[arg(long)]
+    model: Option<String>,
     /// Hold a QR card up to the camera: CODE@TIME shows a card with the
     /// text CODE (a patient code such as KG-0000012, or any other text)
     /// from TIME seconds for 3 s. May be repeated.
@@ -188,9 +200,14 @@ struct RunArgs {
     #[arg(long)]
     time: Option<String>,
     /// Body-part detector: landmark (the integer BlazePose network),
-    /// classical (model-free) or none.
+    /// classical (model-free), both (the network, with the classical
+    /// candidates where it is unsure) or none.
     #[arg(long, default_value = "landmark")]
     detector: String,
+    /// Landmark network: lite or full (default: the board's, lite on the
+    /// built-in sim board).
+    #[arg(long)]
+    model: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -209,21 +226,21 @@ fn main() -> ExitCode {
         Command::Flow { a, b, out, bench } => {
             kinogram_sim::flowcmd::flow_command(&a, &b, out.as_deref(), bench).map(|text| {
                 if !text.is_empty() {
-                    println!("{}", text.trim_end());
+                    out!("{}", text.trim_end());
                 }
             })
         }
         Command::Device(a) => device(&a),
         Command::Demo { out } => demo(&out),
         Command::Export { archive, to } => {
-            kinogram_sim::archive_cmd::export_command(&archive, &to).map(|t| println!("{t}"))
+            kinogram_sim::archive_cmd::export_command(&archive, &to).map(|t| out!("{t}"))
         }
         Command::Prune {
             archive,
             older_than,
             now,
         } => kinogram_sim::archive_cmd::prune_command(&archive, &older_than, now.as_deref())
-            .map(|t| println!("{t}")),
+            .map(|t| out!("{t}")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -272,9 +289,10 @@ fn open_input(input: &str, fps: &str) -> Result<Box<dyn FrameSource<Error = SimE
 }
 
 fn device(a: &DeviceArgs) -> Result<(), SimError> {
-    let board = load_board(a.board.as_deref())?;
+    let board = with_model(load_board(a.board.as_deref())?, a.model.as_deref())?;
+    let choice = DetectorChoice::parse(&a.detector)?;
     let mut src = open_input(&a.input, &a.fps)?;
-    let detector = DetectorChoice::parse(&a.detector)?.build(&board, src.format());
+    let detector = choice.build(&board, src.format());
     let presenter = CardPresenter::new(board.display.port.is_some());
     let camera = kinogram_sim::qrscene::QrScene::from_specs(src.as_mut(), &a.qr)?;
     let outcome = kinogram_sim::device::run_device(
@@ -286,7 +304,7 @@ fn device(a: &DeviceArgs) -> Result<(), SimError> {
         a.time.clone(),
         presenter,
     )?;
-    println!(
+    out!(
         "{}: {} session(s) archived in {}, {} cancelled, {} card(s) printed, {} screen(s) shown",
         a.input,
         outcome.archived,
@@ -296,6 +314,15 @@ fn device(a: &DeviceArgs) -> Result<(), SimError> {
         outcome.screens
     );
     Ok(())
+}
+
+/// `board` with its landmark network replaced by `--model`, if given.
+fn with_model(mut board: BoardConfig, model: Option<&str>) -> Result<BoardConfig, SimError> {
+    if let Some(m) = model {
+        board.landmark.model = LandmarkModel::parse(m)
+            .ok_or_else(|| SimError::format("--model", format!("'{m}': expected lite or full")))?;
+    }
+    Ok(board)
 }
 
 fn load_board(board: Option<&Path>) -> Result<BoardConfig, SimError> {
@@ -310,10 +337,11 @@ fn load_board(board: Option<&Path>) -> Result<BoardConfig, SimError> {
 }
 
 fn run(a: &RunArgs) -> Result<(), SimError> {
-    let board = load_board(a.board.as_deref())?;
+    let board = with_model(load_board(a.board.as_deref())?, a.model.as_deref())?;
+    let detector = DetectorChoice::parse(&a.detector)?;
     let mut src = open_input(&a.input, &a.fps)?;
     let opts = RunOptions {
-        detector: DetectorChoice::parse(&a.detector)?,
+        detector,
         eink: a.eink,
         print: a.print,
         time: a.time.clone(),
@@ -321,7 +349,7 @@ fn run(a: &RunArgs) -> Result<(), SimError> {
     };
     let report = run_source_with(src.as_mut(), &a.input, &board, &a.out, true, &opts)?;
     let segments = report.segments.as_ref().map_or(0, Vec::len);
-    println!(
+    out!(
         "{}: {} frames, {} segments -> {}",
         a.input,
         report.input.frames,
@@ -335,7 +363,7 @@ fn eval_cmd(report: &Path, truth: &Path) -> Result<(), SimError> {
     let e = eval::eval_files(report, truth)?;
     let text = serde_json::to_string_pretty(&e)
         .map_err(|err| SimError::format(report.display(), err.to_string()))?;
-    println!("{text}");
+    out!("{text}");
     Ok(())
 }
 
@@ -366,22 +394,23 @@ fn demo(out: &Path) -> Result<(), SimError> {
     let segments = report.segments.as_ref().map_or(0, Vec::len);
     let b = &e.boundaries.at_0_1s;
     let f1 = b.f1.map_or("-".to_string(), |f| format!("{f:.2}"));
-    println!("kinogram demo: wrote {}/", out.display());
-    println!(
+    out!("kinogram demo: wrote {}/", out.display());
+    out!(
         "  clip.y4m     synthetic arm-raise + squat, {} frames at {} fps",
-        report.input.frames, report.input.fps
+        report.input.frames,
+        report.input.fps
     );
-    println!(
+    out!(
         "  truth.json   its exact joints and {} sub-action boundaries",
         e.boundaries.n_true
     );
-    println!("  mask.y4m     the person's mask");
-    println!("  report.json  what the pipeline found: {segments} sub-actions");
-    println!(
+    out!("  mask.y4m     the person's mask");
+    out!("  report.json  what the pipeline found: {segments} sub-actions");
+    out!(
         "  eval.json    scored against the truth: boundary F1 {f1} at 0.1 s (even spacing {:.2})",
         b.chance_f1
     );
-    println!(
+    out!(
         "  card-NN.png  one card per sub-action, overview.png with arrows from the tracked body parts"
     );
     Ok(())

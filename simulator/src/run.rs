@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use kinogram::config::BoardConfig;
 use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
+use kinogram::pipeline::combined::CombinedDetector;
 use kinogram::pipeline::image::Downscaler;
 use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
 use kinogram::pipeline::segment::SegmentParams;
@@ -82,18 +83,22 @@ pub enum DetectorChoice {
     Landmark,
     /// The classical, model-free detector.
     Classical,
+    /// The landmark network with the classical candidates where it is
+    /// unsure ([`CombinedDetector`]).
+    Both,
 }
 
 impl DetectorChoice {
-    /// Parses `landmark`, `classical` or `none`.
+    /// Parses `landmark`, `classical`, `both` or `none`.
     pub fn parse(s: &str) -> Result<Self, SimError> {
         match s {
             "landmark" => Ok(Self::Landmark),
             "classical" => Ok(Self::Classical),
+            "both" => Ok(Self::Both),
             "none" => Ok(Self::None),
             _ => Err(SimError::format(
                 "--detector",
-                format!("'{s}': expected landmark, classical or none"),
+                format!("'{s}': expected landmark, classical, both or none"),
             )),
         }
     }
@@ -110,15 +115,27 @@ impl DetectorChoice {
         let classical = || -> BoxedDetector {
             Box::new(ClassicalDetector::new(w, h, ClassicalParams::default()))
         };
+        let landmark = || {
+            LandmarkDetector::new(LandmarkParams {
+                net: board.landmark.model.net(),
+                ..LandmarkParams::default()
+            })
+            .map_err(|e| eprintln!("landmark model: {e}; the classical detector takes over"))
+            .ok()
+        };
         match self {
             Self::None => None,
             Self::Classical => Some(classical()),
-            Self::Landmark => match LandmarkDetector::new(LandmarkParams::default()) {
-                Ok(d) => Some(Box::new(d)),
-                Err(e) => {
-                    eprintln!("landmark model: {e}; the classical detector takes over");
-                    Some(classical())
-                }
+            Self::Landmark => match landmark() {
+                Some(d) => Some(Box::new(d)),
+                None => Some(classical()),
+            },
+            Self::Both => match landmark() {
+                Some(d) => Some(Box::new(CombinedDetector::new(
+                    d,
+                    ClassicalDetector::new(w, h, ClassicalParams::default()),
+                ))),
+                None => Some(classical()),
             },
         }
     }

@@ -162,3 +162,17 @@ fn eval_with_missing_report() {
         &["/nonexistent/report.json"],
     );
 }
+
+#[test]
+fn unknown_model_and_detector() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    assert_bad(
+        &["run", "clip.y4m", "--out", out, "--model", "heavy"],
+        &["--model", "heavy", "lite or full"],
+    );
+    assert_bad(
+        &["run", "clip.y4m", "--out", out, "--detector", "psychic"],
+        &["--detector", "psychic", "both"],
+    );
+}

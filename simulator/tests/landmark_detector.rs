@@ -12,10 +12,13 @@
 mod landmark_util;
 
 use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
-use kinogram::pipeline::image::Plane;
-use kinogram::pipeline::image::WorkingFrame;
+use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
+use kinogram::pipeline::combined::CombinedDetector;
+use kinogram::pipeline::image::{Downscaler, Plane, WorkingFrame};
 use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
-use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector};
+use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector, PartType, SCORE_ONE};
+use kinogram_hal::{FrameBuf, FrameSource};
+use kinogram_sim::synth::{SynthOptions, SyntheticScene, View};
 
 /// Lower bounds per clip (PCK@0.2). The first three are issue 5's targets
 /// (measured 0.993, 0.986, 0.938). jhmdb_catch_goalkeeping's target is 0.45
@@ -136,4 +139,57 @@ fn grey_frame_gives_no_parts() {
     );
     assert!(out.is_empty());
     assert_eq!(det.inferences(), 0);
+}
+
+/// `--detector both` on a side view (the far limbs at low visibility): the
+/// network's candidates are all kept, the classical detector adds some
+/// where the network is unsure, and never where it is sure.
+#[test]
+fn both_keeps_the_network_and_adds_classical_where_unsure() {
+    let opts = SynthOptions {
+        view: View::Side,
+        seed: 2,
+        ..SynthOptions::default()
+    };
+    let mut scene = SyntheticScene::new(&opts).expect("scene");
+    let fmt = scene.format();
+    let (w, h) = (fmt.width as usize, fmt.height as usize);
+    let down = Downscaler::new(w, h, w, h);
+    let mut buf = FrameBuf::new(fmt);
+    let mut fg = Foreground::new(w, h, ForegroundParams::default());
+    let mut fgf = ForegroundFrame::new(w, h);
+    let mut net = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+    let mut both = CombinedDetector::new(
+        LandmarkDetector::new(LandmarkParams::default()).expect("model"),
+        ClassicalDetector::new(w, h, ClassicalParams::default()),
+    );
+    let mut added = 0;
+    for index in 0..40 {
+        scene.read_frame(&mut buf).expect("frame").expect("a frame");
+        let mut work = down.new_frame(true);
+        down.downscale_mut(&buf, &mut work);
+        fg.step(&work, &mut fgf);
+        let input = DetectorInput {
+            frame: &work,
+            foreground: &fgf,
+            index,
+        };
+        let (mut a, mut b) = (FrameParts::default(), FrameParts::default());
+        net.detect(&input, &mut a);
+        both.detect(&input, &mut b);
+        for t in PartType::ALL {
+            let sure = a.of(t).len() == if t.is_paired() { 2 } else { 1 }
+                && a.of(t).iter().all(|c| c.score >= SCORE_ONE / 2);
+            if sure {
+                assert_eq!(a.of(t), b.of(t), "frame {index} {t:?}: sure, unchanged");
+            } else {
+                for c in a.of(t) {
+                    assert!(b.of(t).contains(c), "frame {index} {t:?}: network kept");
+                }
+                added += b.of(t).len() - a.of(t).len();
+            }
+        }
+    }
+    assert!(added > 0, "the classical detector never added a candidate");
+    assert!(both.classical_runs() > 0);
 }

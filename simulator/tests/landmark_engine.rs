@@ -16,7 +16,8 @@
 //!
 //! `cargo test --release -p kinogram-sim --test landmark_engine -- --ignored --nocapture`
 //! (skips when ../shared/data/real is absent; about 5 minutes, the float
-//! reference is slow, so CI leaves it out).
+//! reference is slow, so CI leaves it out). `LM_MODEL=full` measures the
+//! full network instead.
 
 mod landmark_util;
 
@@ -24,16 +25,22 @@ use kinogram::nnref::{landmarks_of, sigmoid, FloatNet};
 use kinogram::pipeline::landmark::{parts_from_landmarks, N_LANDMARKS};
 use kinogram::pipeline::nn::crop::{Crop, CROP};
 use kinogram::pipeline::nn::engine::sigmoid_q15;
-use kinogram::pipeline::nn::{lite_engine, LITE_TFLITE};
+use kinogram::pipeline::nn::Net;
 use kinogram::pipeline::parts::FrameParts;
 
 #[test]
 #[ignore = "a measurement of about 5 minutes (the float reference is slow): run with --ignored"]
 fn float_reference_and_integer_engine_on_the_shared_clips() {
-    let mut net = FloatNet::new("pose_landmark_lite.tflite", LITE_TFLITE).expect("model");
-    let mut eng = lite_engine().expect("quantised model");
+    // LM_MODEL=full measures the full network instead of lite.
+    let model = match std::env::var("LM_MODEL").as_deref() {
+        Ok("full") => Net::Full,
+        _ => Net::Lite,
+    };
+    let (name, bytes) = model.tflite();
+    let mut net = FloatNet::new(name, bytes).expect("model");
+    let mut eng = model.engine().expect("quantised model");
     println!(
-        "integer engine: arena {} bytes, heap {} bytes",
+        "{model:?} integer engine: arena {} bytes, heap {} bytes",
         eng.arena_bytes(),
         eng.heap_bytes()
     );
@@ -103,10 +110,10 @@ fn float_reference_and_integer_engine_on_the_shared_clips() {
     );
     assert!(
         mean <= 1.5,
-        "mean landmark difference {mean} px (gate 1.5, measured 0.405)"
+        "{model:?}: mean landmark difference {mean} px (gate 1.5; lite measured 0.405)"
     );
     assert!(
         vis >= 0.98,
-        "visibility agreement {vis} (gate 0.98, measured 0.9961)"
+        "{model:?}: visibility agreement {vis} (gate 0.98; lite measured 0.9961)"
     );
 }

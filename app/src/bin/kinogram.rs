@@ -161,7 +161,12 @@ fn run_board(cfg: &BoardConfig) -> ExitCode {
         Err(e) => return fail("printer", &e),
     };
     let detector: Option<kinogram::recorder::BoxedDetector> =
-        match kinogram::pipeline::landmark::LandmarkDetector::new(Default::default()) {
+        match kinogram::pipeline::landmark::LandmarkDetector::new(
+            kinogram::pipeline::landmark::LandmarkParams {
+                net: cfg.landmark.model.net(),
+                ..Default::default()
+            },
+        ) {
             Ok(d) => Some(Box::new(d)),
             Err(e) => {
                 eprintln!("kinogram: landmark model: {e}; the classical detector takes over");

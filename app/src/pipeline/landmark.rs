@@ -64,7 +64,7 @@ use super::image::Plane;
 use super::nn::crop::{Crop, CROP};
 use super::nn::engine::{sigmoid_q15, Engine};
 use super::nn::model::OUT_FRAC;
-use super::nn::{lite_engine, LoadError};
+use super::nn::{LoadError, Net};
 use super::parts::{
     Candidate, DetectorInput, FrameParts, PartDetector, PartType, Pt, SideHint, COORD_ONE,
     SCORE_ONE,
@@ -293,6 +293,8 @@ pub struct LandmarkParams {
     /// Side of the crop around a foreground box, as a multiple of the box's
     /// longer side, in 1/4 (5 = 1.25×, MediaPipe's ROI enlargement).
     pub box_scale_quarters: i32,
+    /// Which vendored network runs.
+    pub net: Net,
 }
 
 impl Default for LandmarkParams {
@@ -300,6 +302,7 @@ impl Default for LandmarkParams {
         Self {
             min_presence: SCORE_ONE / 2,
             box_scale_quarters: 5,
+            net: Net::Lite,
         }
     }
 }
@@ -321,10 +324,10 @@ pub struct LandmarkDetector {
 }
 
 impl LandmarkDetector {
-    /// The detector running the vendored, quantised lite model
-    /// ([`super::nn::LITE_KGQ`], compiled in).
+    /// The detector running the vendored, quantised network
+    /// `params.net` (compiled in).
     pub fn new(params: LandmarkParams) -> Result<Self, LoadError> {
-        Ok(Self::with_engine(lite_engine()?, params))
+        Ok(Self::with_engine(params.net.engine()?, params))
     }
 
     /// The detector running `engine`.

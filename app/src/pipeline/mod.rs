@@ -11,6 +11,7 @@ pub mod background;
 pub mod budget;
 pub mod classical;
 pub mod clip;
+pub mod combined;
 pub mod depict;
 pub mod flow;
 pub mod follow;

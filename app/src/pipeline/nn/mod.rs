@@ -99,10 +99,53 @@ pub const LITE_TFLITE: &[u8] = include_bytes!("../../../../models/pose_landmark_
 /// quantise_landmark` (see [`model`]). Compiled in like the float file.
 pub const LITE_KGQ: &[u8] = include_bytes!("../../../../models/pose_landmark_lite.kgq");
 
+/// The vendored full model, `models/pose_landmark_full.tflite` (6,440,512
+/// bytes): the same topology as lite with more channels; compiled in for
+/// the same reasons.
+pub const FULL_TFLITE: &[u8] = include_bytes!("../../../../models/pose_landmark_full.tflite");
+
+/// The quantised full model, `models/pose_landmark_full.kgq` (`cargo run
+/// --release -p kinogram-sim --example quantise_landmark -- --model full`).
+pub const FULL_KGQ: &[u8] = include_bytes!("../../../../models/pose_landmark_full.kgq");
+
+/// Which of the vendored landmark networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Net {
+    /// BlazePose GHUM lite: the default, about half the time of full.
+    #[default]
+    Lite,
+    /// BlazePose GHUM full.
+    Full,
+}
+
+impl Net {
+    /// The vendored float TFLite file and its name.
+    pub fn tflite(self) -> (&'static str, &'static [u8]) {
+        match self {
+            Self::Lite => ("models/pose_landmark_lite.tflite", LITE_TFLITE),
+            Self::Full => ("models/pose_landmark_full.tflite", FULL_TFLITE),
+        }
+    }
+
+    /// The quantised model and its name.
+    pub fn kgq(self) -> (&'static str, &'static [u8]) {
+        match self {
+            Self::Lite => ("models/pose_landmark_lite.kgq", LITE_KGQ),
+            Self::Full => ("models/pose_landmark_full.kgq", FULL_KGQ),
+        }
+    }
+
+    /// The integer engine of this network.
+    pub fn engine(self) -> Result<engine::Engine, LoadError> {
+        let (name, bytes) = self.kgq();
+        let m = model::QModel::from_bytes(name, bytes)?;
+        Ok(engine::Engine::new(m)?)
+    }
+}
+
 /// The integer engine of the vendored lite model.
 pub fn lite_engine() -> Result<engine::Engine, LoadError> {
-    let m = model::QModel::from_bytes("models/pose_landmark_lite.kgq", LITE_KGQ)?;
-    Ok(engine::Engine::new(m)?)
+    Net::Lite.engine()
 }
 
 /// Why a quantised model did not load.
@@ -119,6 +162,10 @@ pub enum LoadError {
 /// sha256 of [`LITE_TFLITE`], as given in `models/README.md`.
 pub const LITE_SHA256: &str = "f17bfbecadb61c3be1baa8b8d851cc6619c870a87167b32848ad20db306b9d61";
 
+/// sha256 of [`FULL_TFLITE`], as given in `models/README.md` (the same file
+/// ships in the `mediapipe==0.10.21` wheel).
+pub const FULL_SHA256: &str = "e9a5c5cb17f736fafd4c2ec1da3b3d331d6edbe8a0d32395855aeb2cdfd64b9f";
+
 #[cfg(test)]
 mod tests {
     use super::tflite::{Graph, OpKind};
@@ -133,6 +180,8 @@ mod tests {
     fn vendored_model_matches_its_sha256() {
         assert_eq!(LITE_TFLITE.len(), 2_819_824);
         assert_eq!(hex(&Sha256::digest(LITE_TFLITE)), LITE_SHA256);
+        assert_eq!(FULL_TFLITE.len(), 6_440_512);
+        assert_eq!(hex(&Sha256::digest(FULL_TFLITE)), FULL_SHA256);
     }
 
     #[test]
@@ -214,13 +263,17 @@ mod tests {
         // build profile. This hash was taken on x86-64; CI on another
         // architecture (or a kernel change that alters a rounding) fails
         // here. Regenerating the model changes it.
-        let mut e = lite_engine().expect("model");
-        e.run(&noise_crop());
-        assert_eq!(output_hash(&e), GOLDEN, "{:?}", &e.landmarks()[..6]);
+        for (net, golden) in [(Net::Lite, GOLDEN), (Net::Full, GOLDEN_FULL)] {
+            let mut e = net.engine().expect("model");
+            e.run(&noise_crop());
+            assert_eq!(output_hash(&e), golden, "{net:?} {:?}", &e.landmarks()[..6]);
+        }
     }
 
     /// Taken with the 12-bit-weight model (`models/README.md` sha256).
     const GOLDEN: u64 = 13_087_665_578_951_118_383;
+    /// Taken with the full model of `models/README.md`.
+    const GOLDEN_FULL: u64 = 10_384_908_202_949_510_522;
 
     #[test]
     fn truncated_model_names_file_and_offset() {
