@@ -16,9 +16,9 @@
 //! score is the lower visibility of its two ends; the network's left/right
 //! becomes a [`SideHint`], the association still decides. A pose-presence
 //! score under [`LandmarkParams::min_presence`] gives no candidates. The
-//! crop is not rotated (see [`super::nn::crop`]). The classical candidates
-//! "where the network is unsure" are the caller's to add (a visibility
-//! below ½ is the signal); this detector only reports the network.
+//! crop is not rotated (see [`super::nn::crop`]). This detector reports
+//! the network only; [`super::combined`] adds the classical candidates
+//! where it is unsure. [`LandmarkParams::net`] picks lite or full.
 //!
 //! # Search tiles (choice)
 //!
