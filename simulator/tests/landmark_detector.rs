@@ -19,6 +19,7 @@ use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
 use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector, PartType, SCORE_ONE};
 use kinogram_hal::{FrameBuf, FrameSource};
 use kinogram_sim::synth::{SynthOptions, SyntheticScene, View};
+use kinogram_sim::truth::Truth;
 
 /// Lower bounds per clip (PCK@0.2). The first three are issue 5's targets
 /// (measured 0.993, 0.986, 0.938). jhmdb_catch_goalkeeping's target is 0.45
@@ -192,4 +193,84 @@ fn both_keeps_the_network_and_adds_classical_where_unsure() {
     }
     assert!(added > 0, "the classical detector never added a candidate");
     assert!(both.classical_runs() > 0);
+}
+
+/// A person larger than the frame: jumping_jacks_a zoomed 2× about the
+/// clip's mean torso centre, so the head, hands and feet leave the frame in
+/// many frames. The detector keeps finding the person (its tracking crop
+/// reaches past the frame, sampled black there), and the joints still in
+/// the frame are where the zoomed truth has them.
+#[test]
+fn a_person_larger_than_the_frame() {
+    let Some(dir) = landmark_util::clip_dir("jumping_jacks_a") else {
+        eprintln!("skipping: no shared data");
+        return;
+    };
+    let (w, h, frames) = landmark_util::frames(&dir);
+    let mut truth = Truth::load(&dir.join("truth.json")).expect("truth");
+    let (mut cx, mut cy, mut n) = (0.0, 0.0, 0.0);
+    for j in ["neck", "pelvis"] {
+        for p in truth.joints[j].iter().flatten() {
+            cx += p[0];
+            cy += p[1];
+            n += 1.0;
+        }
+    }
+    let (cx, cy) = (cx / n, cy / n);
+    let (wf, hf) = (w as f64, h as f64);
+    let zoom = |p: [f64; 2]| [(p[0] - cx) * 2.0 + wf / 2.0, (p[1] - cy) * 2.0 + hf / 2.0];
+    let mut outside = 0;
+    for track in truth.joints.values_mut() {
+        for p in track.iter_mut() {
+            *p = p.map(zoom).filter(|q| {
+                let inside = (0.0..wf).contains(&q[0]) && (0.0..hf).contains(&q[1]);
+                outside += usize::from(!inside);
+                inside
+            });
+        }
+    }
+    assert!(outside > 500, "only {outside} joints leave the frame");
+    let mut det = LandmarkDetector::new(LandmarkParams::default()).expect("model");
+    let mut fg = Foreground::new(w, h, ForegroundParams::default());
+    let mut fgf = ForegroundFrame::new(w, h);
+    let mut track = Vec::new();
+    for (index, f) in frames.iter().enumerate() {
+        let mut z = WorkingFrame {
+            luma: Plane::new(w, h, 1),
+            rgb: Some(Plane::new(w, h, 3)),
+        };
+        let rgb = f.rgb.as_ref().expect("rgb");
+        for y in 0..h {
+            for x in 0..w {
+                let sx = ((x as f64 - wf / 2.0) / 2.0 + cx).clamp(0.0, wf - 1.0) as usize;
+                let sy = ((y as f64 - hf / 2.0) / 2.0 + cy).clamp(0.0, hf - 1.0) as usize;
+                let (d, s) = (y * w + x, sy * w + sx);
+                z.luma.data_mut()[d] = f.luma.data()[s];
+                let zr = z.rgb.as_mut().expect("rgb").data_mut();
+                zr[3 * d..3 * d + 3].copy_from_slice(&rgb.data()[3 * s..3 * s + 3]);
+            }
+        }
+        fg.step(&z, &mut fgf);
+        let mut out = FrameParts::default();
+        det.detect(
+            &DetectorInput {
+                frame: &z,
+                foreground: &fgf,
+                index,
+            },
+            &mut out,
+        );
+        track.push(out);
+    }
+    let found = track.iter().filter(|p| !p.is_empty()).count();
+    let report = landmark_util::to_report(w, h, truth.fps, &track);
+    let e = kinogram_sim::eval::evaluate(&report, &truth).expect("evaluate");
+    let pck = e.pose.pck.unwrap_or(0.0);
+    println!(
+        "zoomed 2×: person found in {found}/{} frames, PCK@0.2 of the joints in the frame {pck:.3}; {}",
+        frames.len(),
+        e.pose.per_joint_text()
+    );
+    assert!(found * 10 >= frames.len() * 9, "found in {found} frames");
+    assert!(pck >= 0.8, "PCK {pck:.3}");
 }
