@@ -6,7 +6,7 @@
 //! cargo run --release -p kinogram-sim --example physio_numbers -- \
 //!     [--exercises arm-raise,squat] [--reps 2,3,5,10] [--seeds 2] \
 //!     [--noise 4 --shake 2] [--view front|side] [--real] [--cache DIR] \
-//!     [--reps-detail] [--joints]
+//!     [--reps-detail] [--joints] [--model lite|full]
 //! ```
 //!
 //! Each clip's pipeline tracks are cached under `--cache` (default
@@ -22,6 +22,7 @@ use kinogram::pipeline::parts::Pt;
 use kinogram::pipeline::physio::PhysioParams;
 use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::physio_eval::{pipeline_tracks, score, ClipTracks, RepError};
+use kinogram::config::{BoardConfig, LandmarkModel};
 use kinogram_sim::run::{sim_board, DetectorChoice};
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
@@ -67,12 +68,15 @@ fn main() {
     let cache =
         PathBuf::from(arg(&args, "--cache").unwrap_or_else(|| "target/physio-cache".into()));
     std::fs::create_dir_all(&cache).unwrap();
-    let board = sim_board();
+    let mut board = sim_board();
+    if let Some(m) = arg(&args, "--model") {
+        board.landmark.model = LandmarkModel::parse(&m).expect("--model lite|full");
+    }
     let p = PhysioParams::default();
     let front = view == View::Front;
 
     if args.iter().any(|a| a == "--real") {
-        real(&cache, &p, args.iter().any(|a| a == "--reps-detail"));
+        real(&cache, &board, &p, args.iter().any(|a| a == "--reps-detail"));
         return;
     }
     println!("tracks: the pipeline's parts (associated §2.2.1, end points refined §2.2.2)");
@@ -412,9 +416,8 @@ fn short(n: &str) -> &str {
     }
 }
 
-fn real(cache: &Path, p: &PhysioParams, detail: bool) {
+fn real(cache: &Path, board: &BoardConfig, p: &PhysioParams, detail: bool) {
     let data = kinogram_sim::shared_dir().join("data/real");
-    let board = sim_board();
     println!(
         "clip                     pipeline            truth               sides  all min/max err°"
     );
@@ -429,7 +432,7 @@ fn real(cache: &Path, p: &PhysioParams, detail: bool) {
         });
         let clip = cached(&cache.join(format!("real-{name}.json")), || {
             let mut src = ImageDirSource::open(&dir.join("frames"), fps).unwrap();
-            pipeline_tracks(&mut src, &board, DetectorChoice::Landmark).unwrap()
+            pipeline_tracks(&mut src, board, DetectorChoice::Landmark).unwrap()
         });
         let s = score(&clip, &truth, true, p);
         let w = |keep: &dyn Fn(&RepError) -> bool| (s.worst(keep, false), s.worst(keep, true));
