@@ -18,11 +18,11 @@
 
 use std::path::{Path, PathBuf};
 
+use kinogram::config::{BoardConfig, LandmarkModel};
 use kinogram::pipeline::parts::Pt;
 use kinogram::pipeline::physio::PhysioParams;
 use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::physio_eval::{pipeline_tracks, score, ClipTracks, RepError};
-use kinogram::config::{BoardConfig, LandmarkModel};
 use kinogram_sim::run::{sim_board, DetectorChoice};
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene, View};
 use kinogram_sim::truth::Truth;
@@ -76,7 +76,12 @@ fn main() {
     let front = view == View::Front;
 
     if args.iter().any(|a| a == "--real") {
-        real(&cache, &board, &p, args.iter().any(|a| a == "--reps-detail"));
+        real(
+            &cache,
+            &board,
+            &p,
+            args.iter().any(|a| a == "--reps-detail"),
+        );
         return;
     }
     println!("tracks: the pipeline's parts (associated §2.2.1, end points refined §2.2.2)");

@@ -135,12 +135,41 @@ impl Net {
         }
     }
 
-    /// The integer engine of this network.
+    /// sha256 of the quantised model, as given in `models/README.md`.
+    pub fn kgq_sha256(self) -> &'static str {
+        match self {
+            Self::Lite => "d431abc766b9f0eba3ddaa050c60831e99bdefbd036d7dbd8b52151b3b772530",
+            Self::Full => "9e899c2f04e2bbce59476ee48e473e0d8a761c6c18c842095f51247713e4c1c3",
+        }
+    }
+
+    /// The integer engine of this network, its bytes checked against
+    /// [`Net::kgq_sha256`] first.
     pub fn engine(self) -> Result<engine::Engine, LoadError> {
         let (name, bytes) = self.kgq();
-        let m = model::QModel::from_bytes(name, bytes)?;
-        Ok(engine::Engine::new(m)?)
+        checked_engine(name, bytes, self.kgq_sha256())
     }
+}
+
+/// The integer engine of the quantised model `bytes` (from `file`), which
+/// must hash to `sha256` (lower-case hex): a flipped weight passes every
+/// structural check, so the checksum is what catches it.
+pub fn checked_engine(file: &str, bytes: &[u8], sha256: &str) -> Result<engine::Engine, LoadError> {
+    use sha2::{Digest, Sha256};
+    use std::fmt::Write as _;
+    let mut found = String::with_capacity(64);
+    for b in Sha256::digest(bytes) {
+        let _ = write!(found, "{b:02x}");
+    }
+    if found != sha256 {
+        return Err(LoadError::Checksum {
+            file: file.to_string(),
+            found,
+            expected: sha256.to_string(),
+        });
+    }
+    let m = model::QModel::from_bytes(file, bytes)?;
+    Ok(engine::Engine::new(m)?)
 }
 
 /// The integer engine of the vendored lite model.
@@ -157,6 +186,16 @@ pub enum LoadError {
     /// The model is inconsistent.
     #[error(transparent)]
     Engine(#[from] engine::EngineError),
+    /// The bytes are not the model they claim to be.
+    #[error("{file}: sha256 {found} does not match the expected {expected}")]
+    Checksum {
+        /// The model file.
+        file: String,
+        /// sha256 of the bytes.
+        found: String,
+        /// sha256 the model must have.
+        expected: String,
+    },
 }
 
 /// sha256 of [`LITE_TFLITE`], as given in `models/README.md`.
@@ -274,6 +313,19 @@ mod tests {
     const GOLDEN: u64 = 13_087_665_578_951_118_383;
     /// Taken with the full model of `models/README.md`.
     const GOLDEN_FULL: u64 = 10_384_908_202_949_510_522;
+
+    #[test]
+    fn a_model_with_the_wrong_sha256_is_refused() {
+        let mut bytes = LITE_KGQ.to_vec();
+        let at = bytes.len() / 2;
+        bytes[at] ^= 1;
+        // The flipped byte lies in the weights: the structure still loads.
+        assert!(model::QModel::from_bytes("m.kgq", &bytes).is_ok());
+        let e = checked_engine("m.kgq", &bytes, Net::Lite.kgq_sha256()).expect_err("sha256");
+        let msg = e.to_string();
+        assert!(msg.contains("m.kgq") && msg.contains("sha256"), "{msg}");
+        assert!(checked_engine("m.kgq", LITE_KGQ, Net::Lite.kgq_sha256()).is_ok());
+    }
 
     #[test]
     fn truncated_model_names_file_and_offset() {
