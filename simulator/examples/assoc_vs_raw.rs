@@ -14,7 +14,7 @@
 //! cargo run --release -p kinogram-sim --example assoc_vs_raw -- \
 //!     [--real] [--synth] [--seeds 2,3] [--views front,side] [--clip NAME] \
 //!     [--joints] [--frames] [--set w_hint=3200,gap=24000] [--traj steps=3,sweeps=3] \
-//!     [--cache DIR]
+//!     [--cache DIR] [--model lite|full]
 //! ```
 //!
 //! Without `--real` / `--synth` both run: every shared real clip and one
@@ -35,6 +35,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use kinogram::config::{BoardConfig, LandmarkModel};
 use kinogram::pipeline::associate::{AssocParams, Association, Associator};
 use kinogram::pipeline::parts::{
     Candidate, DetectorInput, FrameParts, FrameTrack, Part, PartDetector, PartType, Pt, SideHint,
@@ -197,15 +198,18 @@ impl PartDetector for Replay {
 
 /// One recorder pass over `src`: the landmark detector, or its cached
 /// answers.
-fn record<S: FrameSource<Error = SimError> + ?Sized>(src: &mut S, cache: &Path) -> Recorder {
-    let board = sim_board();
+fn record<S: FrameSource<Error = SimError> + ?Sized>(
+    src: &mut S,
+    board: &BoardConfig,
+    cache: &Path,
+) -> Recorder {
     let fmt = src.format();
     let cached = load_parts(cache);
     let det: BoxedDetector = match &cached {
         Some(p) => Box::new(Replay(p.clone())),
-        None => DetectorChoice::Landmark.build(&board, fmt).unwrap(),
+        None => DetectorChoice::Landmark.build(board, fmt).unwrap(),
     };
-    let mut rec = Recorder::with_stages(&board, fmt, &SegmentParams::default(), Some(det)).unwrap();
+    let mut rec = Recorder::with_stages(board, fmt, &SegmentParams::default(), Some(det)).unwrap();
     let mut frame = FrameBuf::new(fmt);
     while let Some(info) = src.read_frame(&mut frame).unwrap() {
         if rec.push(&frame, info).is_err() {
@@ -514,6 +518,10 @@ fn main() {
         .split(',')
         .map(|s| s.parse().unwrap())
         .collect();
+    let mut board = sim_board();
+    if let Some(m) = arg(&args, "--model") {
+        board.landmark.model = LandmarkModel::parse(&m).expect("--model lite|full");
+    }
     let cache = PathBuf::from(arg(&args, "--cache").unwrap_or_else(|| "target/assoc-cache".into()));
     std::fs::create_dir_all(&cache).unwrap();
     let o = Opts {
@@ -536,7 +544,7 @@ fn main() {
             }
             let fps = kinogram_sim::run::parse_fps(fps).unwrap();
             let mut src = ImageDirSource::open(&dir.join("frames"), fps).unwrap();
-            let rec = record(&mut src, &cache.join(format!("{name}.txt")));
+            let rec = record(&mut src, &board, &cache.join(format!("{name}.txt")));
             let truth = Truth::load(&dir.join("truth.json")).unwrap();
             println!("{name}");
             rows.push(score_clip(name, &rec, &truth, &o));
@@ -559,7 +567,7 @@ fn main() {
                     };
                     let mut scene = SyntheticScene::new(&opts).unwrap();
                     let truth = scene.truth().clone();
-                    let rec = record(&mut scene, &cache.join(format!("{name}.txt")));
+                    let rec = record(&mut scene, &board, &cache.join(format!("{name}.txt")));
                     println!("{name}");
                     rows.push(score_clip(&name, &rec, &truth, &o));
                 }

@@ -8,8 +8,8 @@
 //! (two for a paired part, one for head and torso) or any of them scores
 //! below ½ (the visibility MediaPipe itself treats as "not visible"). Only
 //! when some type is unsure does the classical detector run
-//! ([`ClassicalDetector`], its colour and silhouette models updated on
-//! those frames only), and its candidates of the unsure types join the
+//! ([`ClassicalDetector`]; its per-clip state, such as the stature, advances
+//! on those frames only), and its candidates of the unsure types join the
 //! network's in score order while the list has room
 //! ([`MAX_CANDIDATES`]): a network candidate is never displaced. The
 //! classical candidates carry no side hint; the association decides, as
