@@ -13,6 +13,7 @@ use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
 use kinogram::pipeline::combined::CombinedDetector;
 use kinogram::pipeline::image::Downscaler;
 use kinogram::pipeline::landmark::{LandmarkDetector, LandmarkParams};
+use kinogram::pipeline::nn::LoadError;
 use kinogram::pipeline::segment::SegmentParams;
 use kinogram::recorder::{BoxedDetector, Recorder};
 use kinogram::report::{InputInfo, MemoryJson, Report};
@@ -105,6 +106,24 @@ impl DetectorChoice {
 
     /// The detector for frames of `fmt` on `board`, if any.
     pub fn build(self, board: &BoardConfig, fmt: FrameFormat) -> Option<BoxedDetector> {
+        let net = board.landmark.model.net();
+        self.build_with(board, fmt, || {
+            LandmarkDetector::new(LandmarkParams {
+                net,
+                ..LandmarkParams::default()
+            })
+        })
+    }
+
+    /// [`Self::build`] with the landmark detector from `landmark`, called
+    /// only for a choice that needs it: a model that does not load is
+    /// reported on stderr and the classical detector takes over.
+    pub fn build_with(
+        self,
+        board: &BoardConfig,
+        fmt: FrameFormat,
+        landmark: impl FnOnce() -> Result<LandmarkDetector, LoadError>,
+    ) -> Option<BoxedDetector> {
         let (w, h) = Downscaler::new(
             fmt.width as usize,
             fmt.height as usize,
@@ -112,31 +131,20 @@ impl DetectorChoice {
             board.working.max_height as usize,
         )
         .working_size();
-        let classical = || -> BoxedDetector {
-            Box::new(ClassicalDetector::new(w, h, ClassicalParams::default()))
-        };
-        let landmark = || {
-            LandmarkDetector::new(LandmarkParams {
-                net: board.landmark.model.net(),
-                ..LandmarkParams::default()
-            })
-            .map_err(|e| eprintln!("landmark model: {e}; the classical detector takes over"))
-            .ok()
-        };
-        match self {
-            Self::None => None,
-            Self::Classical => Some(classical()),
-            Self::Landmark => match landmark() {
-                Some(d) => Some(Box::new(d)),
-                None => Some(classical()),
-            },
-            Self::Both => match landmark() {
-                Some(d) => Some(Box::new(CombinedDetector::new(
-                    d,
-                    ClassicalDetector::new(w, h, ClassicalParams::default()),
-                ))),
-                None => Some(classical()),
-            },
+        let classical = || ClassicalDetector::new(w, h, ClassicalParams::default());
+        if self == Self::None {
+            return None;
+        }
+        if self == Self::Classical {
+            return Some(Box::new(classical()));
+        }
+        match landmark() {
+            Err(e) => {
+                eprintln!("landmark model: {e}; the classical detector takes over");
+                Some(Box::new(classical()))
+            }
+            Ok(d) if self == Self::Both => Some(Box::new(CombinedDetector::new(d, classical()))),
+            Ok(d) => Some(Box::new(d)),
         }
     }
 }
@@ -283,6 +291,7 @@ pub fn write_report(report: &Report, out_dir: &Path) -> Result<(), SimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kinogram::pipeline::nn::{checked_engine, Net};
 
     #[test]
     fn fps_forms() {
@@ -306,6 +315,29 @@ mod tests {
             let e = parse_fps(bad).unwrap_err();
             assert!(e.to_string().starts_with("--fps: "), "{e}");
         }
+    }
+
+    #[test]
+    fn a_model_that_does_not_load_hands_over_to_the_classical_detector() {
+        let board = sim_board();
+        let fmt = FrameFormat {
+            width: 64,
+            height: 48,
+            pixel: kinogram_hal::PixelFormat::LumaRgb8,
+            fps: Fps::new(25, 1).unwrap(),
+        };
+        let cut = || {
+            let (len, sha) = (Net::Lite.kgq_len(), Net::Lite.kgq_sha256());
+            checked_engine("cut.kgq", &Net::Lite.kgq().1[..100], len, sha)
+                .map(|e| LandmarkDetector::with_engine(e, LandmarkParams::default()))
+        };
+        for choice in [DetectorChoice::Landmark, DetectorChoice::Both] {
+            let d = choice.build_with(&board, fmt, cut).expect("a detector");
+            assert_eq!(d.name(), "classical", "{choice:?}");
+        }
+        let d = DetectorChoice::Both.build(&board, fmt).expect("a detector");
+        assert_eq!(d.name(), "both");
+        assert!(DetectorChoice::None.build(&board, fmt).is_none());
     }
 
     #[test]

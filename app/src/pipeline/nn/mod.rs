@@ -135,6 +135,15 @@ impl Net {
         }
     }
 
+    /// Length of the quantised model in bytes, as given in
+    /// `models/README.md`.
+    pub fn kgq_len(self) -> usize {
+        match self {
+            Self::Lite => 2_474_631,
+            Self::Full => 5_954_634,
+        }
+    }
+
     /// sha256 of the quantised model, as given in `models/README.md`.
     pub fn kgq_sha256(self) -> &'static str {
         match self {
@@ -144,19 +153,32 @@ impl Net {
     }
 
     /// The integer engine of this network, its bytes checked against
-    /// [`Net::kgq_sha256`] first.
+    /// [`Net::kgq_len`] and [`Net::kgq_sha256`] first.
     pub fn engine(self) -> Result<engine::Engine, LoadError> {
         let (name, bytes) = self.kgq();
-        checked_engine(name, bytes, self.kgq_sha256())
+        checked_engine(name, bytes, self.kgq_len(), self.kgq_sha256())
     }
 }
 
 /// The integer engine of the quantised model `bytes` (from `file`), which
-/// must hash to `sha256` (lower-case hex): a flipped weight passes every
-/// structural check, so the checksum is what catches it.
-pub fn checked_engine(file: &str, bytes: &[u8], sha256: &str) -> Result<engine::Engine, LoadError> {
+/// must be `len` bytes long and hash to `sha256` (lower-case hex): a
+/// flipped weight passes every structural check, so the checksum is what
+/// catches it; a cut file is named with the offset where it ends.
+pub fn checked_engine(
+    file: &str,
+    bytes: &[u8],
+    len: usize,
+    sha256: &str,
+) -> Result<engine::Engine, LoadError> {
     use sha2::{Digest, Sha256};
     use std::fmt::Write as _;
+    if bytes.len() != len {
+        return Err(LoadError::Length {
+            file: file.to_string(),
+            len: bytes.len(),
+            expected: len,
+        });
+    }
     let mut found = String::with_capacity(64);
     for b in Sha256::digest(bytes) {
         let _ = write!(found, "{b:02x}");
@@ -186,6 +208,16 @@ pub enum LoadError {
     /// The model is inconsistent.
     #[error(transparent)]
     Engine(#[from] engine::EngineError),
+    /// The file is cut short (or runs on).
+    #[error("{file}: {len} bytes where the model has {expected}: it ends at byte offset {len}")]
+    Length {
+        /// The model file.
+        file: String,
+        /// Its length.
+        len: usize,
+        /// The model's length.
+        expected: usize,
+    },
     /// The bytes are not the model they claim to be.
     #[error("{file}: sha256 {found} does not match the expected {expected}")]
     Checksum {
@@ -321,10 +353,25 @@ mod tests {
         bytes[at] ^= 1;
         // The flipped byte lies in the weights: the structure still loads.
         assert!(model::QModel::from_bytes("m.kgq", &bytes).is_ok());
-        let e = checked_engine("m.kgq", &bytes, Net::Lite.kgq_sha256()).expect_err("sha256");
+        let (len, sha) = (Net::Lite.kgq_len(), Net::Lite.kgq_sha256());
+        let e = checked_engine("m.kgq", &bytes, len, sha).expect_err("sha256");
         let msg = e.to_string();
         assert!(msg.contains("m.kgq") && msg.contains("sha256"), "{msg}");
-        assert!(checked_engine("m.kgq", LITE_KGQ, Net::Lite.kgq_sha256()).is_ok());
+        assert!(checked_engine("m.kgq", LITE_KGQ, len, sha).is_ok());
+    }
+
+    #[test]
+    fn a_cut_model_names_file_and_offset() {
+        let (len, sha) = (Net::Lite.kgq_len(), Net::Lite.kgq_sha256());
+        let e = checked_engine("m.kgq", &LITE_KGQ[..1000], len, sha).expect_err("cut");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("m.kgq") && msg.contains("byte offset 1000"),
+            "{msg}"
+        );
+        for net in [Net::Lite, Net::Full] {
+            assert_eq!(net.kgq().1.len(), net.kgq_len(), "{net:?}");
+        }
     }
 
     #[test]
