@@ -208,16 +208,20 @@
 //! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
 //! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
 //! | bicep_curl | 0.981 | 0.981 | 0.983 |
-//! | jhmdb_catch_goalkeeping | 0.388 | 0.428 | 0.447 |
-//! | davis_dance-twirl | 0.257 | 0.250 | 0.266 |
+//! | jhmdb_catch_goalkeeping | 0.430 | 0.468 | 0.485 |
+//! | davis_dance-twirl | 0.264 | 0.256 | 0.262 |
 //!
-//! (before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
+//! (before the detector's second look at a search tile: jhmdb 0.388 /
+//! 0.428 / 0.447, davis 0.257 / 0.250 / 0.266; with the full network,
+//! `--model full`: jhmdb 0.492 / 0.493 / 0.495, davis 0.607 / 0.605 /
+//! 0.615, its legs' side swapped in 0.0 % of the frames;
+//! before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
 //! before the stitching weighed the hints, jhmdb 0.335 / 0.348; with
 //! it, before the landmark detector's search tiles found the goalkeeper
 //! in frames 0–6, 0.352 / 0.333 / 0.352; before lower limbs took their
 //! parent's side, 0.422 / 0.440.)
-//! What is left on jhmdb is the legs' side (swapped in 34.6 % of the
-//! frames where they are apart): in frames 15–24 the goalkeeper's hips
+//! What is left on jhmdb is the legs' side (swapped in 26.9 % of the
+//! frames where they are apart, 34.6 % before the second look): in frames 15–24 the goalkeeper's hips
 //! lie 4–12 px apart, the network names the image-left leg "left" in six
 //! of the ten frames against its own arms, and its hints with the
 //! smoothness terms outweigh the side term, which sides with the arms

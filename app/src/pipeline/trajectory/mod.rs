@@ -67,8 +67,8 @@
 //! raw → associated → refined: jumping_jacks_a 0.996 / 0.996 / 0.996
 //! (0.948 refined before the noise weighting), taiji_hybrik 0.989 / 0.989
 //! / 0.991 (0.953), bicep_curl 0.981 / 0.981 / 0.983 (0.998),
-//! jhmdb_catch_goalkeeping 0.388 / 0.428 / 0.447 (0.285, raw 0.352),
-//! davis_dance-twirl 0.257 / 0.250 / 0.266 (0.223); synthetic seed 1,
+//! jhmdb_catch_goalkeeping 0.430 / 0.468 / 0.485 (0.285, raw 0.352),
+//! davis_dance-twirl 0.264 / 0.256 / 0.262, below raw (0.223); synthetic seed 1,
 //! six exercises × front/side: mean 0.895 / 0.900 / 0.909, refined at or
 //! above raw on all twelve (before: mean 0.923 but two below raw). The
 //! estimates on the real clips: `σ_d` 0.7–2.6 px, `σ_f` 3.2–5.5 px.
