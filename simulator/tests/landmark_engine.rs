@@ -12,7 +12,8 @@
 //!   frames, is asserted: measured 0.405 px mean (jumping_jacks_a 0.25,
 //!   taiji_hybrik 0.34, bicep_curl 0.44, jhmdb 0.92, davis 0.71; worst
 //!   frame 2.89) and 99.61 % visibility agreement, with the 12-bit weights
-//!   (3.37 px and 96.5 % with 8-bit ones).
+//!   (3.37 px and 96.5 % with 8-bit ones). The full network
+//!   (`LM_MODEL=full`): 0.861 px mean (worst frame 6.79), 98.76 %.
 //!
 //! `cargo test --release -p kinogram-sim --test landmark_engine -- --ignored --nocapture`
 //! (skips when ../shared/data/real is absent; about 5 minutes, the float

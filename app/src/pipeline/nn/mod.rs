@@ -58,6 +58,12 @@
 //!   [`kernels`] were wired in took 131.9 ms in those rounds (4.70×), so
 //!   2.8× faster, same output bits. Criterion median in that run 60.1 ms;
 //!   per-op profile in [`engine`];
+//! - side by side again after the full model was added (`bench/mediapipe_landmark.sh
+//!   30 5`, load ≈ 1.3): 20.6 ms against MediaPipe lite's 16.3 ms, **1.26×**;
+//! - the full network ([`Net::Full`]): arena 3,087,888 bytes, engine heap
+//!   9,414,028 bytes, model file 5,954,634 bytes; int vs float over the
+//!   768 frames, letterboxed, 0.861 px mean (worst frame 6.79), visibility
+//!   agreement 98.76 %;
 //! - arena 1,971,472 bytes; engine heap (arena + the kernels' packed,
 //!   `i16` weights) 4.7 MB; model file 2,474,631 bytes (`cargo run
 //!   --release -p kinogram-sim --example landmark_time FRAME 10` prints
