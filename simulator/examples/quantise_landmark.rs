@@ -15,13 +15,13 @@
 
 use std::path::{Path, PathBuf};
 
+use kinogram::config::LandmarkModel;
 use kinogram::nnref::quantise::{quantise, Calibration};
 use kinogram::nnref::{landmarks_of, FloatNet};
 use kinogram::pipeline::image::{Downscaler, WorkingFrame};
 use kinogram::pipeline::landmark::crop_from_landmarks;
 use kinogram::pipeline::nn::crop::CROP;
 use kinogram::pipeline::nn::engine::Engine;
-use kinogram::pipeline::nn::Net;
 use kinogram_hal::{FrameBuf, FrameSource};
 
 mod nnlab;
@@ -44,13 +44,11 @@ fn main() -> anyhow::Result<()> {
         Some(i) => {
             let m = args.get(i + 1).cloned().unwrap_or_default();
             args.drain(i..(i + 2).min(args.len()));
-            match m.as_str() {
-                "lite" => Net::Lite,
-                "full" => Net::Full,
-                _ => anyhow::bail!("--model '{m}': expected lite or full"),
-            }
+            LandmarkModel::parse(&m)
+                .ok_or_else(|| anyhow::anyhow!("--model '{m}': expected lite or full"))?
+                .net()
         }
-        None => Net::Lite,
+        None => LandmarkModel::default().net(),
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = args
