@@ -85,11 +85,18 @@
 //! sampled at its centre is the most contrasted). The modules are then
 //! sampled bilinearly at their centres (five points ±0.2 module from 3 px
 //! a module) and cut at the fitted mid level, or at a local 5 × 5-module
-//! mean pulled halfway to it; the fitted grid and four shifts of a fifth
-//! of a module are tried, and the grid goes to `rqrr`'s decoder
-//! (`rqrr::Grid` over a `SimpleGrid`, Reed–Solomon and format checks).
-//! Only a version-1 result counts. Up to [`MAX_TRIPLES`] triples are
-//! tried, at most [`FIT_PASSES`] passes each.
+//! mean pulled halfway to it, or by decision feedback against the blur
+//! (a lone dark module among light ones samples much lighter than one
+//! among dark ones at 1–1.5 px a module: a linear model of a module's luma
+//! from its own and its neighbours' darkness is fitted on the 203 known
+//! modules, and each data module takes the nearer prediction, see
+//! [`equalised`]); the fitted grid and four shifts of a fifth of a module
+//! are tried, and the grid goes to `rqrr`'s decoder (`rqrr::Grid` over a
+//! `SimpleGrid`, Reed–Solomon and format checks). Only a version-1 result
+//! counts. Up to [`MAX_TRIPLES`] triples are tried, at most [`FIT_PASSES`]
+//! passes each. When no triple reads, a pair of finders places the
+//! missing third (a far card's smallest finder is the one the scan loses
+//! first): up to [`MAX_GUESSES`] guesses, which the fit corrects.
 //!
 //! **A wrong code is all but impossible** even with ten tries a triple: a
 //! version-1-H block has 17 parity bytes and corrects at most 8, so a
@@ -496,6 +503,24 @@ impl QrReader {
                 return seen;
             }
         }
+        // A finder the scan missed (a pair but no triple, or only wrong
+        // triples): the two finders seen place the third, up to a choice of
+        // corner and side; the fit corrects the guess.
+        let mut guesses = [[Finder::default(); 3]; MAX_GUESSES];
+        let ng = guessed_triples(&self.finders[..n], plane, &mut guesses);
+        for abc in &guesses[..ng] {
+            self.last.fits += 1;
+            let mut fitted = [[0f32; 2]; 4];
+            let got = catch_unwind(AssertUnwindSafe(|| {
+                read_grid(plane, &self.cells, *abc, &mut fitted)
+            }));
+            if let Ok(Some(seen)) = got {
+                self.last.grid = Some(fitted.map(|q| q.map(|v| (v * 16.0) as i32)));
+                self.unreadable_run = 0;
+                self.last.by_grid = true;
+                return seen;
+            }
+        }
         // The region decoder is for symbols that are not version 1 (foreign
         // codes) and for version-1 symbols the fit missed; it needs about 2
         // pixels a module even upsampled: smaller candidates (a far card,
@@ -762,6 +787,81 @@ fn finder_triples(f: &[Finder], out: &mut [[usize; 3]; MAX_TRIPLES]) -> usize {
         if cost < f32::MAX {
             out[n] = t;
             n += 1;
+        }
+    }
+    n
+}
+
+/// Triples guessed from two finders, fitted per attempt at most.
+pub const MAX_GUESSES: usize = 6;
+
+/// Triples with one finder guessed, for a symbol of which the scan found
+/// two finders: a pair of like size about 14 modules apart is a corner and
+/// its neighbour (four guesses: which is the corner, and on which side the
+/// third lies), one about 14·√2 apart the two neighbours (two guesses: on
+/// which side the corner lies). Each guess is ordered as
+/// [`finder_triples`] orders its triples; a guessed centre off the plane is
+/// skipped. The pairs nearest their ideal spacing go first; returns how
+/// many.
+fn guessed_triples(f: &[Finder], p: &LumaPlane<'_>, out: &mut [[Finder; 3]; MAX_GUESSES]) -> usize {
+    // (how far from the ideal spacing, the pair, diagonal?)
+    let mut pairs = [(f32::MAX, 0usize, 0usize, false); MAX_GUESSES];
+    for i in 0..f.len() {
+        for j in i + 1..f.len() {
+            let (a, b) = (&f[i], &f[j]);
+            if a.size > 2.0 * b.size || b.size > 2.0 * a.size {
+                continue;
+            }
+            let module = (a.size + b.size) / 14.0;
+            let dist = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+            for (diagonal, ideal) in [(false, 14.0f32), (true, 14.0 * std::f32::consts::SQRT_2)] {
+                let off = (dist / (ideal * module)).ln().abs();
+                if off > 0.3 {
+                    continue;
+                }
+                if let Some(slot) = pairs.iter().position(|x| off < x.0) {
+                    pairs[slot..].rotate_right(1);
+                    pairs[slot] = (off, i, j, diagonal);
+                }
+            }
+        }
+    }
+    let on_plane =
+        |q: &Finder| q.x >= 0.0 && q.y >= 0.0 && q.x < p.width as f32 && q.y < p.height as f32;
+    let ordered = |a: Finder, b: Finder, c: Finder| {
+        let cross = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        if cross < 0.0 {
+            [a, c, b]
+        } else {
+            [a, b, c]
+        }
+    };
+    let mut n = 0;
+    for &(off, i, j, diagonal) in &pairs {
+        if off == f32::MAX {
+            break;
+        }
+        let size = 0.5 * (f[i].size + f[j].size);
+        let at = |x: f32, y: f32| Finder { x, y, size };
+        let mut push = |t: [Finder; 3]| {
+            if n < MAX_GUESSES && t.iter().all(on_plane) {
+                out[n] = t;
+                n += 1;
+            }
+        };
+        if diagonal {
+            let (mx, my) = (0.5 * (f[i].x + f[j].x), 0.5 * (f[i].y + f[j].y));
+            let (hx, hy) = (0.5 * (f[j].x - f[i].x), 0.5 * (f[j].y - f[i].y));
+            for s in [1.0f32, -1.0] {
+                push(ordered(at(mx - s * hy, my + s * hx), f[i], f[j]));
+            }
+        } else {
+            for (a, b) in [(f[i], f[j]), (f[j], f[i])] {
+                let (vx, vy) = (b.x - a.x, b.y - a.y);
+                for s in [1.0f32, -1.0] {
+                    push(ordered(a, b, at(a.x - s * vy, a.y + s * vx)));
+                }
+            }
         }
     }
     n
@@ -1042,25 +1142,26 @@ fn read_grid(
                 luma[y * N + x] = point_luma(p, &h, u, v, wide);
             }
         }
-        // Thresholds: the fitted mid level, and the local mean of 5 × 5
-        // modules pulled halfway to it (uneven light, blur of lone modules).
-        for local in [false, true] {
-            let grid = rqrr::SimpleGrid::from_func(N, |x, y| {
-                let t = if local {
-                    let (x0, x1) = (x.saturating_sub(2), (x + 3).min(N));
-                    let (y0, y1) = (y.saturating_sub(2), (y + 3).min(N));
-                    let mut s = 0.0;
-                    for yy in y0..y1 {
-                        for xx in x0..x1 {
-                            s += luma[yy * N + xx];
-                        }
+        // Thresholds: the fitted mid level; the local mean of 5 × 5 modules
+        // pulled halfway to it (uneven light, blur of lone modules); and the
+        // blur model fitted on the known modules (see [`equalised`]).
+        let mut bits = [false; N * N];
+        for cut in [Cut::Mid, Cut::Local, Cut::Equalised] {
+            match cut {
+                Cut::Mid | Cut::Local => {
+                    for (i, b) in bits.iter_mut().enumerate() {
+                        let t = if cut == Cut::Local {
+                            0.5 * (mid + local_mean(&luma, i % N, i / N))
+                        } else {
+                            mid
+                        };
+                        *b = luma[i] < t;
                     }
-                    0.5 * (mid + s / ((x1 - x0) * (y1 - y0)) as f32)
-                } else {
-                    mid
-                };
-                luma[y * N + x] < t
-            });
+                }
+                // Starts from the local cut's bits, still in `bits`.
+                Cut::Equalised => equalised(&luma, &mut bits),
+            }
+            let grid = rqrr::SimpleGrid::from_func(N, |x, y| bits[y * N + x]);
             if let Ok((meta, text)) = rqrr::Grid::new(grid).decode() {
                 if meta.version.0 != 1 {
                     continue;
@@ -1073,6 +1174,133 @@ fn read_grid(
         }
     }
     None
+}
+
+/// How [`read_grid`] cuts the sampled modules into dark and light.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Cut {
+    Mid,
+    Local,
+    Equalised,
+}
+
+/// The mean luma of the 5 × 5 modules around module `(x, y)` (fewer at the
+/// symbol's edge).
+fn local_mean(luma: &[f32; N * N], x: usize, y: usize) -> f32 {
+    let (x0, x1) = (x.saturating_sub(2), (x + 3).min(N));
+    let (y0, y1) = (y.saturating_sub(2), (y + 3).min(N));
+    let mut s = 0.0;
+    for yy in y0..y1 {
+        for xx in x0..x1 {
+            s += luma[yy * N + xx];
+        }
+    }
+    s / ((x1 - x0) * (y1 - y0)) as f32
+}
+
+/// Dark neighbours of module `i` under `bits`: (edge-sharing, corner-sharing).
+/// Outside the symbol is the light quiet zone.
+fn dark_neighbours(bits: &[bool; N * N], i: usize) -> (f32, f32) {
+    let (x, y) = ((i % N) as isize, (i / N) as isize);
+    let at = |dx: isize, dy: isize| -> f32 {
+        let (xx, yy) = (x + dx, y + dy);
+        let inside = (0..N as isize).contains(&xx) && (0..N as isize).contains(&yy);
+        if inside && bits[yy as usize * N + xx as usize] {
+            1.0
+        } else {
+            0.0
+        }
+    };
+    (
+        at(1, 0) + at(-1, 0) + at(0, 1) + at(0, -1),
+        at(1, 1) + at(-1, 1) + at(1, -1) + at(-1, -1),
+    )
+}
+
+/// Decision feedback against the camera's blur, for modules of about 1.5
+/// pixels: a lone dark module among light ones is sampled much lighter
+/// than a dark module among dark ones, and a fixed cut misreads it.
+///
+/// Models a module's sampled luma as `α + β·dark + γ·(dark edge
+/// neighbours) + δ·(dark corner neighbours)`, fits the four weights by
+/// least squares on the known modules (finders, separators, timing, the
+/// dark module: 203 of the 441, their neighbours taken from `bits`), then
+/// re-decides each unknown module as the nearer of its two predictions
+/// given its neighbours' current bits, three rounds. `bits` holds the
+/// starting decision and receives the result; unchanged when the fit is
+/// degenerate or finds no contrast.
+fn equalised(luma: &[f32; N * N], bits: &mut [bool; N * N]) {
+    let known = |i: usize| v1_module((i % N) as i8, (i / N) as i8);
+    for (i, b) in bits.iter_mut().enumerate() {
+        match known(i) {
+            Known::Dark => *b = true,
+            Known::Light => *b = false,
+            Known::Unknown => {}
+        }
+    }
+    for _round in 0..3 {
+        // Normal equations of the 4-weight fit over the known modules.
+        let mut ata = [[0f64; 4]; 4];
+        let mut atb = [0f64; 4];
+        for i in (0..N * N).filter(|&i| known(i) != Known::Unknown) {
+            let (e, c) = dark_neighbours(bits, i);
+            let row = [
+                1.0,
+                f64::from(u8::from(bits[i])),
+                f64::from(e),
+                f64::from(c),
+            ];
+            for r in 0..4 {
+                for k in 0..4 {
+                    ata[r][k] += row[r] * row[k];
+                }
+                atb[r] += row[r] * f64::from(luma[i]);
+            }
+        }
+        let Some([alpha, beta, gamma, delta]) = solve4(ata, atb) else {
+            return;
+        };
+        if beta > -8.0 {
+            return;
+        }
+        let mut next = *bits;
+        for i in (0..N * N).filter(|&i| known(i) == Known::Unknown) {
+            let (e, c) = dark_neighbours(bits, i);
+            let light = alpha + gamma * f64::from(e) + delta * f64::from(c);
+            next[i] = f64::from(luma[i]) < light + 0.5 * beta;
+        }
+        if next == *bits {
+            return;
+        }
+        *bits = next;
+    }
+}
+
+/// Solves the 4 × 4 system `a·w = b` by Gaussian elimination with partial
+/// pivoting; `None` when it is singular.
+fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    for col in 0..4 {
+        let piv = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[piv][col].abs() < 1e-9 {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        let (pivot, pb) = (a[col], b[col]);
+        for r in col + 1..4 {
+            let f = a[r][col] / pivot[col];
+            for (x, p) in a[r].iter_mut().zip(pivot).skip(col) {
+                *x -= f * p;
+            }
+            b[r] -= f * pb;
+        }
+    }
+    let mut w = [0f64; 4];
+    for r in (0..4).rev() {
+        let s: f64 = (r + 1..4).map(|k| a[r][k] * w[k]).sum();
+        w[r] = (b[r] - s) / a[r][r];
+    }
+    Some(w)
 }
 
 /// Dark against the local mean: below 7/8 of it.
@@ -1466,6 +1694,117 @@ mod tests {
         assert_eq!(finder_triples(&big, &mut out), 0);
         assert!(two_finders(&found[..2]));
         assert!(!two_finders(&[f(0.0, 0.0), f(5.0, 0.0)]));
+    }
+
+    #[test]
+    fn two_finders_guess_the_third() {
+        let f = |x: f32, y: f32| Finder { x, y, size: 21.0 };
+        let plane_px = vec![0u8; 300 * 300];
+        let plane = LumaPlane {
+            width: 300,
+            height: 300,
+            stride: 300,
+            bytes: &plane_px,
+        };
+        // A symbol of 3 px modules rolled 90° (as above): corner A at the
+        // top right, B below it, C to its left, 14 modules = 42 px apart.
+        let (a, b, c) = (f(200.0, 50.0), f(200.0, 92.0), f(158.0, 50.0));
+        let near = |g: &[Finder; 3], t: [Finder; 3]| {
+            g.iter()
+                .zip(t)
+                .all(|(p, q)| (p.x - q.x).abs() < 1e-3 && (p.y - q.y).abs() < 1e-3)
+        };
+        let mut out = [[Finder::default(); 3]; MAX_GUESSES];
+        for (seen, kind) in [
+            ([a, b], "A and B"),
+            ([a, c], "A and C"),
+            ([b, c], "B and C"),
+        ] {
+            let n = guessed_triples(&seen, &plane, &mut out);
+            assert!(
+                out[..n].iter().any(|g| near(g, [a, b, c])),
+                "{kind}: {:?}",
+                &out[..n]
+            );
+            // Every guess is ordered as `finder_triples` orders a triple.
+            for g in &out[..n] {
+                let cross =
+                    (g[1].x - g[0].x) * (g[2].y - g[0].y) - (g[1].y - g[0].y) * (g[2].x - g[0].x);
+                assert!(cross >= 0.0, "{g:?}");
+            }
+        }
+        // A guess off the plane is not made: the corner at the plane's edge.
+        let n = guessed_triples(&[f(5.0, 5.0), f(47.0, 5.0)], &plane, &mut out);
+        assert!(out[..n]
+            .iter()
+            .all(|g| g.iter().all(|q| q.x >= 0.0 && q.y >= 0.0)));
+        // Like size, but not 14 or 14·√2 modules apart: no guess.
+        assert_eq!(guessed_triples(&[a, f(100.0, 50.0)], &plane, &mut out), 0);
+    }
+
+    #[test]
+    fn solve4_solves_and_refuses_singular_systems() {
+        let a = [
+            [4.0, 1.0, 0.0, 2.0],
+            [1.0, 3.0, 1.0, 0.0],
+            [0.0, 1.0, 5.0, 1.0],
+            [2.0, 0.0, 1.0, 6.0],
+        ];
+        let w = [1.0, -2.0, 0.5, 3.0];
+        let b: [f64; 4] = std::array::from_fn(|r| (0..4).map(|k| a[r][k] * w[k]).sum());
+        let got = solve4(a, b).expect("regular");
+        assert!(
+            got.iter().zip(w).all(|(g, t)| (g - t).abs() < 1e-9),
+            "{got:?}"
+        );
+        let mut singular = a;
+        singular[3] = singular[0];
+        assert_eq!(solve4(singular, b), None);
+    }
+
+    /// The version-1 modules: function patterns, and data from `seed`.
+    fn v1_bits(seed: u64) -> [bool; N * N] {
+        let mut rng = crate::pipeline::rng::SplitMix64::new(seed);
+        std::array::from_fn(|i| match v1_module((i % N) as i8, (i / N) as i8) {
+            Known::Dark => true,
+            Known::Light => false,
+            Known::Unknown => rng.next_u64() & 1 == 1,
+        })
+    }
+
+    #[test]
+    fn equalising_reads_lone_modules_a_fixed_cut_misses() {
+        // Strong blur: each dark neighbour darkens a module's centre by 22
+        // (edge) or 8 (corner) levels, a module's own darkness by 90.
+        let truth = v1_bits(7);
+        let luma: [f32; N * N] = std::array::from_fn(|i| {
+            let (e, c) = dark_neighbours(&truth, i);
+            200.0 - 90.0 * f32::from(u8::from(truth[i])) - 22.0 * e - 8.0 * c
+        });
+        // The fixed cut halfway between the finders' dark and light levels.
+        let known = |i: usize| v1_module((i % N) as i8, (i / N) as i8);
+        let mean = |k: Known| {
+            let v: Vec<f32> = (0..N * N)
+                .filter(|&i| known(i) == k)
+                .map(|i| luma[i])
+                .collect();
+            v.iter().sum::<f32>() / v.len() as f32
+        };
+        let mid = 0.5 * (mean(Known::Dark) + mean(Known::Light));
+        let mut bits: [bool; N * N] = std::array::from_fn(|i| luma[i] < mid);
+        let wrong = |b: &[bool; N * N]| (0..N * N).filter(|&i| b[i] != truth[i]).count();
+        assert!(
+            wrong(&bits) > 5,
+            "the fixed cut should fail here: {}",
+            wrong(&bits)
+        );
+        equalised(&luma, &mut bits);
+        assert_eq!(wrong(&bits), 0);
+        // No contrast: the bits are left as they came.
+        let flat = [128.0f32; N * N];
+        let mut same = truth;
+        equalised(&flat, &mut same);
+        assert_eq!(same, truth);
     }
 
     proptest! {
