@@ -12,8 +12,9 @@
 //! boundary's offset to the nearest prediction, the extra predictions and
 //! (with `dump`) the curve and energy per frame. `--excess-floor P` and
 //! `--excess-rank P` set those streamline parameters (a new recording);
-//! `... -- ablate DIR FPS` prints, on one clip folder with its truth, the
-//! boundaries with each stage set back to the previous design.
+//! `... -- ablate DIR FPS [dump]` prints, on one clip folder with its truth,
+//! the boundaries with each stage set back to the previous design (and with
+//! `dump` the curve and energy per frame).
 
 use kinogram::pipeline::segment::{
     extrapolate_edges, find_boundaries, person_speed, refine, segments_from_boundaries,
@@ -436,6 +437,9 @@ fn ablate(args: &[String], sp: &SegmentParams) -> anyhow::Result<()> {
             f1(&clip, s)?,
             boundaries(&clip, s)
         );
+    }
+    if args.get(2).map(String::as_str) == Some("dump") {
+        diagnose(std::slice::from_ref(&clip), &d, true)?;
     }
     Ok(())
 }

@@ -1,5 +1,6 @@
-//! Draws the classical detector's candidates over the frames of a clip, as
-//! PNGs, for looking at failures frame by frame.
+//! Draws the classical detector's candidates (or, with
+//! `RC_DETECTOR=landmark|full`, the landmark network's, lite or full) over
+//! the frames of a clip, as PNGs, for looking at failures frame by frame.
 //!
 //! ```text
 //! cargo run --release -p kinogram-sim --example render_candidates -- \
@@ -15,12 +16,14 @@
 use std::path::{Path, PathBuf};
 
 use image::{Rgb, RgbImage};
+use kinogram::config::LandmarkModel;
 use kinogram::pipeline::background::{Foreground, ForegroundFrame, ForegroundParams};
 use kinogram::pipeline::classical::{ClassicalDetector, ClassicalParams};
 use kinogram::pipeline::image::Downscaler;
 use kinogram::pipeline::parts::{DetectorInput, FrameParts, PartDetector, PartType, COORD_ONE};
 use kinogram_hal::{Fps, FrameBuf, FrameSource};
 use kinogram_sim::imagedir::ImageDirSource;
+use kinogram_sim::run::{sim_board, DetectorChoice};
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
 use kinogram_sim::truth::Truth;
 
@@ -134,22 +137,42 @@ where
     let mut work = down.new_frame(buf.has_rgb());
     let mut fg = Foreground::new(w, h, ForegroundParams::default());
     let mut ff = ForegroundFrame::new(w, h);
-    let mut det = ClassicalDetector::new(w, h, ClassicalParams::default());
+    let mut classical = ClassicalDetector::new(w, h, ClassicalParams::default());
+    // RC_DETECTOR=landmark|full draws the landmark network's candidates
+    // (lite or full) instead of the classical detector's.
+    let mut network = match std::env::var("RC_DETECTOR").as_deref() {
+        Ok(m @ ("landmark" | "full")) => {
+            let mut board = sim_board();
+            if m == "full" {
+                board.landmark.model = LandmarkModel::Full;
+            }
+            Some(
+                DetectorChoice::Landmark
+                    .build(&board, fmt)
+                    .expect("detector"),
+            )
+        }
+        _ => None,
+    };
     let mut parts = FrameParts::default();
     while let Some(info) = src.read_frame(&mut buf).expect("frame") {
         let index = info.index as usize;
         down.downscale_mut(&buf, &mut work);
         fg.step(&work, &mut ff);
-        det.detect(
-            &DetectorInput {
-                frame: &work,
-                foreground: &ff,
-                index,
-            },
-            &mut parts,
-        );
-        if std::env::var_os("RC_DEBUG").is_some() && index.is_multiple_of(every.max(1)) {
-            debug(&det, truth.map(|t| (t, index)));
+        let input = DetectorInput {
+            frame: &work,
+            foreground: &ff,
+            index,
+        };
+        match network.as_mut() {
+            Some(det) => det.detect(&input, &mut parts),
+            None => classical.detect(&input, &mut parts),
+        }
+        if network.is_none()
+            && std::env::var_os("RC_DEBUG").is_some()
+            && index.is_multiple_of(every.max(1))
+        {
+            debug(&classical, truth.map(|t| (t, index)));
         }
         if index.is_multiple_of(every.max(1)) {
             let path = out.join(format!("{index:05}.png"));

@@ -43,6 +43,7 @@
 mod arrows;
 
 use arrows::{score_cards, Tally};
+use kinogram::config::LandmarkModel;
 use kinogram::pipeline::depict::{depict, DepictInput, DepictParams, PartPoints};
 use kinogram::pipeline::parts::{FrameTrack, Part, COORD_ONE};
 use kinogram::recorder::Recorder;
@@ -118,7 +119,11 @@ fn run_clip(ex: &str, seed: u64, view: View, traj: &mut Tally, stand_in: &mut Ta
     };
     let mut sc = SyntheticScene::new(&opts).unwrap();
     let truth = sc.truth().clone();
-    let board = sim_board();
+    let mut board = sim_board();
+    // LM_MODEL=full measures the full network instead of the board's.
+    if std::env::var("LM_MODEL").as_deref() == Ok("full") {
+        board.landmark.model = LandmarkModel::Full;
+    }
     let fmt = sc.format();
     let det = DetectorChoice::Landmark.build(&board, fmt);
     assert!(det.is_some(), "the landmark model loads");
