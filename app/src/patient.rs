@@ -90,7 +90,7 @@
 //! among dark ones at 1–1.5 px a module: a linear model of a module's luma
 //! from its own and its neighbours' darkness is fitted on the 203 known
 //! modules, and each data module takes the nearer prediction, see
-//! [`equalised`]); the fitted grid and four shifts of a fifth of a module
+//! `equalised`); the fitted grid and four shifts of a fifth of a module
 //! are tried, and the grid goes to `rqrr`'s decoder (`rqrr::Grid` over a
 //! `SimpleGrid`, Reed–Solomon and format checks). Only a version-1 result
 //! counts. Up to [`MAX_TRIPLES`] triples are tried, at most [`FIT_PASSES`]
@@ -125,51 +125,53 @@
 //!
 //! # Measured
 //!
-//! Decode rate, one attempt per frame, 200 random hand-held poses a cell
-//! (anywhere in the frame, roll ±15°, yaw ±20°, pitch ±15°) over rooms of
+//! Decode rate, one attempt per frame, random hand-held poses (anywhere in
+//! the frame, roll ±15°, yaw ±20°, pitch ±15°) over rooms of
 //! `synth --noise 4` with σ = 4 on the card and the camera's point spread
-//! (σ = 0.5 px, see `simulator/src/qrscene.rs`), seeds ≥ 1 (seed 0 was
-//! used to find the failures and set the parameters):
-//! `cargo test --release -p kinogram-sim --test qr_rate -- --ignored --nocapture`
+//! (σ = 0.5 px, see `simulator/src/qrscene.rs`), 1000 poses a cell from
+//! seed 1 (seed 0 was used to find the failures and set the parameters):
+//! `QR_TRIALS=1000 cargo test --release -p kinogram-sim --test qr_rate --
+//! --ignored --nocapture`
 //!
 //! | camera | 0.5 m | 0.75 m | 1 m | 1.25 m | 1.5 m | 2 m |
 //! |---|---|---|---|---|---|---|
 //! | px a module at 320 / 640 / 1280 | 2.96 / 5.9 / 11.8 | 1.97 / 3.9 / 7.9 | 1.48 / 2.96 / 5.9 | 1.18 / 2.37 / 4.7 | 0.99 / 1.97 / 3.9 | 0.74 / 1.48 / 2.96 |
-//! | 320×240 | 100 % | 100 % | 98.5 % | 5.5 % | 0 | 0 |
-//! | 640×480 | 100 % | 100 % | 100 % | 100 % | 100 % | 96.5 % |
+//! | 320×240 | 100 % | 100 % | 99.6 % | 80.5 % | 0.8 % | 0 |
+//! | 640×480 | 100 % | 100 % | 100 % | 100 % | 100 % | 99.6 % |
 //! | 1280×720 | 100 % | 100 % | 100 % | 100 % | 100 % | 100 % |
 //!
-//! (Before the grid fit, with `rqrr` alone on a sharper scene without the
-//! point spread: 320×240 69 / 34 / 8.5 / 0 / 0 / 0 %, 640×480 99 / 91 /
-//! 69.5 / 50.5 / 33.5 / 4 %, 1280×720 99.5 / 100 / 99.5 / 97.5 / 88 /
-//! 68.5 %.) No wrong code was ever read, and no QR was reported on the 12
-//! rooms without a card. **The gate (≥ 99 % a frame over 0.5–2 m)
-//! is met at 1280×720 (Pi 5 + Camera Module 3) at every distance, at
-//! 640×480 (Pi 4 + UVC) up to 1.5 m (2 m: 96.5 %, 1.48 px a module), and
-//! at 320×240 (Zero 2 W, sim) only up to 0.75 m; beyond 1.25 m a 320×240
-//! camera does not resolve the card's modules (≤ 1.2 px) and no decoder
-//! can read it: that board needs the card nearer than 1 m (or a bigger
-//! card).** Held for a second (the idle loop's four attempts, the card
-//! swaying ±2 px and ±1°, fresh noise), the card is read within the second
-//! in 99.5 % of the 640×480 / 2 m cases and 100 % at 320×240 / 1 m; 14 %
-//! at 320×240 / 1.25 m.
+//! (200 poses from seed 1 without the decision feedback and the guessed
+//! finder: 320×240 98.5 % at 1 m and 5.5 % at 1.25 m, 640×480 96.5 % at
+//! 2 m, the rest the same. Before the grid fit, with `rqrr` alone on a
+//! sharper scene without the point spread: 320×240 69 / 34 / 8.5 / 0 / 0 /
+//! 0 %, 640×480 99 / 91 / 69.5 / 50.5 / 33.5 / 4 %, 1280×720 99.5 / 100 /
+//! 99.5 / 97.5 / 88 / 68.5 %.) No wrong code was ever read, and no QR was
+//! reported on the 12 rooms without a card. **The gate (≥ 99 % a
+//! frame over 0.5–2 m) is met at 1280×720 (Pi 5 + Camera Module 3) and at
+//! 640×480 (Pi 4 + UVC) at every distance, and at 320×240 (Zero 2 W, sim)
+//! up to 1 m; beyond that a 320×240 camera does not resolve the card's
+//! modules (≤ 1.2 px: at 1.5 m a module is one pixel, at 2 m three
+//! quarters of one) and no decoder can read it: that board needs the card
+//! nearer than 1 m (or a camera of 640 px or more).** Held for a second
+//! (the idle loop's four attempts, the card swaying ±2 px and ±1°, fresh
+//! noise), the card is read within the second in 100 % of the 640×480 /
+//! 2 m cases and of the 320×240 / 1 m ones, 97 % at 320×240 / 1.25 m.
 //!
-//! Time per attempt on one core of this shared machine (load average 8–9
-//! on 2 cores during the run, so every figure is inflated), criterion
-//! medians, `taskset -c 1 cargo bench -p kinogram-sim --bench qr_decode`:
+//! Time per attempt on one core, criterion medians, `taskset -c 1 cargo
+//! bench -p kinogram-sim --bench qr_decode`, between two runs of
+//! `bench/flow_vs_opencv.sh 200 3` (OpenCV DIS-FAST on the shared flow pair:
+//! 1.21 ms before, 1.22 ms after):
 //!
 //! | camera | no card | card at 0.5 m | card far |
 //! |---|---|---|---|
-//! | 320×240 | 1.44 ms | 10.0 ms | 13.6 ms (1 m) |
-//! | 640×480 | 6.0 ms | 18.7 ms | 14.5 ms (1 m) |
-//! | 1280×720 | 17.2 ms | 31.6 ms | 24.8 ms (2 m) |
+//! | 320×240 | 0.25 ms | 2.2 ms | 2.4 ms (1 m) |
+//! | 640×480 | 1.0 ms | 3.2 ms | 3.2 ms (1 m) |
+//! | 1280×720 | 2.9 ms | 5.3 ms | 4.8 ms (2 m) |
 //!
-//! Before the grid fit (every second row scanned, a less loaded machine):
-//! no card 0.75 / 2.9 / 6.8 ms, a card 22.7–106.8 ms. The idle cost grew
-//! about 2–2.5× (every row is scanned now, so that 1.5 px modules give
-//! their finders two or more hits); at [`ATTEMPT_INTERVAL_US`] an idle
-//! 1280×720 station spends ~7 % of a core here on this machine. A read
-//! costs less than before (no large upsampled region for `rqrr`).
+//! So an idle 1280×720 station spends about 1 % of a core on the card at
+//! [`ATTEMPT_INTERVAL_US`]. A far card whose first triple does not read
+//! costs more (the guessed triples and the shifted grids: 9.6 ms a
+//! 320×240 attempt at 1.25 m in the rate test's timing).
 
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
