@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p kinogram-sim --example render_candidates -- \
-//!     synth:EXERCISE:front|side:SEED | FRAMES_DIR  OUT_DIR  [EVERY=10]
+//!     synth:EXERCISE:front|side:SEED | FRAMES_DIR | CLIP.y4m  OUT_DIR  [EVERY=10]
 //! ```
 //!
 //! The foreground outline is grey; per part type the best candidate is
@@ -26,6 +26,7 @@ use kinogram_sim::imagedir::ImageDirSource;
 use kinogram_sim::run::{sim_board, DetectorChoice};
 use kinogram_sim::synth::{parse_exercises, SynthOptions, SyntheticScene};
 use kinogram_sim::truth::Truth;
+use kinogram_sim::y4m::Y4mSource;
 
 fn colour(t: PartType) -> [u8; 3] {
     match t {
@@ -174,6 +175,22 @@ where
         {
             debug(&classical, truth.map(|t| (t, index)));
         }
+        if std::env::var_os("RC_SCORES").is_some() && index.is_multiple_of(every.max(1)) {
+            for t in PartType::ALL {
+                for c in parts.of(t) {
+                    let (p, d) = (c.proximal, c.distal);
+                    eprintln!(
+                        "{index} {t:?} ({}, {}) -> ({}, {}) score {} side {:?}",
+                        p.x / COORD_ONE,
+                        p.y / COORD_ONE,
+                        d.x / COORD_ONE,
+                        d.y / COORD_ONE,
+                        c.score,
+                        c.side
+                    );
+                }
+            }
+        }
         if index.is_multiple_of(every.max(1)) {
             let path = out.join(format!("{index:05}.png"));
             draw(&buf, &ff, &parts, truth.map(|t| (t, index)), &path);
@@ -184,7 +201,9 @@ where
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 2 {
-        eprintln!("usage: render_candidates synth:EXERCISE:VIEW:SEED|FRAMES_DIR OUT_DIR [EVERY]");
+        eprintln!(
+            "usage: render_candidates synth:EXERCISE:VIEW:SEED|FRAMES_DIR|CLIP.y4m OUT_DIR [EVERY]"
+        );
         std::process::exit(2);
     }
     let out = PathBuf::from(&args[1]);
@@ -203,6 +222,14 @@ fn main() {
         let scene = SyntheticScene::new(&opts).expect("scene");
         let truth = scene.truth().clone();
         run(scene, Some(&truth), &out, every);
+    } else if args[0].ends_with(".y4m") {
+        // A recorded clip, with the `truth.json` beside it if there is one.
+        let path = PathBuf::from(&args[0]);
+        let truth = path
+            .parent()
+            .and_then(|d| Truth::load(&d.join("truth.json")).ok());
+        let src = Y4mSource::open(&path).expect("clip");
+        run(src, truth.as_ref(), &out, every);
     } else {
         let dir = PathBuf::from(&args[0]);
         let frames = if dir.join("frames").is_dir() {
