@@ -16,26 +16,24 @@
 //!
 //! | arrows from | arrows | within 30° | on still parts | moving parts without |
 //! |---|---|---|---|---|
-//! | point trajectories (§2.2.2) | 379 | 350 (92.3 %) | 12 | 204 |
-//! | stand-in samples on the segments | 393 | 366 (93.1 %) | 14 | 181 |
+//! | point trajectories (§2.2.2) | 384 | 351 (91.4 %) | 14 | 198 |
+//! | stand-in samples on the segments | 399 | 363 (91.0 %) | 15 | 175 |
 //!
 //! Both with the flow check of `depict.rs` (an arrow the image motion does
 //! not confirm is dropped; without it, before the last segmentation
 //! change: 420 arrows, 91.4 %, 31 on still parts). `LM_MODEL=full` runs
-//! the full network instead (before the landmark detector's second look
-//! at a jump: 392 arrows, 358 within 30° (91.3 %), 8 on still parts; lite
-//! then 384, 351 (91.4 %), 14). All 12 arrows on still parts are on the
-//! legs of knee-raise side views (before the second look, 2 more were on
-//! the thighs of a side bend seen from the side, following a 3-frame,
-//! 30 px jump of the detected knees). They come from the detections, not
+//! the full network instead: 392 arrows, 358 within 30° (91.3 %), 8 on
+//! still parts, all on knee-raise side views. 12 of the 14 arrows on
+//! still parts are on the legs of knee-raise side views, 2 on the thighs
+//! of a side bend seen from the side. They come from the detections, not
 //! the depiction: on the knee-raise side view of seed 3 the raw landmark
 //! detections put both knees near the middle of a raised thigh (knee PCK
 //! 0.66–0.69 raw and after association, `assoc_vs_raw --synth --seeds 3
 //! --views side --clip knee-raise --joints`), so the standing leg's track
 //! follows the raised one, and its points, which at the start lie on both
-//! overlapping legs, are carried up by the raised leg's flow (the full
-//! network too: its standing knee sits between the legs, confidently
-//! visible). Neither the flow direction, nor the points' distance
+//! overlapping legs, are carried up by the raised leg's flow. The side
+//! bend's follow a 3-frame, 30 px jump of the detected knees that the
+//! trajectories keep. Neither the flow direction, nor the points' distance
 //! to the foreground, nor merging coinciding paired arrows tells these
 //! from true arrows (each, measured on these 24 clips, drops more true
 //! arrows than false ones). Many short true motions get no arrow: the
