@@ -735,6 +735,12 @@ fn two_finders(f: &[Finder]) -> bool {
     })
 }
 
+/// The z of `(b − a) × (c − a)`: positive when `a → b → c` turns clockwise
+/// on screen (y down).
+fn turn(a: &Finder, b: &Finder, c: &Finder) -> f32 {
+    (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+}
+
 /// The triples of candidates shaped like a version-1 symbol's finders: a
 /// corner `A` and two neighbours `B` (along the symbol's rows) and `C`
 /// (down its columns), 14 modules from `A` each, about square (perspective
@@ -771,9 +777,7 @@ fn finder_triples(f: &[Finder], out: &mut [[usize; 3]; MAX_TRIPLES]) -> usize {
                 {
                     continue;
                 }
-                let cross =
-                    (f[b].x - f[a].x) * (f[c].y - f[a].y) - (f[b].y - f[a].y) * (f[c].x - f[a].x);
-                if cross < 0.0 {
+                if turn(&f[a], &f[b], &f[c]) < 0.0 {
                     std::mem::swap(&mut b, &mut c);
                 }
                 let cost = square + (ab / ac).ln().abs() + (legs / module).ln().abs();
@@ -831,8 +835,7 @@ fn guessed_triples(f: &[Finder], p: &LumaPlane<'_>, out: &mut [[Finder; 3]; MAX_
     let on_plane =
         |q: &Finder| q.x >= 0.0 && q.y >= 0.0 && q.x < p.width as f32 && q.y < p.height as f32;
     let ordered = |a: Finder, b: Finder, c: Finder| {
-        let cross = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-        if cross < 0.0 {
+        if turn(&a, &b, &c) < 0.0 {
             [a, c, b]
         } else {
             [a, b, c]
@@ -1730,9 +1733,7 @@ mod tests {
             );
             // Every guess is ordered as `finder_triples` orders a triple.
             for g in &out[..n] {
-                let cross =
-                    (g[1].x - g[0].x) * (g[2].y - g[0].y) - (g[1].y - g[0].y) * (g[2].x - g[0].x);
-                assert!(cross >= 0.0, "{g:?}");
+                assert!(turn(&g[0], &g[1], &g[2]) >= 0.0, "{g:?}");
             }
         }
         // A guess off the plane is not made: the corner at the plane's edge.
