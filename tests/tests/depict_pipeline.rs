@@ -11,29 +11,34 @@
 //!
 //! `cargo test --release -p kinogram-tests --test depict_pipeline --
 //! --ignored --nocapture` scores every exercise, both views, seeds 2–3
-//! (24 clips; about 4 minutes on an idle core). A part is still when
+//! (24 clips; about 4 minutes on an idle core; `DP_CLIPS=knee-raise/side`
+//! keeps the clips whose `exercise/view` starts with one of its
+//! comma-separated prefixes). A part is still when
 //! neither of its end joints moved 5 % of the torso. Measured:
 //!
 //! | arrows from | arrows | within 30° | on still parts | moving parts without |
 //! |---|---|---|---|---|
-//! | point trajectories (§2.2.2) | 384 | 351 (91.4 %) | 14 | 198 |
-//! | stand-in samples on the segments | 399 | 363 (91.0 %) | 15 | 175 |
+//! | point trajectories (§2.2.2) | 380 | 350 (92.1 %) | 12 | 203 |
+//! | stand-in samples on the segments | 394 | 366 (92.9 %) | 14 | 180 |
 //!
 //! Both with the flow check of `depict.rs` (an arrow the image motion does
 //! not confirm is dropped; without it, before the last segmentation
-//! change: 420 arrows, 91.4 %, 31 on still parts). `LM_MODEL=full` runs
-//! the full network instead: 392 arrows, 358 within 30° (91.3 %), 8 on
-//! still parts, all on knee-raise side views. 12 of the 14 arrows on
-//! still parts are on the legs of knee-raise side views, 2 on the thighs
-//! of a side bend seen from the side. They come from the detections, not
+//! change: 420 arrows, 91.4 %, 31 on still parts). Before the landmark
+//! detector's second look at a jump: 384 arrows, 351 within 30° (91.4 %),
+//! 14 on still parts. `LM_MODEL=full` runs the full network instead: 396
+//! arrows, 370 within 30° (93.4 %), 8 on still parts, all on knee-raise
+//! side views (before the second look 392, 91.3 %, 8). All 12 of lite's
+//! arrows on still parts are on the legs of knee-raise side views (before
+//! the second look, 2 more were on the thighs of a side bend seen from
+//! the side). They come from the detections, not
 //! the depiction: on the knee-raise side view of seed 3 the raw landmark
 //! detections put both knees near the middle of a raised thigh (knee PCK
 //! 0.66–0.69 raw and after association, `assoc_vs_raw --synth --seeds 3
 //! --views side --clip knee-raise --joints`), so the standing leg's track
 //! follows the raised one, and its points, which at the start lie on both
-//! overlapping legs, are carried up by the raised leg's flow. The side
-//! bend's follow a 3-frame, 30 px jump of the detected knees that the
-//! trajectories keep. Neither the flow direction, nor the points' distance
+//! overlapping legs, are carried up by the raised leg's flow (the side
+//! bend's two followed a 3-frame, 30 px jump of the detected knees that
+//! the trajectories kept). Neither the flow direction, nor the points' distance
 //! to the foreground, nor merging coinciding paired arrows tells these
 //! from true arrows (each, measured on these 24 clips, drops more true
 //! arrows than false ones). Many short true motions get no arrow: the
@@ -225,6 +230,14 @@ fn pipeline_arrows_every_exercise() {
                 clips.push((ex, seed, view));
             }
         }
+    }
+    // DP_CLIPS=knee-raise/side,squat keeps the clips whose
+    // "exercise/view" starts with one of the comma-separated prefixes.
+    if let Ok(keep) = std::env::var("DP_CLIPS") {
+        clips.retain(|(ex, _, view)| {
+            let name = format!("{ex}/{view}");
+            keep.split(',').any(|k| name.starts_with(k))
+        });
     }
     let (traj, stand_in) = run_set(&clips);
     let frac = traj.within_30 as f64 / traj.arrows.max(1) as f64;

@@ -47,17 +47,63 @@
 //! landmarks' crop sees her at 0.99. A search costs up to 12 extra
 //! inferences once and up to two a frame while nobody is found.
 //!
+//! # A second look at a jump (choice)
+//!
+//! The network can answer a nearly identical crop quite differently. In
+//! the demo clip's arm raise (`kinogram-sim demo`), with both hands
+//! overhead, the lite network puts both upper arms on the head in a few
+//! frames and swaps the arms in others, while the same scene drawn
+//! straight from the generator (without the clip file's YCbCr rounding)
+//! is read right; the tracking crop then carries the bad answer into the
+//! next frames, and the association can only choose between bad
+//! candidates. So when the tracking crop's answer moves some limb point
+//! more than a third of the torso from the last frame ([`jumped`]), the
+//! network looks again in the foreground-box crop; where the two answers
+//! disagree by as much, the one that moved the limbs less
+//! ([`limb_drift`]) is kept. A true fast motion is read alike in both
+//! crops and costs one inference more; a glitch rarely repeats in a crop
+//! of another size and place.
+//!
+//! There is no second look in the frame after one that won. The box
+//! answer is then the last frame's answer, and where the two crops hold
+//! two steady opinions (a hold with the arms overhead: on `synth
+//! --exercise arm-raise --seed 11` both crops swap the arms, the box
+//! crop 14–19 px off the wrists, the tracking crop 6–7 px), the box
+//! answer would win every frame at drift 0 against the tracking crop's
+//! 82 px, although the tracking crop, taken from the box answer, is the
+//! one to trust. Without this rule that clip's PCK fell from 0.970 to
+//! 0.940 and failed the follow gate (`--test follow`).
+//!
+//! Measured (`assoc_vs_raw --real --synth --seeds 1,2`, raw / associated
+//! / trajectories, without → with the second look): the 24 synthetic
+//! calibration clips 0.911 / 0.914 / 0.924 → 0.916 / 0.917 / 0.924, no
+//! clip's trajectories below its raw detections (2 of 29 before:
+//! jumping_jacks_a, davis_dance-twirl); arm raise from the front raw
+//! 0.938 → 0.985 (seed 1) and 0.963 → 0.981 (seed 2). The side views'
+//! leg swaps rise (knee raise 33.3 / 26.1 % → 35.9 / 37.0 %, side bend
+//! 5.1 → 14.1 % on seed 1), the side bend's PCK rises (0.822 → 0.835).
+//! On the shared real clips (not used to choose): davis_dance-twirl
+//! 0.262 → 0.358 after the trajectories, jumping_jacks_a 0.996 → 0.995,
+//! the other three unchanged. On the demo clip the arm raise's left
+//! shoulder maximum is 142.2° (179.6° without; truth 151.8°) and the
+//! report's PCK 0.972 (0.967).
+//!
 //! Measured with the foreground in front of it, on every frame of the
 //! shared clips (`cargo test --release -p kinogram-sim --test
-//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.996,
-//! taiji_hybrik 0.989, bicep_curl 0.981 (agreement with MediaPipe heavy,
-//! whose output is their truth), jhmdb_catch_goalkeeping 0.430 (accuracy
-//! against human labels, the person found in 40 of 40 frames; 0.388
-//! without the second look at a tile, 0.352 without the tiles; in
-//! report.json, after the association and the end-point trajectories,
-//! 0.485 — MediaPipe's own runtime with the same lite model gets 0.497
-//! there), davis_dance-twirl 0.264 (agreement; a twirling dancer under a
-//! panning camera). Heap 4,888,172 bytes (engine, weights, crop buffer).
+//! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.995
+//! (0.996 without the second look at a jump), taiji_hybrik 0.990 (0.989),
+//! bicep_curl 0.981 (agreement with MediaPipe heavy, whose output is their
+//! truth), jhmdb_catch_goalkeeping 0.430 (accuracy against human labels,
+//! the person found in 40 of 40 frames; 0.388 without the second look at
+//! a tile, 0.352 without the tiles; in report.json, after the association
+//! and the end-point trajectories, 0.485 — MediaPipe's own runtime with
+//! the same lite model gets 0.497 there), davis_dance-twirl 0.357 (0.264;
+//! agreement; a twirling dancer under a panning camera). Inferences: 169
+//! for jumping_jacks_a's 159 frames, 461 for taiji_hybrik's 412, 67 for
+//! bicep_curl's 67 and 151 for davis_dance-twirl's 90 (the extra ones are
+//! second looks at jumps and, where the tracking crop loses the person,
+//! other crops). Heap
+//! 4,888,172 bytes (engine, weights, crop buffer).
 
 use super::background::{BBox, ForegroundFrame};
 use super::image::Plane;
@@ -179,6 +225,49 @@ pub fn parts_from_landmarks(l: &Landmarks, out: &mut FrameParts) {
         out.list_mut(t)
             .insert(seg(p(a), p(b), v(a).min(v(b)), side));
     }
+}
+
+/// The landmarks [`jumped`] and [`limb_drift`] compare: shoulders,
+/// elbows, wrists, hips, knees and ankles.
+const LIMB_POINTS: [usize; 12] = [
+    idx::L_SHOULDER,
+    idx::R_SHOULDER,
+    idx::L_ELBOW,
+    idx::R_ELBOW,
+    idx::L_WRIST,
+    idx::R_WRIST,
+    idx::L_HIP,
+    idx::R_HIP,
+    idx::L_KNEE,
+    idx::R_KNEE,
+    idx::L_ANKLE,
+    idx::R_ANKLE,
+];
+
+/// Distance between two points, Q4 pixels.
+fn dist(a: Pt, b: Pt) -> i64 {
+    i64::try_from(u64::try_from(a.dist2(b)).unwrap_or(u64::MAX).isqrt()).unwrap_or(i64::MAX)
+}
+
+/// Sum over [`LIMB_POINTS`] of how far each moved from `a` to `b`, Q4 px.
+pub fn limb_drift(a: &Landmarks, b: &Landmarks) -> i64 {
+    LIMB_POINTS
+        .iter()
+        .map(|&k| dist(a.pts[k], b.pts[k]))
+        .fold(0i64, i64::saturating_add)
+}
+
+/// Whether some point of [`LIMB_POINTS`] moved more than a third of `a`'s
+/// torso (shoulder centre to hip centre) from `a` to `b`: a glitch of the
+/// network, or a fast limb, worth a second look (see the module doc).
+pub fn jumped(a: &Landmarks, b: &Landmarks) -> bool {
+    let torso = dist(
+        mid(a.pts[idx::L_SHOULDER], a.pts[idx::R_SHOULDER]),
+        mid(a.pts[idx::L_HIP], a.pts[idx::R_HIP]),
+    );
+    LIMB_POINTS
+        .iter()
+        .any(|&k| dist(a.pts[k], b.pts[k]).saturating_mul(3) > torso)
 }
 
 /// The crop MediaPipe's tracking takes from the previous landmarks: a square
@@ -321,6 +410,8 @@ pub struct LandmarkDetector {
     search_next: usize,
     /// Whether the clip's first search (every tile at once) is done.
     searched: bool,
+    /// Whether the previous frame's answer came from a second look.
+    second_won: bool,
 }
 
 impl LandmarkDetector {
@@ -341,6 +432,7 @@ impl LandmarkDetector {
             inferences: 0,
             search_next: 0,
             searched: false,
+            second_won: false,
         }
     }
 
@@ -410,11 +502,13 @@ impl PartDetector for LandmarkDetector {
         let min = self.params.min_presence;
         let mut found = None;
         let mut off_box = None;
+        let mut from_tracking = false;
         if let Some(t) = self.tracked {
             let l = self.infer(rgb, &crop_from_landmarks(&t));
             if l.presence >= min {
                 if on_followed(&l, input.foreground) {
                     found = Some(l);
+                    from_tracking = true;
                 } else {
                     off_box = Some(l);
                 }
@@ -425,6 +519,21 @@ impl PartDetector for LandmarkDetector {
             found = (l.presence >= min).then_some(l);
         }
         found = found.or(off_box);
+        let mut won_now = false;
+        // A jump from the tracking crop gets a second look in the box crop
+        // (see the module doc): where the two disagree, the answer that
+        // moved the limbs less is kept.
+        if let (Some(t), Some(l), Some(_)) = (self.tracked, found, input.foreground.bbox) {
+            if from_tracking && !self.second_won && jumped(&t, &l) {
+                let r = self.infer(rgb, &self.fresh_crop(input.foreground));
+                let won =
+                    r.presence >= min && jumped(&l, &r) && limb_drift(&t, &r) < limb_drift(&t, &l);
+                if won {
+                    found = Some(r);
+                }
+                won_now = won;
+            }
+        }
         if found.is_none() {
             let l = self.infer(rgb, &Crop::letterbox(w, h));
             found = (l.presence >= min).then_some(l);
@@ -470,6 +579,7 @@ impl PartDetector for LandmarkDetector {
             return;
         };
         self.tracked = Some(l);
+        self.second_won = won_now;
         self.last = Some(l);
         parts_from_landmarks(&l, out);
     }
@@ -487,6 +597,7 @@ impl PartDetector for LandmarkDetector {
         self.last = None;
         self.search_next = 0;
         self.searched = false;
+        self.second_won = false;
     }
 
     /// One inference on each side of the frame beside `followed` (when at
@@ -544,6 +655,59 @@ impl PartDetector for LandmarkDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A standing body: shoulders at y = 40 px, hips at y = 100 px (a
+    /// torso of 60 px), every limb point a little below its parent.
+    fn standing() -> Landmarks {
+        let mut l = Landmarks::default();
+        let px = |x: i32, y: i32| Pt::new(x * COORD_ONE, y * COORD_ONE);
+        for (k, x, y) in [
+            (idx::L_SHOULDER, 180, 40),
+            (idx::R_SHOULDER, 140, 40),
+            (idx::L_ELBOW, 185, 70),
+            (idx::R_ELBOW, 135, 70),
+            (idx::L_WRIST, 186, 95),
+            (idx::R_WRIST, 134, 95),
+            (idx::L_HIP, 172, 100),
+            (idx::R_HIP, 148, 100),
+            (idx::L_KNEE, 173, 140),
+            (idx::R_KNEE, 147, 140),
+            (idx::L_ANKLE, 173, 180),
+            (idx::R_ANKLE, 147, 180),
+        ] {
+            l.pts[k] = px(x, y);
+        }
+        l
+    }
+
+    #[test]
+    fn a_third_of_the_torso_in_one_frame_is_a_jump() {
+        let a = standing();
+        assert!(!jumped(&a, &a));
+        assert_eq!(limb_drift(&a, &a), 0);
+        // The left wrist 19 px away (under a third of the 60 px torso): no
+        // jump; 21 px: a jump.
+        let mut b = a;
+        b.pts[idx::L_WRIST].y -= 19 * COORD_ONE;
+        assert!(!jumped(&a, &b));
+        assert_eq!(limb_drift(&a, &b), i64::from(19 * COORD_ONE));
+        b.pts[idx::L_WRIST].y -= 2 * COORD_ONE;
+        assert!(jumped(&a, &b));
+        // Left and right arms exchanged (a side swap of the network): a
+        // jump, and far more drift than the arm that really moved.
+        let mut swapped = a;
+        for (l, r) in [(idx::L_ELBOW, idx::R_ELBOW), (idx::L_WRIST, idx::R_WRIST)] {
+            swapped.pts.swap(l, r);
+        }
+        assert!(jumped(&a, &swapped));
+        assert!(limb_drift(&a, &swapped) > limb_drift(&a, &b));
+        // The face and the alignment points do not count.
+        let mut c = a;
+        c.pts[idx::NOSE].x += 100 * COORD_ONE;
+        c.pts[33].x += 100 * COORD_ONE;
+        assert!(!jumped(&a, &c));
+        assert_eq!(limb_drift(&a, &c), 0);
+    }
 
     #[test]
     fn search_tiles_cover_a_320_by_240_frame_in_six_squares() {

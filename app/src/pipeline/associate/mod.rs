@@ -205,13 +205,15 @@
 //!
 //! | clip | raw | associated | + end-point trajectories |
 //! |---|---|---|---|
-//! | jumping_jacks_a | 0.996 | 0.996 | 0.996 |
-//! | taiji_hybrik | 0.989 | 0.989 | 0.991 |
+//! | jumping_jacks_a | 0.995 | 0.995 | 0.995 |
+//! | taiji_hybrik | 0.990 | 0.990 | 0.991 |
 //! | bicep_curl | 0.981 | 0.981 | 0.983 |
 //! | jhmdb_catch_goalkeeping | 0.430 | 0.468 | 0.485 |
-//! | davis_dance-twirl | 0.264 | 0.256 | 0.262 |
+//! | davis_dance-twirl | 0.357 | 0.354 | 0.358 |
 //!
-//! (before the detector's second look at a search tile: jhmdb 0.388 /
+//! (before the detector's second look at a jump: jumping_jacks_a 0.996 /
+//! 0.996 / 0.996, taiji 0.989 / 0.989 / 0.991, davis 0.264 / 0.256 /
+//! 0.262; before its second look at a search tile: jhmdb 0.388 /
 //! 0.428 / 0.447, davis 0.257 / 0.250 / 0.266; with the full network,
 //! `--model full`: jhmdb 0.492 / 0.493 / 0.495, davis 0.607 / 0.605 /
 //! 0.615, its legs' side swapped in 0.0 % of the frames;

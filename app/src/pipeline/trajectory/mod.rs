@@ -64,13 +64,16 @@
 //! from 0.829 (association) to 0.942 (DP trajectories) and 0.943
 //! (refined). Through the whole pipeline (landmark detector, recorder
 //! flow; `cargo run --release -p kinogram-sim --example assoc_vs_raw`),
-//! raw → associated → refined: jumping_jacks_a 0.996 / 0.996 / 0.996
-//! (0.948 refined before the noise weighting), taiji_hybrik 0.989 / 0.989
+//! raw → associated → refined: jumping_jacks_a 0.995 / 0.995 / 0.995
+//! (0.948 refined before the noise weighting), taiji_hybrik 0.990 / 0.990
 //! / 0.991 (0.953), bicep_curl 0.981 / 0.981 / 0.983 (0.998),
 //! jhmdb_catch_goalkeeping 0.430 / 0.468 / 0.485 (0.285, raw 0.352),
-//! davis_dance-twirl 0.264 / 0.256 / 0.262, below raw (0.223); synthetic seed 1,
-//! six exercises × front/side: mean 0.895 / 0.900 / 0.909, refined at or
-//! above raw on all twelve (before: mean 0.923 but two below raw). The
+//! davis_dance-twirl 0.357 / 0.354 / 0.358 (0.223; before the landmark
+//! detector's second look at a jump 0.264 / 0.256 / 0.262, below raw);
+//! synthetic seeds 1–2, six exercises × front/side: mean 0.916 / 0.917 /
+//! 0.924 (seed 1 alone 0.901 / 0.902 / 0.910), refined at or above raw on
+//! all 24 (seed 1 alone, before the noise weighting: mean 0.923 but two
+//! below raw). The
 //! estimates on the real clips: `σ_d` 0.7–2.6 px, `σ_f` 3.2–5.5 px.
 //!
 //! Integer only; each DP is linear in frames, `O(N · (S + 1)²)`.
