@@ -84,9 +84,18 @@
 //! `--real`; seed 1 is the calibration seed, seed 2 held out). On the
 //! pipeline's parts — the association's segments with their end points
 //! refined as trajectories (§2.2.2) — seed 2, front view, 2–10
-//! repetitions: 53/54 exact, side bend 8/9 (×2 counted on the lower-leg
-//! tilt, none); worst counted min/max error 6.8 / 32.6° on arm raises, 6.2
-//! / 16.1° on curls. The figures below are on the bare association,
+//! repetitions: 53/54 exact, side bend 8/9 (×3 counted on the lower-arm
+//! tilt, ×2; before the landmark detector's second look at a jump, ×2
+//! counted on the lower-leg tilt, none); worst counted min/max error 7.2 /
+//! 32.5° on arm raises (6.8 / 32.6° before), 6.6 / 28.6° on jumping jacks,
+//! 6.2 / 16.1° on curls. The arm raise's maxima are 15–33° short on every
+//! repetition, not a glitch: at the top the networks put the shoulder
+//! landmark about 6 px above and inside the figure's shoulder joint (lite
+//! also puts the elbow about 10 px low; full, `--model full`, reads the
+//! elbow right and is still up to 25.3° short, measured before the second
+//! look), the place a human's shoulder
+//! landmark takes when the shoulder girdle rises with the arm, which the
+//! synthetic figure does not model. The figures below are on the bare association,
 //! before the physio stage read the refined parts. Counts,
 //! seed 2, front view, 2–10 repetitions: 48/54 exact — arm raise, bicep
 //! curl, squat and jumping jack 9/9 each, knee raise 8/9 (×10 counted 11),
