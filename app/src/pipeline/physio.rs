@@ -93,8 +93,8 @@
 //! landmark about 6 px above and inside the figure's shoulder joint (lite
 //! also puts the elbow about 10 px low; full, `--model full`, reads the
 //! elbow right and is still up to 25.3° short, measured before the second
-//! look), the place a human's shoulder
-//! landmark takes when the shoulder girdle rises with the arm, which the
+//! look); likely where a human's shoulder
+//! landmark goes as the shoulder girdle rises with the arm, which the
 //! synthetic figure does not model. The figures below are on the bare association,
 //! before the physio stage read the refined parts. Counts,
 //! seed 2, front view, 2–10 repetitions: 48/54 exact — arm raise, bicep
