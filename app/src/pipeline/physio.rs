@@ -88,8 +88,8 @@
 //! tilt, ×2; before the landmark detector's second look at a jump, ×2
 //! counted on the lower-leg tilt, none); worst counted min/max error 7.2 /
 //! 32.5° on arm raises (6.8 / 32.6° before), 6.6 / 28.6° on jumping jacks,
-//! 6.2 / 16.1° on curls. The arm raise's maxima are 15–33° short on every
-//! repetition, not a glitch: at the top the networks put the shoulder
+//! 6.2 / 16.1° on curls. The arm raise's maxima are short on nearly
+//! every repetition (by up to 33°; `--reps-detail`), not a glitch: at the top the networks put the shoulder
 //! landmark about 6 px above and inside the figure's shoulder joint (lite
 //! also puts the elbow about 10 px low; full, `--model full`, reads the
 //! elbow right and is still up to 25.3° short, measured before the second
