@@ -18,7 +18,8 @@
 //! # Measured: not the default
 //!
 //! report.json PCK@0.2, `--detector both` against `landmark` (`kinogram-sim
-//! run … --detector D` then `kinogram-sim eval`):
+//! run … --detector D` then `kinogram-sim eval`; measured before the
+//! landmark detector's second look at a jump):
 //! - real clips: jumping_jacks_a 0.996 / 0.996, taiji_hybrik 0.991 /
 //!   0.991, bicep_curl 0.983 / 0.983, jhmdb_catch_goalkeeping 0.485 /
 //!   0.485, davis_dance-twirl 0.263 / 0.262 (one joint more);
