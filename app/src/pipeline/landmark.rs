@@ -84,7 +84,13 @@
 //! 5.1 → 14.1 % on seed 1), the side bend's PCK rises (0.822 → 0.835).
 //! On the shared real clips (not used to choose): davis_dance-twirl
 //! 0.262 → 0.358 after the trajectories, jumping_jacks_a 0.996 → 0.995,
-//! the other three unchanged. On the demo clip the arm raise's left
+//! the other three unchanged. The full network (`--model full`, same
+//! clips): synthetic 0.942 / 0.942 / 0.949 → 0.945 / 0.944 / 0.951, the
+//! knee raise's leg swaps seen from the side 17.1 / 10.1 % → 0.0 / 1.7 %,
+//! arm raise seed 1 from the front 0.990 → 0.977 after the trajectories;
+//! report.json on the real clips jumping_jacks_a 0.999, taiji_hybrik
+//! 0.991, bicep_curl 0.983, jhmdb_catch_goalkeeping 0.495 → 0.493,
+//! davis_dance-twirl 0.615 → 0.577. On the demo clip the arm raise's left
 //! shoulder maximum is 142.2° (179.6° without; truth 151.8°) and the
 //! report's PCK 0.972 (0.967).
 //!

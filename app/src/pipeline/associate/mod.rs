@@ -215,8 +215,9 @@
 //! 0.996 / 0.996, taiji 0.989 / 0.989 / 0.991, davis 0.264 / 0.256 /
 //! 0.262; before its second look at a search tile: jhmdb 0.388 /
 //! 0.428 / 0.447, davis 0.257 / 0.250 / 0.266; with the full network,
-//! `--model full`: jhmdb 0.492 / 0.493 / 0.495, davis 0.607 / 0.605 /
-//! 0.615, its legs' side swapped in 0.0 % of the frames;
+//! `--model full`, before the second look at a jump: jhmdb 0.492 / 0.493
+//! / 0.495, davis 0.607 / 0.605 / 0.615, its legs' side swapped in 0.0 %
+//! of the frames (after: report.json jhmdb 0.493, davis 0.577);
 //! before the `gap`/evidence changes above: jhmdb 0.330, davis 0.248;
 //! before the stitching weighed the hints, jhmdb 0.335 / 0.348; with
 //! it, before the landmark detector's search tiles found the goalkeeper
