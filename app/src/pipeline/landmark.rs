@@ -528,7 +528,7 @@ impl PartDetector for LandmarkDetector {
         let mut won_now = false;
         // A jump from the tracking crop gets a second look in the box crop
         // (see the module doc): where the two disagree, the answer that
-        // moved the limbs less is kept.
+        // moved the limbs less is kept; none right after a second look won.
         if let (Some(t), Some(l), Some(_)) = (self.tracked, found, input.foreground.bbox) {
             if from_tracking && !self.second_won && jumped(&t, &l) {
                 let r = self.infer(rgb, &self.fresh_crop(input.foreground));
