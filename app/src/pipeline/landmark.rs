@@ -235,7 +235,7 @@ pub fn parts_from_landmarks(l: &Landmarks, out: &mut FrameParts) {
 
 /// The landmarks [`jumped`] and [`limb_drift`] compare: shoulders,
 /// elbows, wrists, hips, knees and ankles.
-const LIMB_POINTS: [usize; 12] = [
+pub const LIMB_POINTS: [usize; 12] = [
     idx::L_SHOULDER,
     idx::R_SHOULDER,
     idx::L_ELBOW,
