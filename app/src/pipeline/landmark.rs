@@ -79,9 +79,10 @@
 //! calibration clips 0.911 / 0.914 / 0.924 → 0.916 / 0.917 / 0.924, no
 //! clip's trajectories below its raw detections (2 of 29 before:
 //! jumping_jacks_a, davis_dance-twirl); arm raise from the front raw
-//! 0.938 → 0.985 (seed 1) and 0.963 → 0.981 (seed 2). The side views'
-//! leg swaps rise (knee raise 33.3 / 26.1 % → 35.9 / 37.0 %, side bend
-//! 5.1 → 14.1 % on seed 1), the side bend's PCK rises (0.822 → 0.835).
+//! 0.938 → 0.985 (seed 1) and 0.963 → 0.981 (seed 2). After the
+//! trajectories the side views' swaps rise (knee raise's legs 33.3 / 26.1
+//! % → 35.9 / 37.0 %, side bend's arms 5.1 → 14.1 % on seed 1) while the
+//! side bend's PCK rises (seed 1, 0.822 → 0.835).
 //! On the shared real clips (not used to choose): davis_dance-twirl
 //! 0.262 → 0.358 after the trajectories, jumping_jacks_a 0.996 → 0.995,
 //! the other three unchanged. The full network (`--model full`, same
