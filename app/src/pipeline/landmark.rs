@@ -251,16 +251,11 @@ pub const LIMB_POINTS: [usize; 12] = [
     idx::R_ANKLE,
 ];
 
-/// Distance between two points, Q4 pixels.
-fn dist(a: Pt, b: Pt) -> i64 {
-    i64::try_from(u64::try_from(a.dist2(b)).unwrap_or(u64::MAX).isqrt()).unwrap_or(i64::MAX)
-}
-
 /// Sum over [`LIMB_POINTS`] of how far each moved from `a` to `b`, Q4 px.
 pub fn limb_drift(a: &Landmarks, b: &Landmarks) -> i64 {
     LIMB_POINTS
         .iter()
-        .map(|&k| dist(a.pts[k], b.pts[k]))
+        .map(|&k| a.pts[k].dist(b.pts[k]))
         .fold(0i64, i64::saturating_add)
 }
 
@@ -268,13 +263,11 @@ pub fn limb_drift(a: &Landmarks, b: &Landmarks) -> i64 {
 /// torso (shoulder centre to hip centre) from `a` to `b`: a glitch of the
 /// network, or a fast limb, worth a second look (see the module doc).
 pub fn jumped(a: &Landmarks, b: &Landmarks) -> bool {
-    let torso = dist(
-        mid(a.pts[idx::L_SHOULDER], a.pts[idx::R_SHOULDER]),
-        mid(a.pts[idx::L_HIP], a.pts[idx::R_HIP]),
-    );
+    let torso = mid(a.pts[idx::L_SHOULDER], a.pts[idx::R_SHOULDER])
+        .dist(mid(a.pts[idx::L_HIP], a.pts[idx::R_HIP]));
     LIMB_POINTS
         .iter()
-        .any(|&k| dist(a.pts[k], b.pts[k]).saturating_mul(3) > torso)
+        .any(|&k| a.pts[k].dist(b.pts[k]).saturating_mul(3) > torso)
 }
 
 /// The crop MediaPipe's tracking takes from the previous landmarks: a square
@@ -533,12 +526,11 @@ impl PartDetector for LandmarkDetector {
         if let (Some(t), Some(l), Some(_)) = (self.tracked, found, input.foreground.bbox) {
             if from_tracking && !self.second_won && jumped(&t, &l) {
                 let r = self.infer(rgb, &self.fresh_crop(input.foreground));
-                let won =
+                won_now =
                     r.presence >= min && jumped(&l, &r) && limb_drift(&t, &r) < limb_drift(&t, &l);
-                if won {
+                if won_now {
                     found = Some(r);
                 }
-                won_now = won;
             }
         }
         if found.is_none() {

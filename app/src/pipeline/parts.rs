@@ -55,6 +55,11 @@ impl Pt {
         let dy = i64::from(self.y - o.y);
         dx * dx + dy * dy
     }
+
+    /// Distance to `o`, in Q4 (rounded down).
+    pub fn dist(self, o: Pt) -> i64 {
+        i64::try_from(u64::try_from(self.dist2(o)).unwrap_or(u64::MAX).isqrt()).unwrap_or(i64::MAX)
+    }
 }
 
 /// The six kinds of part a detector tells apart.
