@@ -1,5 +1,5 @@
 //! Time of one frame of foreground + classical part detector at 320×240,
-//! and of the detector alone, on a textured wall with a stick-and-box
+//! of the detector alone, and of the detector without its colour model, on a textured wall with a stick-and-box
 //! figure swinging its arms and legs (clip-only foreground model, after 30
 //! warm-up frames).
 //!
@@ -110,6 +110,30 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let i = k % frames.len();
             det.detect(
+                &DetectorInput {
+                    frame: &frames[i],
+                    foreground: &fgs[i],
+                    index: k,
+                },
+                &mut parts,
+            );
+            k += 1;
+            parts.is_empty()
+        });
+    });
+    // The silhouette alone (no colour model), for the colour's cost.
+    let mut plain = ClassicalDetector::new(
+        W,
+        H,
+        ClassicalParams {
+            colour_weight: 0,
+            ..ClassicalParams::default()
+        },
+    );
+    c.bench_function("detector_silhouette_only_320x240", |b| {
+        b.iter(|| {
+            let i = k % frames.len();
+            plain.detect(
                 &DetectorInput {
                     frame: &frames[i],
                     foreground: &fgs[i],

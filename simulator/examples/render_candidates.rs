@@ -12,6 +12,13 @@
 //! red, lower arms magenta, upper legs green, lower legs cyan); truth
 //! joints (from `truth.json` beside a frames folder, or the synthetic
 //! truth) are blue dots.
+//!
+//! `RC_HINTS=1` prints per frame, for the arms and the legs, whether the
+//! lower limb the network calls left ends nearer the truth's left wrist /
+//! ankle (`ok`) or the right one (`x`; `.` where the two are within 8 px,
+//! with their distance in brackets). `RC_RESET=1` resets the network
+//! before every frame (no tracking crop: the foreground box's crop every
+//! frame). `RC_REPS=N` sets a synthetic clip's repetitions (default 2).
 
 use std::path::{Path, PathBuf};
 
@@ -166,7 +173,12 @@ where
             index,
         };
         match network.as_mut() {
-            Some(det) => det.detect(&input, &mut parts),
+            Some(det) => {
+                if std::env::var_os("RC_RESET").is_some() {
+                    det.reset();
+                }
+                det.detect(&input, &mut parts)
+            }
             None => classical.detect(&input, &mut parts),
         }
         if network.is_none()
@@ -191,11 +203,47 @@ where
                 }
             }
         }
+        if std::env::var_os("RC_HINTS").is_some() {
+            if let Some(t) = truth {
+                hints(&parts, t, index);
+            }
+        }
         if index.is_multiple_of(every.max(1)) {
             let path = out.join(format!("{index:05}.png"));
             draw(&buf, &ff, &parts, truth.map(|t| (t, index)), &path);
         }
     }
+}
+
+/// Per chain, whether the distal end of the candidate hinted left sits
+/// nearer the truth's left end joint (`ok`) or the right one (`x`); `.`
+/// where the truth's two are within 8 px or nothing is hinted left.
+fn hints(parts: &FrameParts, t: &Truth, f: usize) {
+    let s = f64::from(COORD_ONE);
+    let at = |n: &str| t.joint(n).and_then(|v| v.get(f).copied().flatten());
+    let mut line = format!("{f}");
+    for (ty, l, r) in [
+        (PartType::LowerArm, "wrist_l", "wrist_r"),
+        (PartType::LowerLeg, "ankle_l", "ankle_r"),
+    ] {
+        let (Some(tl), Some(tr)) = (at(l), at(r)) else {
+            line.push_str(" ?");
+            continue;
+        };
+        let d = |p: [f64; 2], q: kinogram::pipeline::parts::Pt| {
+            (p[0] - f64::from(q.x) / s).hypot(p[1] - f64::from(q.y) / s)
+        };
+        let apart = (tl[0] - tr[0]).hypot(tl[1] - tr[1]);
+        let mut mark = String::from(".");
+        for c in parts.of(ty) {
+            if c.side == kinogram::pipeline::parts::SideHint::Left && apart > 8.0 {
+                let ok = d(tl, c.distal) < d(tr, c.distal);
+                mark = if ok { "ok".into() } else { "x".into() };
+            }
+        }
+        line.push_str(&format!(" {mark}({apart:.0})"));
+    }
+    eprintln!("{line}");
 }
 
 fn main() {
@@ -216,7 +264,10 @@ fn main() {
                 .expect("exercise"),
             view: f.get(1).copied().unwrap_or("front").parse().expect("view"),
             seed: f.get(2).and_then(|s| s.parse().ok()).unwrap_or(1),
-            reps: 2,
+            reps: std::env::var("RC_REPS")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(2),
             ..SynthOptions::default()
         };
         let scene = SyntheticScene::new(&opts).expect("scene");

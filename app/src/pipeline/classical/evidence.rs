@@ -6,11 +6,16 @@
 //! sample scores `min(depth, cap) / cap` (Q8, 256 when at least `cap`
 //! deep) and a sample off the mask scores `−out` (Q8). With `cap` near the
 //! part's half-width this rewards axes that run along the middle of a limb
-//! and penalises segments that leave the silhouette.
+//! and penalises segments that leave the silhouette. With a colour table
+//! ([`Evidence::build_colour`], [`super::colour`]) a sample on the mask
+//! also scores `colour_weight / 256` times its colour's score for the part
+//! sampled ([`SampleSpec::class`]).
 
 use crate::pipeline::background::BBox;
+use crate::pipeline::image::Plane;
 use crate::pipeline::parts::Pt;
 
+use super::colour::{bin, BINS, CLASSES};
 use super::geometry::DIR_Q12;
 
 /// Inside-depth map of one frame's mask, over its box.
@@ -25,6 +30,12 @@ pub struct Evidence {
     y1: i32,
     stride: usize,
     depth: Vec<u16>,
+    /// Colour bin of each box pixel (see [`super::colour::bin`]).
+    bins: Vec<u16>,
+    /// Colour score per part and bin, Q8 (`CLASSES × BINS`).
+    table: Vec<i16>,
+    /// Q8 weight of the colour score; 0 when the frame has no colour.
+    colour_w: i32,
 }
 
 /// How a segment is sampled and scored.
@@ -40,6 +51,9 @@ pub struct SampleSpec {
     pub out: i32,
     /// Samples along the segment, at `(i + ½) / n` of its length.
     pub n: usize,
+    /// The part type sampled ([`crate::pipeline::parts::PartType::index`]),
+    /// whose colour score the samples add.
+    pub class: u8,
 }
 
 impl Evidence {
@@ -54,12 +68,50 @@ impl Evidence {
             y1: 0,
             stride: 0,
             depth: vec![0; w * h],
+            bins: vec![0; w * h],
+            table: vec![0; CLASSES * BINS],
+            colour_w: 0,
         }
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        self.depth.capacity() * 2
+        self.depth.capacity() * 2 + self.bins.capacity() * 2 + self.table.capacity() * 2
+    }
+
+    /// The colour score table ([`super::colour::ColourModel::scores`]
+    /// writes it).
+    pub fn table_mut(&mut self) -> &mut [i16] {
+        &mut self.table
+    }
+
+    /// Bins the colours of the box of the last [`Self::build`] from `rgb`
+    /// (`w × h`, three channels) and weighs their scores by `weight` (Q8);
+    /// without colour (`None`, another size) samples score depth only.
+    pub fn build_colour(&mut self, rgb: Option<&Plane>, weight: i32) {
+        self.colour_w = 0;
+        let Some(rgb) = rgb else { return };
+        if rgb.width() != self.w || rgb.height() != self.h || rgb.channels() != 3 {
+            return;
+        }
+        let (Ok(x0), Ok(x1), Ok(y0), Ok(y1)) = (
+            usize::try_from(self.x0),
+            usize::try_from(self.x1),
+            usize::try_from(self.y0),
+            usize::try_from(self.y1),
+        ) else {
+            return;
+        };
+        let data = rgb.data();
+        let bw = x1 - x0;
+        for y in y0..y1 {
+            let row = &mut self.bins[(y - y0) * bw..(y - y0 + 1) * bw];
+            for (x, o) in (x0..x1).zip(row) {
+                let i = 3 * (y * self.w + x);
+                *o = bin(data[i], data[i + 1], data[i + 2]);
+            }
+        }
+        self.colour_w = weight;
     }
 
     /// Computes the inside depth of `mask` (`w × h`, nonzero = person) over
@@ -133,18 +185,21 @@ impl Evidence {
         }
     }
 
-    /// Inside depth at the pixel nearest to `p` (Q4); 0 off the mask.
+    /// Index in the box's maps of the pixel nearest to `p` (Q4).
     #[inline]
-    pub fn depth_at(&self, p: Pt) -> u16 {
+    fn index(&self, p: Pt) -> Option<usize> {
         let x = (p.x + 8) >> 4;
         let y = (p.y + 8) >> 4;
         if x < self.x0 || x >= self.x1 || y < self.y0 || y >= self.y1 {
-            return 0;
+            return None;
         }
-        let i =
-            usize::try_from((y - self.y0) * i32::try_from(self.stride).unwrap_or(0) + x - self.x0)
-                .unwrap_or(0);
-        self.depth[i]
+        usize::try_from((y - self.y0) * i32::try_from(self.stride).unwrap_or(0) + x - self.x0).ok()
+    }
+
+    /// Inside depth at the pixel nearest to `p` (Q4); 0 off the mask.
+    #[inline]
+    pub fn depth_at(&self, p: Pt) -> u16 {
+        self.index(p).map_or(0, |i| self.depth[i])
     }
 
     /// Whether `p` (Q4) is on the mask.
@@ -156,18 +211,27 @@ impl Evidence {
     /// Q8 score of one sample.
     #[inline]
     fn value(&self, p: Pt, spec: &SampleSpec, inv: i32) -> i32 {
-        let d = self.depth_at(p);
+        let Some(i) = self.index(p) else {
+            return -spec.out;
+        };
+        let d = self.depth[i];
         if d == 0 {
             return -spec.out;
         }
+        let colour = if self.colour_w != 0 {
+            let t = usize::from(spec.class) * BINS + usize::from(self.bins[i]);
+            self.colour_w * i32::from(self.table.get(t).copied().unwrap_or(0)) / 256
+        } else {
+            0
+        };
         let cap = i32::from(spec.cap.max(1));
         let d = i32::from(d);
         if spec.taper && 2 * d > 5 * cap {
             // 256 at 5/2 cap down to 64 at 5 cap.
             let over = 2 * d - 5 * cap;
-            return (256 - over * 192 / (5 * cap)).max(64);
+            return (256 - over * 192 / (5 * cap)).max(64) + colour;
         }
-        (d.min(cap) * inv + (1 << 15)) >> 16
+        ((d.min(cap) * inv + (1 << 15)) >> 16) + colour
     }
 
     /// Sum of the Q8 sample scores of the segment from `p` in direction `k`
@@ -224,6 +288,7 @@ mod tests {
             out: 256,
             n: 8,
             taper: false,
+            class: 1,
         };
         // Along the bar's middle: every sample at least 2 px deep.
         let s = e.segment(Pt::px(4, 5), 8, 16 * 12, &spec);
@@ -231,6 +296,55 @@ mod tests {
         // Across, down from above: leaves the mask.
         let s2 = e.segment(Pt::px(10, 0), 0, 16 * 12, &spec);
         assert!(s2 < s / 2);
+    }
+
+    #[test]
+    fn colour_scores_add_to_the_samples_on_the_mask_only() {
+        let (w, h) = (20, 12);
+        let mut mask = vec![0u8; w * h];
+        let mut rgb = Plane::new(w, h, 3);
+        for y in 3..9 {
+            for x in 2..18 {
+                mask[y * w + x] = 1;
+                rgb.data_mut()[3 * (y * w + x)..3 * (y * w + x) + 3]
+                    .copy_from_slice(&[200, 30, 30]);
+            }
+        }
+        let mut e = Evidence::new(w, h);
+        let bbox = BBox {
+            x0: 2,
+            y0: 3,
+            x1: 18,
+            y1: 9,
+        };
+        e.build(&mask, bbox);
+        let red = usize::from(bin(200, 30, 30));
+        e.table_mut()[3 * BINS + red] = 128;
+        e.table_mut()[BINS + red] = -128;
+        let spec = |class| SampleSpec {
+            cap: 6,
+            out: 256,
+            n: 8,
+            taper: false,
+            class,
+        };
+        // No colour yet: depth alone.
+        assert_eq!(e.segment(Pt::px(4, 5), 8, 16 * 12, &spec(3)), 8 * 256);
+        e.build_colour(Some(&rgb), 64);
+        // 64 / 256 of ±128 per sample.
+        assert_eq!(
+            e.segment(Pt::px(4, 5), 8, 16 * 12, &spec(3)),
+            8 * (256 + 32)
+        );
+        assert_eq!(
+            e.segment(Pt::px(4, 5), 8, 16 * 12, &spec(1)),
+            8 * (256 - 32)
+        );
+        // Off the mask a sample is off the mask, whatever its colour.
+        assert_eq!(e.segment(Pt::px(4, 0), 8, 16 * 12, &spec(3)), -8 * 256);
+        // A frame of another size has no colour.
+        e.build_colour(Some(&Plane::new(4, 4, 3)), 64);
+        assert_eq!(e.segment(Pt::px(4, 5), 8, 16 * 12, &spec(3)), 8 * 256);
     }
 
     #[test]

@@ -53,14 +53,30 @@
 //!    candidates. Upper candidate `i`
 //!    and lower candidate `i` come from the same chain.
 //!
+//! **Appearance** ([`colour`]): the clip teaches each part type its
+//! colours. After a frame is parsed, the best torso and head and the two
+//! best chains of each limb pair that score at least
+//! [`ClassicalParams::learn_min_q15`] add the colours along their axes to
+//! their part's histogram; from the next frame on, every sample on the mask
+//! adds [`ClassicalParams::colour_weight`]/256 of its colour's score for the
+//! part sampled (positive for the part's own colour, negative for another
+//! part's). A forearm's skin in front of a shirt, or trousers against the
+//! shirt at the belt, now show where the silhouette alone showed nothing.
+//! The issue asks to "parse, learn, parse again"; the detector runs frame by
+//! frame as the clip is recorded, so it parses each frame once with what the
+//! earlier frames taught (the first frames of a clip are parsed on the
+//! silhouette alone). Grey frames and frames of another size are parsed on
+//! the silhouette alone. [`PartDetector::reset`] forgets the colours.
+//!
 //! Choices and limits: this is a max-sum search over a tree with the
 //! children's state spaces tied to their parent's joint (no springs), so no
-//! generalised distance transform is needed; the colour and edge models
-//! the issue suggests (parse, learn each part's appearance from confident
-//! frames, parse again) are **not built** — the silhouette is the only
-//! evidence, so arms in front of the body and the exact wrist position are
-//! guesses. The foreground keeps only the larger moving body, so a second
-//! person is never parsed; the search stays inside the foreground's box.
+//! generalised distance transform is needed; there is no edge model. Colour
+//! cannot tell a sleeve from the shirt it belongs to, so an upper arm in
+//! front of the body is still a guess, and a wrong parse that scores high
+//! teaches wrong colours (in side views the arms in front of the torso get
+//! worse, see the numbers). The foreground keeps only the larger moving
+//! body, so a second person is never parsed; the search stays inside the
+//! foreground's box.
 //!
 //! Bad input: no box, a box shorter than `min_height`, a foreground of
 //! another size, or a torso scoring under `min_score` give no candidates;
@@ -69,42 +85,62 @@
 //!
 //! # Bytes
 //!
-//! [`ClassicalDetector::heap_bytes`]: the depth map (2 B / px) and the
-//! chain scratch, **158 848 B at 320×240**; nothing is allocated in
-//! `detect` (`simulator/tests/classical_detector.rs`,
-//! `detect_does_not_allocate`).
+//! [`ClassicalDetector::heap_bytes`]: the depth map and the colour bin map
+//! (2 B / px each), the colour model (4 B per part and bin) and its score
+//! table (2 B per part and bin), and the chain scratch, **459 904 B at
+//! 320×240**; nothing is allocated in `detect`
+//! (`simulator/tests/classical_detector.rs`, `detect_does_not_allocate`).
 //!
-//! # Measured (branch `classical`)
+//! # Measured
 //!
 //! `cargo test --release -p kinogram-sim --test classical_detector --
 //! --nocapture` (calibrated on seed 1 — `KINOGRAM_PARTS_SEED=1` gives mean
-//! 0.54, worst 0.36 — and scored on seed 2, the default; 2 reps):
+//! 0.63, worst 0.34; the silhouette alone 0.54, 0.36 — and scored on seed
+//! 2, the default; 2 reps). The colour weight was chosen on seed 1 from 0,
+//! 32, 48, 64, 80 and 128 (mean 0.54, 0.61, 0.63, 0.62, 0.60, 0.56); the
+//! colour on the torso and head matters most (without it 0.55).
 //!
 //! - Synthetic seed 2, PCK@0.2 with the per-frame best side mapping, front
-//!   / side: arm-raise 0.66 / 0.46, bicep-curl 0.66 / 0.60, squat 0.60 /
-//!   0.57, jumping-jack 0.67 / 0.43, knee-raise 0.73 / 0.18, side-bend
-//!   0.55 / 0.54; mean 0.55 — **far short of the 0.9 gate**. Neck and
-//!   pelvis are mostly right (0.6–1.0 in most clips); the second arm and
-//!   leg of the front view (one side at 0.2–0.4 where the other is at
-//!   0.8–0.9: the other limb scores too far below variants of the first
-//!   to be kept as the second candidate), wrists, and head tops in side
-//!   view fail. Frame by frame (`render_candidates`), the worst clips have a
+//!   / side, with colour (silhouette alone): arm-raise 0.69 / 0.39 (0.66 /
+//!   0.46), bicep-curl 0.83 / 0.49 (0.66 / 0.60), squat 0.66 / 0.56 (0.60 /
+//!   0.57), jumping-jack 0.71 / 0.31 (0.67 / 0.43), knee-raise 0.69 / 0.51
+//!   (0.73 / 0.18), side-bend 0.72 / 0.46 (0.55 / 0.54); mean 0.59 (0.55),
+//!   worst 0.31 (0.18) — **far short of the 0.9 gate**. Front views gain
+//!   most (the forearms' skin against the shirt); side views lose on the
+//!   arms, which hang in front of the torso in the shirt's colour, where a
+//!   wrongly placed arm that scored well taught the arm the torso's colour.
+//!   Before the colour model, frame by frame (`render_candidates`): neck
+//!   and pelvis mostly right; the second arm and leg of the front view
+//!   weak (one side at 0.2–0.4 where the other is at 0.8–0.9: the other
+//!   limb scores too far below variants of the first to be kept as the
+//!   second candidate; keeping the best chains of each side of the torso
+//!   axis apart, tried, moved the mean by 0.005); a thigh laid along the
+//!   belt; wrists and side-view head tops wrong; in the worst clips a
 //!   poster of the synthetic room merged into the foreground behind the
 //!   chest (a foreground weakness its module doc names), which widens the
-//!   silhouette and pulls the torso, head and arms; a silhouette shows
-//!   nothing of an arm in front of the body. Two people (arm-raise front):
-//!   0.64 — the foreground keeps the moving person and the detector
-//!   searches its box only.
-//! - Real clips, one side mapping per clip: bicep_curl 0.12,
-//!   jumping_jacks_a 0.07, taiji_hybrik 0.18, davis_dance-twirl 0.02,
-//!   jhmdb_catch_goalkeeping 0.00 — **far short of the 0.45 gate**. Frame
-//!   by frame the foreground fails first: on jumping_jacks_a the mask
-//!   holds the red leggings and part of the top but loses the skin against
-//!   the beige wall, so the legs are parsed as a torso; on bicep_curl the
-//!   mask is a patch of wall and shadow behind the man, not the man
-//!   (whose legs are also out of frame); a silhouette-only parse cannot
-//!   recover from either.
+//!   silhouette and pulls the torso, head and arms (the poster is the
+//!   shirt's green in one clip, so colour does not help there). Two people
+//!   (arm-raise front): 0.68 (0.64) — the foreground keeps the moving
+//!   person and the detector searches its box only.
+//! - Real clips, one side mapping per clip, with colour (silhouette alone):
+//!   bicep_curl 0.30 (0.12), jumping_jacks_a 0.09 (0.06), taiji_hybrik 0.22
+//!   (0.18), davis_dance-twirl 0.03 (0.02), jhmdb_catch_goalkeeping 0.06
+//!   (0.06) — **far short of the 0.45 gate**. Frame by frame the foreground
+//!   fails first: on jumping_jacks_a the mask holds the red leggings and
+//!   part of the top but loses the skin against the beige wall, so the legs
+//!   are parsed as a torso; on bicep_curl the mask is a patch of wall and
+//!   shadow behind the man, not the man (whose legs are also out of frame);
+//!   a parse of the mask cannot recover from either, with or without
+//!   colour.
 //!
+//! Time (`taskset -c 1 cargo bench -p kinogram --bench detector`, then
+//! `bench/flow_vs_opencv.sh 100 3`, twice): the detector alone 2.36 / 2.62
+//! ms per 320×240 frame, without the colour model
+//! (`detector_silhouette_only_320x240`) 2.07 / 2.61 ms, foreground +
+//! detector 6.38 ms in the second run, against OpenCV DIS-FAST's 1.60 /
+//! 2.33 ms on the flow pair: the colour model costs 0–14 %, and foreground
+//! + detector are 2.7× DIS-FAST, **over the 3 ms aim**. Measured before the
+//! colour model, on a heavily loaded machine:
 //! `taskset -c 1 cargo bench -p kinogram --bench detector --bench
 //! background` on the shared 2-core machine under heavy load (loadavg 14),
 //! in one run: foreground alone 7.0 ms, detector alone **7.6 ms**,
@@ -121,6 +157,7 @@
 //! only near the best of a coarse direction pass (tried: it cost 0.03 of
 //! PCK on seed 1, so it is not in).
 
+pub mod colour;
 mod evidence;
 mod geometry;
 pub mod search;
@@ -131,7 +168,9 @@ pub use search::{Chain, ChainSpec, Root, RootSpec, SegSpec, SegState};
 
 pub use search::{score_seg, search_chain, search_heads, search_root, ChainScratch};
 
+use self::colour::ColourModel;
 use super::background::ForegroundFrame;
+use super::image::Plane;
 use super::parts::{
     Candidate, CandidateList, DetectorInput, FrameParts, PartDetector, PartType, Pt, SideHint,
     COORD_ONE, MAX_CANDIDATES, SCORE_ONE,
@@ -165,14 +204,22 @@ pub struct ClassicalParams {
     /// previous frame's pays this Q8 penalty, nearer ones proportionally
     /// less (default 32; 0 = off).
     pub prior_pen: i32,
+    /// Q8 weight of the learned colour score ([`colour`]) per sample; 0
+    /// parses the silhouette alone (default 48: a sample of the part's own
+    /// colour gains up to about a fifth of a fully inside sample).
+    pub colour_weight: i32,
+    /// Parts whose Q15 score is at least this teach the colour model
+    /// (default 24576: three quarters of a perfect part).
+    pub learn_min_q15: u16,
 }
 
-const fn spec(cap_pm: u16, out: i32, n: usize, taper: bool) -> SampleSpec {
+fn spec(cap_pm: u16, out: i32, n: usize, taper: bool, part: PartType) -> SampleSpec {
     SampleSpec {
         cap: cap_pm,
         out,
         n,
         taper,
+        class: u8::try_from(part.index()).unwrap_or(u8::MAX),
     }
 }
 
@@ -183,7 +230,7 @@ impl Default for ClassicalParams {
             root: RootSpec {
                 torso: SegSpec {
                     len_pm: 314,
-                    sample: spec(85, 256, 8, false),
+                    sample: spec(85, 256, 8, false, PartType::Torso),
                     scales: [(1000, 0), (850, 16), (700, 40)],
                     end_pm: 0,
                     end_bonus: 0,
@@ -192,7 +239,7 @@ impl Default for ClassicalParams {
                 },
                 head: SegSpec {
                     len_pm: 176,
-                    sample: spec(30, 256, 6, true),
+                    sample: spec(30, 256, 6, true, PartType::Head),
                     scales: [(1000, 0), (800, 24), (600, 64)],
                     end_pm: 30,
                     end_bonus: 48,
@@ -207,7 +254,7 @@ impl Default for ClassicalParams {
             arms: ChainSpec {
                 upper: SegSpec {
                     len_pm: 188,
-                    sample: spec(20, 256, 6, true),
+                    sample: spec(20, 256, 6, true, PartType::UpperArm),
                     scales: limb_scales,
                     end_pm: 0,
                     end_bonus: 0,
@@ -216,7 +263,7 @@ impl Default for ClassicalParams {
                 },
                 lower: SegSpec {
                     len_pm: 156,
-                    sample: spec(15, 256, 6, true),
+                    sample: spec(15, 256, 6, true, PartType::LowerArm),
                     scales: limb_scales,
                     end_pm: 80,
                     end_bonus: 48,
@@ -231,7 +278,7 @@ impl Default for ClassicalParams {
             legs: ChainSpec {
                 upper: SegSpec {
                     len_pm: 244,
-                    sample: spec(30, 256, 7, true),
+                    sample: spec(30, 256, 7, true, PartType::UpperLeg),
                     scales: limb_scales,
                     end_pm: 0,
                     end_bonus: 0,
@@ -240,7 +287,7 @@ impl Default for ClassicalParams {
                 },
                 lower: SegSpec {
                     len_pm: 232,
-                    sample: spec(22, 256, 7, true),
+                    sample: spec(22, 256, 7, true, PartType::LowerLeg),
                     scales: limb_scales,
                     end_pm: 60,
                     end_bonus: 48,
@@ -258,6 +305,8 @@ impl Default for ClassicalParams {
             min_height: 24,
             stature_follow_pm: 100,
             prior_pen: 32,
+            colour_weight: 48,
+            learn_min_q15: 24576,
         }
     }
 }
@@ -282,6 +331,8 @@ pub struct ClassicalDetector {
     prev_neck: Option<Pt>,
     /// Last frame's best chains and roots, for inspection.
     last: LastParse,
+    /// Part colours learned from this clip's confident parts.
+    colour: ColourModel,
 }
 
 /// What the detector found in the last frame, best first (for tests and
@@ -335,6 +386,7 @@ impl ClassicalDetector {
             stature: 0,
             prev_neck: None,
             last: LastParse::default(),
+            colour: ColourModel::new(),
         }
     }
 
@@ -378,7 +430,27 @@ impl ClassicalDetector {
         self.stature
     }
 
-    fn run(&mut self, fg: &ForegroundFrame, out: &mut FrameParts) {
+    /// Teaches the colour model the parts of this frame's parse that score
+    /// at least [`ClassicalParams::learn_min_q15`], and writes the scores
+    /// the next frame is parsed with.
+    fn learn(&mut self, rgb: Option<&Plane>, out: &FrameParts) {
+        let Some(rgb) = rgb else { return };
+        for t in PartType::ALL {
+            let n = if matches!(t, PartType::Head | PartType::Torso) {
+                1
+            } else {
+                2
+            };
+            for c in out.of(t).iter().take(n) {
+                if c.score >= self.p.learn_min_q15 {
+                    self.colour.learn(t.index(), rgb, c.proximal, c.distal, 8);
+                }
+            }
+        }
+        self.colour.scores(self.ev.table_mut());
+    }
+
+    fn run(&mut self, fg: &ForegroundFrame, rgb: Option<&Plane>, out: &mut FrameParts) {
         self.last = LastParse::default();
         // Set again below when this frame holds a person.
         let prior = self.prev_neck.take();
@@ -395,6 +467,7 @@ impl ClassicalDetector {
         }
         self.last.stature = stature;
         self.ev.build(&fg.mask, b);
+        self.ev.build_colour(rgb, self.p.colour_weight);
         let bx = (
             i32::from(b.x0),
             i32::from(b.y0),
@@ -486,17 +559,26 @@ impl ClassicalDetector {
         };
         fill_low(&arms[..na], out.list_mut(PartType::LowerArm), 512 + 48 + 64);
         fill_low(&legs[..nl], out.list_mut(PartType::LowerLeg), 512 + 48);
+        if self.p.colour_weight != 0 {
+            self.learn(rgb, out);
+        }
     }
 }
 
 impl PartDetector for ClassicalDetector {
     fn detect(&mut self, input: &DetectorInput<'_>, out: &mut FrameParts) {
         out.clear();
-        self.run(input.foreground, out);
+        self.run(input.foreground, input.frame.rgb.as_ref(), out);
+    }
+
+    fn reset(&mut self) {
+        self.colour.clear();
+        self.ev.table_mut().fill(0);
     }
 
     fn heap_bytes(&self) -> usize {
         self.ev.heap_bytes()
+            + self.colour.heap_bytes()
             + self.scratch.heap_bytes()
             + self.coarse.capacity() * std::mem::size_of::<SegState>()
     }
