@@ -19,16 +19,21 @@
 //!
 //! report.json PCK@0.2, `--detector both` against `landmark` (`kinogram-sim
 //! run … --detector D` then `kinogram-sim eval`; measured before the
-//! landmark detector's second look at a jump):
+//! landmark detector's second look at a jump, except where said):
 //! - real clips: jumping_jacks_a 0.996 / 0.996, taiji_hybrik 0.991 /
 //!   0.991, bicep_curl 0.983 / 0.983, jhmdb_catch_goalkeeping 0.485 /
 //!   0.485, davis_dance-twirl 0.263 / 0.262 (one joint more);
-//! - synthetic clips (`synth --seed 2`, every exercise): the six front views
-//!   are the same to three decimals; every side view loses, because there
-//!   the far limbs are at low visibility and the classical candidates win
-//!   some frames (arm raise 0.924 / 0.964, curl 0.904 / 0.950, squat 0.805
-//!   / 0.811, jumping jack 0.880 / 0.933, knee raise 0.866 / 0.904, side
-//!   bend 0.815 / 0.842).
+//! - synthetic clips (`synth --seed 2`, every exercise; remeasured after
+//!   the classical detector learned part colours, `landmark` / `both`):
+//!   the six front views are the same to three decimals; the side views,
+//!   where the far limbs are at low visibility and the classical
+//!   candidates win some frames, split: arm raise 0.965 / 0.961, curl 0.953
+//!   / 0.945, jumping jack 0.942 / 0.891 lose; squat 0.811 / 0.831, knee
+//!   raise 0.901 / 0.902, side bend 0.846 / 0.853 gain (before the colour
+//!   model every side view lost: arm raise 0.924 / 0.964, curl 0.904 /
+//!   0.950, squat 0.805 / 0.811, jumping jack 0.880 / 0.933, knee raise
+//!   0.866 / 0.904, side bend 0.815 / 0.842, `both` first, and before the
+//!   second look at a jump).
 //!
 //! So the network alone stays the default; `both` is there to measure
 //! against, and for clips where the network loses the person.
