@@ -95,6 +95,26 @@
 //! shoulder maximum is 142.2° (179.6° without; truth 151.8°) and the
 //! report's PCK 0.972 (0.967).
 //!
+//! # Which leg is near, seen from the side (measured, not solved)
+//!
+//! Seen exactly from the side, the two legs of a standing patient coincide
+//! (the synthetic truth's ankles 0–3 px apart), so which leg rises in an
+//! alternating knee raise is told only by which one the network names,
+//! and it names the raised leg the near one. On `synth --exercise
+//! knee-raise --view side --seed 1` (`render_candidates` with
+//! `RC_HINTS=1`) lite names the raised far leg right for its first 10
+//! frames, then wrong for the next 27 of the raise; on 3 repetitions the
+//! third raise is named wrong nearly throughout, and seeds 2 and 3 have
+//! runs of 22–35 wrong frames; the full network has runs of 7–27. Its depth
+//! output (the landmarks' z) follows its names, so it tells nothing more.
+//! Keeping the last frame's names when an answer is the last one with a
+//! chain's sides exchanged (tried) fixed the first raise of seed 1 but not
+//! the ones named wrong from their start: knee-raise side swaps 35.9 →
+//! 26.5 % on seed 1 and 37.0 → 42.9 % on seed 2, jhmdb_catch_goalkeeping
+//! 0.485 → 0.463. The association can only follow these names across the
+//! rests where the legs coincide, which is why side views keep their side
+//! swaps (see [`super::associate`]).
+//!
 //! Measured with the foreground in front of it, on every frame of the
 //! shared clips (`cargo test --release -p kinogram-sim --test
 //! landmark_detector -- --nocapture`), PCK@0.2: jumping_jacks_a 0.995
