@@ -30,15 +30,17 @@
 //! side views (before the second look 392, 91.3 %, 8). All 12 of lite's
 //! arrows on still parts are on the legs of knee-raise side views (before
 //! the second look, 2 more were on the thighs of a side bend seen from
-//! the side). They come from the detections, not
-//! the depiction: on the knee-raise side view of seed 3 the raw landmark
-//! detections put both knees near the middle of a raised thigh (knee PCK
-//! 0.66–0.69 raw and after association, `assoc_vs_raw --synth --seeds 3
-//! --views side --clip knee-raise --joints`), so the standing leg's track
-//! follows the raised one, and its points, which at the start lie on both
-//! overlapping legs, are carried up by the raised leg's flow (the side
-//! bend's two followed a 3-frame, 30 px jump of the detected knees that
-//! the trajectories kept). Neither the flow direction, nor the points' distance
+//! the side). They come from the detections' leg names, not the
+//! depiction: each of the 12 is a part whose truth did not move at all in
+//! its sub-action (`DP_CLIPS=knee-raise/side`: "moved 0.0 px"), mostly in
+//! pairs (thigh and shin) over both halves of a repetition — the raised leg's
+//! arrows under the other leg's index, because the clip's one labelling of
+//! the legs fits some repetitions and not the others: seen from the side
+//! the network names the raised leg the near one (`landmark.rs`, "Which
+//! leg is near"), and the association can only follow its names across
+//! the rests where the legs coincide. (The side bend's two, before the
+//! second look, followed a 3-frame, 30 px jump of the detected knees that
+//! the trajectories kept.) Neither the flow direction, nor the points' distance
 //! to the foreground, nor merging coinciding paired arrows tells these
 //! from true arrows (each, measured on these 24 clips, drops more true
 //! arrows than false ones). Many short true motions get no arrow: the
