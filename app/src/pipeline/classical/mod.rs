@@ -138,8 +138,9 @@
 //! ms per 320×240 frame, without the colour model
 //! (`detector_silhouette_only_320x240`) 2.07 / 2.61 ms, foreground +
 //! detector 6.38 ms in the second run, against OpenCV DIS-FAST's 1.60 /
-//! 2.33 ms on the flow pair: the colour model costs 0–14 %, and foreground
-//! + detector are 2.7× DIS-FAST, **over the 3 ms aim**. Measured before the
+//! 2.33 ms on the flow pair: the colour model costs 0–14 %, and the
+//! foreground and detector together take 2.7× DIS-FAST, **over the 3 ms
+//! aim**. Measured before the
 //! colour model, on a heavily loaded machine:
 //! `taskset -c 1 cargo bench -p kinogram --bench detector --bench
 //! background` on the shared 2-core machine under heavy load (loadavg 14),
