@@ -106,21 +106,7 @@ fn bench(c: &mut Criterion) {
         fg.step(f, &mut out);
         fgs.push(out.clone());
     }
-    c.bench_function("detector_320x240", |b| {
-        b.iter(|| {
-            let i = k % frames.len();
-            det.detect(
-                &DetectorInput {
-                    frame: &frames[i],
-                    foreground: &fgs[i],
-                    index: k,
-                },
-                &mut parts,
-            );
-            k += 1;
-            parts.is_empty()
-        });
-    });
+    alone(c, "detector_320x240", &mut det, &frames, &fgs);
     // The silhouette alone (no colour model), for the colour's cost.
     let mut plain = ClassicalDetector::new(
         W,
@@ -130,10 +116,29 @@ fn bench(c: &mut Criterion) {
             ..ClassicalParams::default()
         },
     );
-    c.bench_function("detector_silhouette_only_320x240", |b| {
+    alone(
+        c,
+        "detector_silhouette_only_320x240",
+        &mut plain,
+        &frames,
+        &fgs,
+    );
+}
+
+/// Times `det` alone over `frames` with their stored foregrounds `fgs`.
+fn alone(
+    c: &mut Criterion,
+    name: &str,
+    det: &mut ClassicalDetector,
+    frames: &[WorkingFrame],
+    fgs: &[ForegroundFrame],
+) {
+    let mut parts = FrameParts::default();
+    let mut k = 0;
+    c.bench_function(name, |b| {
         b.iter(|| {
             let i = k % frames.len();
-            plain.detect(
+            det.detect(
                 &DetectorInput {
                     frame: &frames[i],
                     foreground: &fgs[i],
