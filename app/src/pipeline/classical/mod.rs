@@ -1,11 +1,13 @@
 //! The classical, model-free body-part detector: ten parts per frame from
-//! the foreground silhouette alone, with no trained model (issue 4; the
+//! the foreground silhouette and the part colours the clip teaches, with no
+//! trained model (issue 4; the
 //! input of §2.2.1, standing in for the paper's trained detector, reference \[8\]).
 //!
 //! # What it does
 //!
 //! [`ClassicalDetector`] implements [`PartDetector`]: for each frame it
-//! reads the [`ForegroundFrame`] (mask and box) and returns, per
+//! reads the [`ForegroundFrame`] (mask and box) and the frame's colours,
+//! and returns, per
 //! [`PartType`], up to [`MAX_CANDIDATES`] scored segments (proximal,
 //! distal) in Q4 working pixels, never labelled left or right
 //! ([`SideHint::Unknown`]). Limb pairs get several candidates: two when
@@ -13,13 +15,15 @@
 //!
 //! # Method (the paper is silent here: its reference \[8\] is a trained detector)
 //!
-//! A tree model (pictorial-structures style) over one kind of evidence,
+//! A tree model (pictorial-structures style) over two kinds of evidence:
 //! the **inside depth** of the silhouette ([`Evidence`]: chamfer 3-4
 //! distance to the nearest background pixel, computed in the box only). A
 //! segment of half-width `r` is scored by sampling its axis: a sample
 //! scores `min(depth, r) / r`, `−1` off the mask, and for limbs and the
 //! head the score tapers from `2.5 r` to a quarter at `5 r` deep, so a thin
-//! part is not placed deep inside the torso. Two shape tests add bonuses:
+//! part is not placed deep inside the torso; the second kind, the part's
+//! **colour** (see Appearance below), adds to each sample on the mask. Two
+//! shape tests add bonuses:
 //! the mask should end a hand / foot / skull length beyond a wrist, ankle
 //! or head top, and should be absent beside the middle of the head (±9 %
 //! of the stature: a head is narrower than the shoulders) and of each arm
@@ -118,8 +122,9 @@
 //!   belt; wrists and side-view head tops wrong; in the worst clips a
 //!   poster of the synthetic room merged into the foreground behind the
 //!   chest (a foreground weakness its module doc names), which widens the
-//!   silhouette and pulls the torso, head and arms (the poster is the
-//!   shirt's green in one clip, so colour does not help there). Two people
+//!   silhouette and pulls the torso, head and arms (in the jumping-jack
+//!   side view the poster is the shirt's green, so the part colours cannot
+//!   set it apart either). Two people
 //!   (arm-raise front): 0.68 (0.64) — the foreground keeps the moving
 //!   person and the detector searches its box only.
 //! - Real clips, one side mapping per clip, with colour (silhouette alone):
