@@ -70,7 +70,8 @@
 //! frame as the clip is recorded, so it parses each frame once with what the
 //! earlier frames taught (the first frames of a clip are parsed on the
 //! silhouette alone). Grey frames and frames of another size are parsed on
-//! the silhouette alone. [`PartDetector::reset`] forgets the colours.
+//! the silhouette alone. [`PartDetector::reset`] forgets the clip: the
+//! stature, the last neck and the colours.
 //!
 //! Choices and limits: this is a max-sum search over a tree with the
 //! children's state spaces tied to their parent's joint (no springs), so no
@@ -577,9 +578,14 @@ impl PartDetector for ClassicalDetector {
         self.run(input.foreground, input.frame.rgb.as_ref(), out);
     }
 
+    /// A new clip: its patient's stature, neck and colours are learned
+    /// afresh.
     fn reset(&mut self) {
         self.colour.clear();
         self.ev.table_mut().fill(0);
+        self.stature = 0;
+        self.prev_neck = None;
+        self.last = LastParse::default();
     }
 
     fn heap_bytes(&self) -> usize {
@@ -758,6 +764,41 @@ mod tests {
             y1: u16::try_from(H).unwrap(),
         });
         let _ = detect(&mut det, &full);
+    }
+
+    #[test]
+    fn colours_are_learned_from_the_clip_and_reset_forgets_them() {
+        let fg = figure(0);
+        // The person red, the wall grey.
+        let mut wf = frame();
+        let mut rgb = Plane::new(W, H, 3);
+        for (i, &m) in fg.mask.iter().enumerate() {
+            let c = if m != 0 {
+                [200, 40, 40]
+            } else {
+                [120, 120, 120]
+            };
+            rgb.data_mut()[3 * i..3 * i + 3].copy_from_slice(&c);
+        }
+        wf.rgb = Some(rgb);
+        let mut det = ClassicalDetector::new(W, H, ClassicalParams::default());
+        let mut out = FrameParts::default();
+        for index in 0..3 {
+            let input = DetectorInput {
+                frame: &wf,
+                foreground: &fg,
+                index,
+            };
+            det.detect(&input, &mut out);
+        }
+        assert!(det.colour.samples(PartType::Torso.index()) > 0);
+        assert!(det.stature() > 0);
+        det.reset();
+        assert_eq!(det.colour.samples(PartType::Torso.index()), 0);
+        assert_eq!(det.stature(), 0);
+        // A grey clip (no colour plane) teaches nothing.
+        detect(&mut det, &fg);
+        assert_eq!(det.colour.samples(PartType::Torso.index()), 0);
     }
 
     #[test]
