@@ -7,8 +7,7 @@
 //!
 //! Colours are binned at 4 bits per channel (4096 bins; 3 bits, tried,
 //! gave seed 1 of `simulator/tests/classical_detector.rs` a mean PCK of
-//! 0.598 against 0.628). A part's
-//! likelihood of bin `c` is `p_k(c) = (n_k(c) + 1) / (N_k + 4096)`; the
+//! 0.598 against 0.628). A part's likelihood of bin `c` is `p_k(c) = (n_k(c) + 1) / (N_k + 4096)`; the
 //! person's is the mean of the learned parts' likelihoods, `m(c)`. The
 //! score of bin `c` for part `k` is `256 · (p_k − m) / (p_k + m)`
 //! (`tanh` of half the log-likelihood ratio), from −256 up to `256 · (K −
@@ -19,9 +18,8 @@
 //! [`ColourModel::MIN_SAMPLES`] samples or while fewer than two parts
 //! have. Two parts of one colour (a shirt's sleeve and its torso) score
 //! alike: colour cannot tell them apart, only the silhouette can. Counts
-//! are halved
-//! when a part's total passes [`ColourModel::CAP`], so the model follows
-//! slow changes of light. Integer only; every buffer is allocated in
+//! are halved when a part's total passes [`ColourModel::CAP`], so the
+//! model follows slow changes of light. Integer only; every buffer is allocated in
 //! [`ColourModel::new`].
 
 use crate::pipeline::image::Plane;
