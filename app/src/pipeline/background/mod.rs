@@ -132,8 +132,9 @@ use super::image::WorkingFrame;
 
 /// Bits per channel of the colour histograms (4 → 16 levels, 4096 bins).
 const QBITS: u32 = 4;
-/// Bins of one colour histogram.
-const BINS: usize = 1 << (3 * QBITS);
+/// Bins of one colour histogram (also the classical detector's part
+/// colours, [`super::classical::colour`]).
+pub(crate) const BINS: usize = 1 << (3 * QBITS);
 
 /// Tuning of [`Foreground`]. Distances are L1 over R, G, B in grey levels;
 /// ratios are Q8 (256 = 1.0) unless named otherwise.
@@ -399,8 +400,9 @@ pub struct Foreground {
     grey: bool,
 }
 
+/// The histogram bin of an RGB colour, `0..BINS`.
 #[inline]
-fn quant(r: u8, g: u8, b: u8) -> usize {
+pub(crate) fn quant(r: u8, g: u8, b: u8) -> usize {
     let s = 8 - QBITS;
     (usize::from(r >> s) << (2 * QBITS)) | (usize::from(g >> s) << QBITS) | usize::from(b >> s)
 }

@@ -22,19 +22,15 @@
 //! model follows slow changes of light. Integer only; every buffer is allocated in
 //! [`ColourModel::new`].
 
+use crate::pipeline::background::quant;
 use crate::pipeline::image::Plane;
 use crate::pipeline::parts::{Pt, COORD_ONE};
 
 /// Part types modelled ([`crate::pipeline::parts::PartType::ALL`] order).
 pub const CLASSES: usize = 6;
-/// Colour bins (4 bits per channel).
-pub const BINS: usize = 1 << 12;
-
-/// The bin of an RGB colour.
-#[inline]
-pub fn bin(r: u8, g: u8, b: u8) -> u16 {
-    (u16::from(r >> 4) << 8) | (u16::from(g >> 4) << 4) | u16::from(b >> 4)
-}
+/// Colour bins (4 bits per channel), binned as the foreground's colour
+/// histograms are.
+pub const BINS: usize = crate::pipeline::background::BINS;
 
 /// Colour histograms per part type; see the module doc.
 #[derive(Debug, Clone)]
@@ -105,7 +101,7 @@ impl ColourModel {
                 continue;
             }
             let o = 3 * (py * w + px);
-            let c = usize::from(bin(data[o], data[o + 1], data[o + 2]));
+            let c = quant(data[o], data[o + 1], data[o + 2]);
             self.counts[class * BINS + c] += 1;
             self.totals[class] += 1;
         }
@@ -188,8 +184,8 @@ mod tests {
             m.learn(3, &img, Pt::px(15, 2), Pt::px(15, 8), 8);
         }
         m.scores(&mut table);
-        let red = usize::from(bin(200, 30, 30));
-        let skin = usize::from(bin(220, 170, 140));
+        let red = quant(200, 30, 30);
+        let skin = quant(220, 170, 140);
         // Two parts learned: a colour only one shows is twice as likely for
         // it as for the person, (2 − 1) / (2 + 1) = a third of 256.
         assert!(
@@ -204,7 +200,7 @@ mod tests {
         assert_eq!(table[red], 0);
         assert_eq!(table[5 * BINS + skin], 0);
         // An unseen colour is no part's.
-        let blue = usize::from(bin(0, 0, 255));
+        let blue = quant(0, 0, 255);
         assert_eq!(table[BINS + blue], 0);
     }
 

@@ -15,8 +15,9 @@ use crate::pipeline::background::BBox;
 use crate::pipeline::image::Plane;
 use crate::pipeline::parts::Pt;
 
-use super::colour::{bin, BINS, CLASSES};
+use super::colour::{BINS, CLASSES};
 use super::geometry::DIR_Q12;
+use crate::pipeline::background::quant;
 
 /// Inside-depth map of one frame's mask, over its box.
 #[derive(Debug, Clone)]
@@ -30,7 +31,7 @@ pub struct Evidence {
     y1: i32,
     stride: usize,
     depth: Vec<u16>,
-    /// Colour bin of each box pixel (see [`super::colour::bin`]).
+    /// Colour bin of each box pixel ([`quant`]).
     bins: Vec<u16>,
     /// Colour score per part and bin, Q8 (`CLASSES × BINS`).
     table: Vec<i16>,
@@ -108,7 +109,7 @@ impl Evidence {
             let row = &mut self.bins[(y - y0) * bw..(y - y0 + 1) * bw];
             for (x, o) in (x0..x1).zip(row) {
                 let i = 3 * (y * self.w + x);
-                *o = bin(data[i], data[i + 1], data[i + 2]);
+                *o = u16::try_from(quant(data[i], data[i + 1], data[i + 2])).unwrap_or(0);
             }
         }
         self.colour_w = weight;
@@ -318,7 +319,7 @@ mod tests {
             y1: 9,
         };
         e.build(&mask, bbox);
-        let red = usize::from(bin(200, 30, 30));
+        let red = quant(200, 30, 30);
         e.table_mut()[3 * BINS + red] = 128;
         e.table_mut()[BINS + red] = -128;
         let spec = |class| SampleSpec {

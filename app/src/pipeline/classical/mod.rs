@@ -438,23 +438,23 @@ impl ClassicalDetector {
     }
 
     /// Teaches the colour model the parts of this frame's parse that score
-    /// at least [`ClassicalParams::learn_min_q15`], and writes the scores
-    /// the next frame is parsed with.
+    /// at least [`ClassicalParams::learn_min_q15`], and, when it learned
+    /// any, writes the scores the next frame is parsed with.
     fn learn(&mut self, rgb: Option<&Plane>, out: &FrameParts) {
         let Some(rgb) = rgb else { return };
+        let mut learned = false;
         for t in PartType::ALL {
-            let n = if matches!(t, PartType::Head | PartType::Torso) {
-                1
-            } else {
-                2
-            };
+            let n = if t.is_paired() { 2 } else { 1 };
             for c in out.of(t).iter().take(n) {
                 if c.score >= self.p.learn_min_q15 {
                     self.colour.learn(t.index(), rgb, c.proximal, c.distal, 8);
+                    learned = true;
                 }
             }
         }
-        self.colour.scores(self.ev.table_mut());
+        if learned {
+            self.colour.scores(self.ev.table_mut());
+        }
     }
 
     fn run(&mut self, fg: &ForegroundFrame, rgb: Option<&Plane>, out: &mut FrameParts) {
